@@ -1,0 +1,42 @@
+# omni_humanoid robot description: the single source of truth for every dimension.
+# The PyBullet model (plant), the kinematics core, the observer and every controller
+# read this file. Units are in the key names. Angles in degrees here, radians in code.
+base:
+  # Mecanum wheels in the paper's radial layout (Fig. 4): wheel k sits at angle
+  # alpha_k about the base centre, counter-clockwise from +x (REP-103), at distance L.
+  wheel_names: [wheel_fl, wheel_rl, wheel_rr, wheel_fr]
+  wheel_angles_deg: [45.0, 135.0, 225.0, 315.0]
+  wheel_center_distance_m: 0.25      # L
+  wheel_radius_m: 0.05               # r: hub axis to the outer envelope of the rollers
+  wheel_width_m: 0.045
+  wheel_mass_kg: 0.5                 # hub only; rollers below
+  # Passive rollers on free joints. The roller axis at the ground contact makes this
+  # angle with the wheel axle; it is also the angle between the wheel's rolling
+  # direction and its drive direction beta_k, so the effective radius is r*sin(angle).
+  roller_angle_deg: 45.0
+  rollers_per_wheel: 10
+  roller_mass_kg: 0.02
+  chassis_size_m: [0.46, 0.24, 0.08]  # x (length), y (width), z (height)
+  chassis_mass_kg: 12.0
+  chassis_bottom_height_m: 0.07      # above the floor
+  max_wheel_speed_rad_s: 30.0        # motor limit, applied by the plant
+  max_wheel_torque_nm: 4.0           # motor torque limit, applied by the plant
+trunk:
+  height_m: 0.45
+  radius_m: 0.09
+  mass_kg: 6.0
+  yaw_joint: trunk_yaw               # the trunk's yaw joint (held at 0 by the plant)
+  shoulder_height_m: 0.40            # shoulder axes above the trunk base
+  shoulder_offset_y_m: 0.14          # left arm at +y, right arm at -y
+arms:
+  names: [left_arm, right_arm]
+  # Planar 3-joint arm in pitch (eqs 1-2): shoulder theta0, elbow theta1, wrist theta2.
+  joint_suffixes: [shoulder, elbow, wrist]
+  link_lengths_m: [0.25, 0.22, 0.10]   # l1, l2, l3
+  link_masses_kg: [0.6, 0.45, 0.2]
+  link_radius_m: 0.025
+  # Gear trains of Def. 1 (eqs 3-5): theta0 = phi0, theta1 = (n6/n8) phi6,
+  # theta2 = (n1/n5) phi1. Teeth counts.
+  gear_teeth: {n1: 20, n5: 40, n6: 24, n8: 32}
+  joint_limits_rad: [[-3.1, 3.1], [-2.6, 2.6], [-2.0, 2.0]]
+  max_joint_torque_nm: 20.0

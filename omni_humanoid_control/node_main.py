@@ -1,0 +1,40 @@
+"""The one ``main`` every node shares: init, spin, clean shutdown (rclpy side)."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from omni_humanoid_control.node_params import ParameterError
+from omni_humanoid_control.robot_config import RobotConfigError
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Create the node with ``factory`` and spin until SIGINT/SIGTERM or shutdown.
+
+    ``use_sim_time`` defaults to true (DESIGN.md); a later ``-p use_sim_time:=false``
+    on the command line overrides it. A bad parameter or robot config is reported on
+    stderr and gives exit code 2, not a traceback. Returns the process exit code.
+    """
+    argv = list(sys.argv if args is None else args)
+    argv[1:1] = ["--ros-args", "-p", "use_sim_time:=true", "--"]
+    rclpy.init(args=argv)
+    node: Node | None = None
+    code = 0
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (ParameterError, RobotConfigError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,47 @@
+"""Named QoS profiles used across the package (STYLE.md habit 5)."""
+
+from __future__ import annotations
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+
+#: Sensor streams (/encoders, /imu, /sim/joint_states): best effort, keep last 5.
+SENSOR_QOS: QoSProfile = qos_profile_sensor_data
+
+#: Commands, references and state between nodes: reliable, keep last 10.
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Goals (/goal_point, /goal_reached, /arm_target): reliable, deeper queue.
+GOAL_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: /goal_path: transient local, so a late subscriber still receives the route.
+PATH_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: /clock as published by the plant: reliable keep-last-1 (the rclpy time source's QoS
+#: subscription is best effort compatible).
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)

@@ -1,0 +1,1 @@
+"""omni_humanoid simulation: PyBullet plant, robot model and sensor nodes."""

@@ -1,0 +1,1 @@
+"""omni_humanoid tools: recorder, bag I/O, analysis and the harness CLI."""

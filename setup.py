@@ -1,0 +1,33 @@
+"""ament_python package definition for omni_humanoid."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "omni_humanoid"
+
+# Executables: the same names serve `ros2 run omni_humanoid <name>` and the venv's bin/.
+# Each line is added by the change that implements the node.
+CONSOLE_SCRIPTS = [
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["omni_humanoid_*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/urdf", glob("urdf/*.urdf")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="omni_humanoid maintainers",
+    maintainer_email="omni-humanoid@example.com",
+    description="Second-order three-cascade control of a four-mecanum-wheel humanoid",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={"console_scripts": CONSOLE_SCRIPTS},
+)
