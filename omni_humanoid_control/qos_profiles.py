@@ -45,3 +45,16 @@ CLOCK_QOS = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+
+def profile_for(kind: object) -> QoSProfile:
+    """The QoS profile for a :class:`omni_humanoid_control.topics.QosKind`."""
+    from omni_humanoid_control.topics import QosKind
+
+    return {
+        QosKind.SENSOR: SENSOR_QOS,
+        QosKind.COMMAND: COMMAND_QOS,
+        QosKind.GOAL: GOAL_QOS,
+        QosKind.PATH: PATH_QOS,
+        QosKind.CLOCK: CLOCK_QOS,
+    }[kind]  # type: ignore[index]

@@ -1,0 +1,65 @@
+"""Every topic of the package: name, message type and QoS kind, in one place.
+
+Nodes, the recorder and the analysis all take names from here, so the table in the
+README and DESIGN.md has exactly one implementation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+
+class QosKind(Enum):
+    """Which named profile of :mod:`omni_humanoid_control.qos_profiles` a topic uses."""
+
+    SENSOR = "sensor"    # best effort, keep last 5
+    COMMAND = "command"  # reliable, keep last 10
+    GOAL = "goal"        # reliable, keep last 100
+    PATH = "path"        # reliable, transient local, keep last 1
+    CLOCK = "clock"      # best effort, keep last 1
+
+
+@dataclass(frozen=True)
+class Topic:
+    """A topic name, its ROS type (``pkg/msg/Type``) and its QoS kind."""
+
+    name: str
+    type: str
+    qos: QosKind
+
+
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", QosKind.CLOCK)
+GROUND_TRUTH = Topic("/sim/ground_truth", "nav_msgs/msg/Odometry", QosKind.COMMAND)
+SIM_JOINT_STATES = Topic("/sim/joint_states", "sensor_msgs/msg/JointState", QosKind.SENSOR)
+ENCODERS = Topic("/encoders", "sensor_msgs/msg/JointState", QosKind.SENSOR)
+IMU = Topic("/imu", "sensor_msgs/msg/Imu", QosKind.SENSOR)
+OBSERVER_ODOM = Topic("/observer/odom", "nav_msgs/msg/Odometry", QosKind.COMMAND)
+OBSERVER_ACCEL = Topic("/observer/accel", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
+# Cascade references (README "Cascade topics"): position -> velocity -> acceleration loop.
+WHEEL_RATE_REF = Topic("/cascade/wheel_rate_ref", "sensor_msgs/msg/JointState", QosKind.COMMAND)
+VELOCITY_REF = Topic("/cascade/velocity_ref", "geometry_msgs/msg/TwistStamped", QosKind.COMMAND)
+ACCEL_REF = Topic("/cascade/accel_ref", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
+ACCEL_CMD = Topic("/cascade/accel_cmd", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
+WHEEL_CMD = Topic("/wheel_cmd", "sensor_msgs/msg/JointState", QosKind.COMMAND)
+ARM_TARGET = Topic("/arm_target", "geometry_msgs/msg/PointStamped", QosKind.GOAL)
+ARM_CMD = Topic("/arm_cmd", "sensor_msgs/msg/JointState", QosKind.COMMAND)
+GOAL_POINT = Topic("/goal_point", "geometry_msgs/msg/PointStamped", QosKind.GOAL)
+GOAL_PATH = Topic("/goal_path", "nav_msgs/msg/Path", QosKind.PATH)
+GOAL_REACHED = Topic("/goal_reached", "geometry_msgs/msg/PointStamped", QosKind.GOAL)
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QosKind.GOAL)
+
+#: The recorder's default list: every topic above.
+ALL_TOPICS: tuple[Topic, ...] = (
+    CLOCK, GROUND_TRUTH, SIM_JOINT_STATES, ENCODERS, IMU, OBSERVER_ODOM, OBSERVER_ACCEL,
+    WHEEL_RATE_REF, VELOCITY_REF, ACCEL_REF, ACCEL_CMD, WHEEL_CMD, ARM_TARGET, ARM_CMD,
+    GOAL_POINT, GOAL_PATH, GOAL_REACHED, DIAGNOSTICS,
+)
+
+#: The topic whose header stamps time each loop (for achieved rate and jitter).
+LOOP_OUTPUT_TOPICS: dict[str, str] = {
+    "position_loop": VELOCITY_REF.name,
+    "velocity_loop": ACCEL_REF.name,
+    "acceleration_loop": ACCEL_CMD.name,
+    "pid_baseline": WHEEL_CMD.name,
+}
