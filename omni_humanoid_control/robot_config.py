@@ -6,6 +6,7 @@ from :func:`load_robot_config`. Nothing else in the package hard-codes a dimensi
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 from dataclasses import dataclass
@@ -109,10 +110,9 @@ def default_robot_config_path() -> Path:
             get_package_share_directory,
         )
 
-        try:
+        # OSError: AMENT_PREFIX_PATH is unset (a plain venv).
+        with contextlib.suppress(PackageNotFoundError, OSError):
             candidates.append(Path(get_package_share_directory(PACKAGE)) / "config")
-        except PackageNotFoundError:
-            pass
     except ImportError:
         pass
     candidates.append(Path(__file__).resolve().parents[1] / "config")

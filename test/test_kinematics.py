@@ -1,0 +1,173 @@
+"""Base kinematics: K, K+, the physical 4x3 map, rotations (eqs 9-17, 30; PAPER_NOTES 1-2)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from omni_humanoid_control.kinematics import (
+    BaseKinematics,
+    KinematicsMode,
+    k_matrix,
+    k_pseudo_inverse,
+    rotate_body_to_world,
+    rotate_world_to_body,
+)
+from omni_humanoid_control.robot_config import load_robot_config
+
+ANGLES = np.radians([45.0, 135.0, 225.0, 315.0])
+R, L = 0.05, 0.25
+
+
+def physical() -> BaseKinematics:
+    return BaseKinematics.from_parameters(
+        wheel_angles_rad=ANGLES, wheel_radius_m=R, wheel_center_distance_m=L,
+        roller_angle_rad=math.radians(45.0),
+    )
+
+
+def test_k_matrix_columns_are_drive_directions() -> None:
+    # beta_1 = 45 - 90 = -45 deg: (cos, sin) = (0.7071, -0.7071)
+    k = k_matrix(ANGLES)
+    assert_allclose(k[:, 0], [math.sqrt(0.5), -math.sqrt(0.5)], atol=1e-12)
+    assert_allclose(k[:, 1], [math.sqrt(0.5), math.sqrt(0.5)], atol=1e-12)
+
+
+def test_k_k_transpose_is_twice_identity() -> None:
+    # PAPER_NOTES 1: K K^T = 2 I for the 45/135/225/315 layout, so K+ = K^T / 2.
+    k = k_matrix(ANGLES)
+    assert_allclose(k @ k.T, 2.0 * np.eye(2), atol=1e-12)
+    assert_allclose(k_pseudo_inverse(k), k.T / 2.0, atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.0, 2 * math.pi), min_size=4, max_size=4))
+def test_k_k_plus_is_identity_and_equals_moore_penrose(angles: list[float]) -> None:
+    k = k_matrix(angles)
+    if np.linalg.svd(k @ k.T, compute_uv=False)[-1] < 1e-6:
+        with pytest.raises(ValueError, match="singular"):
+            k_pseudo_inverse(k)
+        return
+    k_plus = k_pseudo_inverse(k)
+    assert_allclose(k @ k_plus, np.eye(2), atol=1e-8)
+    assert_allclose(k_plus, np.linalg.pinv(k), atol=1e-8)
+
+
+def test_singular_geometry_is_rejected() -> None:
+    # All four wheels drive along the same line: K K^T has rank 1.
+    with pytest.raises(ValueError, match="singular"):
+        BaseKinematics.from_parameters(
+            wheel_angles_rad=np.radians([90.0, 90.0, 270.0, 270.0]), wheel_radius_m=R,
+            wheel_center_distance_m=L, roller_angle_rad=math.radians(45.0),
+        )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"wheel_radius_m": 0.0}, "wheel_radius_m"),
+        ({"wheel_center_distance_m": -1.0}, "wheel_center_distance_m"),
+        ({"roller_angle_rad": 0.0}, "roller_angle_rad"),
+        ({"wheel_angles_rad": [0.0, 1.0, 2.0]}, "wheel_angles_rad"),
+    ],
+)
+def test_bad_parameters_are_rejected(kwargs: dict[str, object], match: str) -> None:
+    base: dict[str, object] = {
+        "wheel_angles_rad": ANGLES, "wheel_radius_m": R, "wheel_center_distance_m": L,
+        "roller_angle_rad": math.radians(45.0),
+    }
+    base.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        BaseKinematics.from_parameters(**base)  # type: ignore[arg-type]
+
+
+def test_physical_inverse_matches_hand_derivation() -> None:
+    # vx = 0.1 m/s: phi_dot_k = cos(beta_k) * 0.1 / (0.05 cos 45) = +-2 rad/s
+    kin = physical()
+    assert kin.effective_radius_m == pytest.approx(R * math.sqrt(0.5))
+    assert_allclose(kin.inverse([0.1, 0.0, 0.0]), [2.0, 2.0, -2.0, -2.0], atol=1e-12)
+    assert_allclose(kin.inverse([0.0, 0.1, 0.0]), [-2.0, 2.0, 2.0, -2.0], atol=1e-12)
+    # wz = 1 rad/s: every wheel sees -L wz / r_eff = -0.25 / 0.035355 = -7.0711 rad/s
+    assert_allclose(kin.inverse([0.0, 0.0, 1.0]), [-L / (R * math.sqrt(0.5))] * 4, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("twist", "axis"),
+    [([0.3, 0, 0], 0), ([0, 0.3, 0], 1), ([0, 0, 0.8], 2)],
+    ids=["+x forward", "+y left", "+yaw counter-clockwise"],
+)
+def test_sign_per_axis_rep103(twist: list[float], axis: int) -> None:
+    # A positive twist on one axis maps to wheel rates whose forward image is that twist
+    # alone, positive on that axis (REP-103: +x forward, +y left, +yaw CCW).
+    kin = physical()
+    back = kin.forward(kin.inverse(twist))
+    assert back[axis] > 0.0
+    assert_allclose(np.delete(back, axis), 0.0, atol=1e-12)
+    # Wheel fl (alpha 45 deg) rolls positively for +x and negatively for +y and +yaw.
+    fl = kin.inverse(twist)[0]
+    assert (fl > 0.0) == (axis == 0)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.tuples(*[st.floats(-2.0, 2.0)] * 3))
+def test_forward_inverse_round_trip(twist: tuple[float, float, float]) -> None:
+    for mode in KinematicsMode:
+        kin = BaseKinematics.from_parameters(
+            wheel_angles_rad=ANGLES, wheel_radius_m=R, wheel_center_distance_m=L,
+            roller_angle_rad=math.radians(45.0), mode=mode,
+        )
+        assert_allclose(kin.forward(kin.inverse(twist)), twist, atol=1e-9)
+        assert_allclose(kin.forward_matrix @ kin.inverse_matrix, np.eye(3), atol=1e-9)
+
+
+def test_wheel_space_round_trip_on_consistent_rates() -> None:
+    # Rates in the range of the inverse map come back unchanged (eq 30 increments too).
+    kin = physical()
+    phi = kin.inverse([0.2, -0.1, 0.5])
+    assert_allclose(kin.inverse(kin.forward(phi)), phi, atol=1e-9)
+
+
+def test_paper_model_is_eq9_and_differs_by_two_over_sin_gamma() -> None:
+    paper = BaseKinematics.from_parameters(
+        wheel_angles_rad=ANGLES, wheel_radius_m=R, wheel_center_distance_m=L,
+        roller_angle_rad=math.radians(45.0), mode=KinematicsMode.PAPER,
+    )
+    k = k_matrix(ANGLES)
+    # eq. (9): u_dot = r K phi_dot on the (x, y) rows
+    assert_allclose(paper.forward_matrix[:2], R * k, atol=1e-12)
+    # PAPER_NOTES 1: the physical forward gain is (r sin(gamma) / 2) K, 2 sqrt(2) smaller
+    ratio = paper.forward_matrix[:2] / physical().forward_matrix[:2]
+    assert_allclose(ratio, 2.0 * math.sqrt(2.0), rtol=1e-9)
+
+
+def test_encoder_yaw_form_of_note_4() -> None:
+    # PAPER_NOTES 4: wz = -(r_eff / 4L) sum(phi_dot)
+    kin = physical()
+    phi = np.array([1.0, -2.0, 0.5, 3.0])
+    assert kin.forward(phi)[2] == pytest.approx(-kin.effective_radius_m / (4 * L) * phi.sum())
+
+
+def test_rotations() -> None:
+    # A body +x vector of a robot facing +y (yaw 90 deg) points along world +y.
+    assert_allclose(rotate_body_to_world([1.0, 0.0], math.pi / 2), [0.0, 1.0], atol=1e-12)
+    assert_allclose(rotate_world_to_body([0.0, 1.0, 0.3], math.pi / 2), [1.0, 0.0, 0.3],
+                    atol=1e-12)
+
+
+def test_non_finite_twist_rejected() -> None:
+    with pytest.raises(ValueError, match="finite"):
+        physical().inverse([math.nan, 0.0, 0.0])
+
+
+def test_from_robot_yaml() -> None:
+    cfg = load_robot_config()
+    kin = BaseKinematics.from_geometry(cfg.base)
+    assert kin.mode is KinematicsMode.PHYSICAL
+    assert kin.wheel_center_distance_m == cfg.base.wheel_center_distance_m
+    assert kin.effective_radius_m == pytest.approx(
+        cfg.base.wheel_radius_m * math.sin(cfg.base.roller_angle_rad))
