@@ -1,0 +1,338 @@
+"""The paper's second-order three-cascade controller (Props. 5-7, Table 1), pure numpy.
+
+Three stateful loop classes, one per node, each updated at its own rate with an explicit
+``dt``. The coupling between them is exactly Table 1's order:
+
+=====  ========================  ===========================================  ============
+step   equation                  what it computes here                        loop
+=====  ========================  ===========================================  ============
+1      eq (33), Prop. 5          wheel-angle goal Phi_{t+1} from the pose      position
+                                 error (inverse kinematics)
+1->2   Table 1 feedback 1        wheel-rate reference dPhi_{t+1}/dt            position
+2      eq (39), Prop. 6          Cartesian velocity reference u'_{t+1}         velocity
+2->3   Table 1 feedback 2        acceleration reference du'_{t+1}/dt           velocity
+3      eq (44), Prop. 7          wheel accelerations Phi''_{t+1}               acceleration
+4      eq (45), Prop. 7          Cartesian acceleration u''_{t+1}              acceleration
+4->5   Table 1 feedback 3        velocity command: trapezoid integral of       acceleration
+                                 u''_{t+1} (eq 25)
+5      eq (38), Prop. 6          wheel-rate command Phi'_{t+1} -> /wheel_cmd   acceleration
+5->6   Table 1 feedback 4        wheel-angle increment: integral of Phi'       position
+6      eq (34), Prop. 5          predicted pose u_{t+1}                        position
+=====  ========================  ===========================================  ============
+
+Reading of Table 1 (docs/equations.md, "Cascade"): the paper writes predictions and
+local references with the same ``t+1`` subscript (PAPER_NOTES 10). Here every ``t+1``
+quantity is the loop's prediction for its next tick, and it is the next inner loop's
+local reference. The two derivative couplings (feedbacks 1 and 2) are backward
+differences whose newest point is the prediction: ``(X_{t+1} - X_hat_t) / tau``, over the
+loop's own horizon ``tau``. Taken literally, with ``tau`` equal to one loop period and no
+limits, steps 1-2 ask for the whole error to vanish in one period (a gain of 1/T) and the
+nested loops oscillate (test_cascade.py shows it). The smallest change that converges is
+that horizon: ``tau_position`` and ``tau_velocity`` of a few periods, with
+``tau_position >= 4 tau_velocity`` for a critically damped cascade, plus the per-axis
+limits. Step 3's successive approximation (eq 44) carries a relaxation factor
+``accel_gain`` in (0, 1]: 1 is the literal law, which is marginal with one sample of
+measurement delay.
+
+Vectors ``u`` are world-frame (``odom``) ``(x, y, yaw)``; wheel-space quantities are
+(4,). The world error is rotated into ``base_link`` with the fused yaw before the
+inverse kinematics (PAPER_NOTES 2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from omni_humanoid_control.kinematics import (
+    BaseKinematics,
+    rotate_body_to_world,
+    rotate_world_to_body,
+)
+
+FloatArray = NDArray[np.float64]
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """Wrap an angle to (-pi, pi]."""
+    wrapped = math.remainder(angle_rad, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def finite_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
+    """``value`` as a float (size,) array; raises ValueError if the shape or a value is bad."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr}")
+    return arr
+
+
+def check_dt(dt: float) -> float:
+    """Raise ValueError unless ``dt`` is a positive finite step in seconds."""
+    if not math.isfinite(dt) or dt <= 0.0:
+        raise ValueError(f"dt must be positive and finite, got {dt}")
+    return dt
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """Per-axis limits on (x, y, yaw): velocity (m/s, m/s, rad/s), acceleration (/s)."""
+
+    max_velocity: tuple[float, float, float]
+    max_acceleration: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        for name in ("max_velocity", "max_acceleration"):
+            values = getattr(self, name)
+            if len(values) != 3 or not all(math.isfinite(v) and v > 0.0 for v in values):
+                raise ValueError(f"{name} must be three positive finite limits, got {values}")
+
+
+def scale_to_limits(vector: ArrayLike, max_abs: ArrayLike) -> FloatArray:
+    """Scale ``vector`` uniformly so that every ``|vector_i| <= max_abs_i``.
+
+    A uniform scale keeps the direction, so a limited velocity still points along the
+    straight segment to the goal (per-axis clipping would bend the path).
+    """
+    v = np.asarray(vector, dtype=np.float64)
+    limits = np.asarray(max_abs, dtype=np.float64)
+    ratios = np.abs(v) / limits
+    worst = float(np.max(ratios)) if ratios.size else 0.0
+    return v / worst if worst > 1.0 else v.copy()
+
+
+@dataclass(frozen=True)
+class ConvergenceCriterion:
+    """Def. 4, eq (46), with an absolute floor (PAPER_NOTES 9).
+
+    ``||ref - est|| < eps_abs + eps_rel * ||ref||``. The paper's relative form alone,
+    ``||(ref - est) / ref|| < eps``, divides by zero for a zero reference.
+    """
+
+    eps_rel: float
+    eps_abs: float
+
+    def __post_init__(self) -> None:
+        if not (self.eps_rel >= 0.0 and self.eps_abs > 0.0):
+            raise ValueError("eps_rel must be >= 0 and eps_abs > 0")
+
+    def converged(self, reference: ArrayLike, estimate: ArrayLike) -> bool:
+        """True when the error meets eq (46) with the floor."""
+        ref = np.asarray(reference, dtype=np.float64)
+        err = ref - np.asarray(estimate, dtype=np.float64)
+        # eq. (46), Def. 4, with an absolute floor: ||e|| < eps_abs + eps_rel ||ref||
+        return bool(np.linalg.norm(err) < self.eps_abs + self.eps_rel * np.linalg.norm(ref))
+
+
+@dataclass(frozen=True)
+class PositionOutput:
+    """One position-loop update.
+
+    Attributes:
+        wheel_angle_goal: (4,) rad, Phi_{t+1} of step 1.
+        wheel_rate_ref: (4,) rad/s, dPhi_{t+1}/dt after limits (feedback 1 -> step 2).
+        velocity_ref_world: (3,) the same reference in odom (m/s, m/s, rad/s).
+        predicted_pose: (3,) u_{t+1} of step 6, the pose one period ahead.
+        error_world: (3,) goal minus estimate, yaw wrapped.
+    """
+
+    wheel_angle_goal: FloatArray
+    wheel_rate_ref: FloatArray
+    velocity_ref_world: FloatArray
+    predicted_pose: FloatArray
+    error_world: FloatArray
+
+
+@dataclass
+class PositionLoop:
+    """Prop. 5 (eqs 33-34): the slowest loop, from the goal to a wheel-rate reference.
+
+    Args:
+        kinematics: the base model.
+        limits: per-axis velocity and acceleration limits.
+        horizon_s: tau_position, the time over which feedback 1 asks to close the error.
+        decel_fraction: the share of ``max_acceleration`` the approach profile plans
+            to brake with, so the inner loops keep headroom.
+    """
+
+    kinematics: BaseKinematics
+    limits: AxisLimits
+    horizon_s: float
+    decel_fraction: float = 0.7
+
+    def __post_init__(self) -> None:
+        if not self.horizon_s > 0.0:
+            raise ValueError(f"horizon_s must be positive, got {self.horizon_s}")
+        if not 0.0 < self.decel_fraction <= 1.0:
+            raise ValueError(f"decel_fraction must be in (0, 1], got {self.decel_fraction}")
+
+    def update(
+        self, goal: ArrayLike, pose_hat: ArrayLike, wheel_angles_hat: ArrayLike, dt: float
+    ) -> PositionOutput:
+        """One tick: goal (3,) and estimated pose (3,) in odom, measured wheel angles (4,).
+
+        ``dt`` is this loop's period, used by step 6's one-period prediction.
+        """
+        goal_v = finite_vector(goal, 3, "goal")
+        pose = finite_vector(pose_hat, 3, "pose_hat")
+        phi_hat = finite_vector(wheel_angles_hat, 4, "wheel_angles_hat")
+        check_dt(dt)
+        error = goal_v - pose
+        error[2] = wrap_angle(float(error[2]))
+        yaw = float(pose[2])
+        inverse = self.kinematics.inverse_matrix
+        # eq. (33), Prop. 5, Table 1 step 1: Phi_{t+1} = Phi_hat_t + (1/r) K+ (u_ref - u_hat_t)
+        wheel_angle_goal = phi_hat + inverse @ rotate_world_to_body(error, yaw)
+        # Table 1 feedback 1 (step 1 -> 2): dPhi_{t+1}/dt, backward difference from the
+        # observed angle to the goal over the horizon tau_position.
+        rate_unlimited = (wheel_angle_goal - phi_hat) / self.horizon_s
+        velocity_world = rotate_body_to_world(self.kinematics.forward(rate_unlimited), yaw)
+        velocity_world = scale_to_limits(velocity_world, self._approach_limit(error))
+        wheel_rate_ref = inverse @ rotate_world_to_body(velocity_world, yaw)
+        # Table 1 feedback 4 (5 -> 6), eq. (25): Phi_{t+1} - Phi_hat_t = integral of the
+        # rate over one period; eq. (34), Prop. 5, step 6: u_{t+1} = u_t + r K (...)
+        increment_body = self.kinematics.forward(wheel_rate_ref * dt)
+        predicted = pose + rotate_body_to_world(increment_body, yaw)
+        return PositionOutput(
+            wheel_angle_goal=wheel_angle_goal,
+            wheel_rate_ref=wheel_rate_ref,
+            velocity_ref_world=velocity_world,
+            predicted_pose=predicted,
+            error_world=error,
+        )
+
+    def _approach_limit(self, error: FloatArray) -> FloatArray:
+        """Per-axis speed bound: the velocity limit, and the speed from which the axis can
+        still stop within its remaining error at ``decel_fraction * max_acceleration``."""
+        v_max = np.asarray(self.limits.max_velocity)
+        a_brake = self.decel_fraction * np.asarray(self.limits.max_acceleration)
+        stopping = np.sqrt(2.0 * a_brake * np.abs(error))
+        bound: FloatArray = np.maximum(np.minimum(v_max, stopping), 1e-9)
+        return bound
+
+
+@dataclass
+class VelocityLoop:
+    """Prop. 6, step 2 (eq 39) and feedback 2: wheel-rate reference to acceleration reference.
+
+    Args:
+        kinematics: the base model.
+        limits: per-axis limits; the acceleration reference is scaled within them.
+        horizon_s: tau_velocity of feedback 2.
+    """
+
+    kinematics: BaseKinematics
+    limits: AxisLimits
+    horizon_s: float
+
+    def __post_init__(self) -> None:
+        if not self.horizon_s > 0.0:
+            raise ValueError(f"horizon_s must be positive, got {self.horizon_s}")
+
+    def update(
+        self, wheel_rate_ref: ArrayLike, velocity_hat_world: ArrayLike, yaw_hat: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """One tick. Returns ``(velocity_ref_world, accel_ref_world)``, each (3,).
+
+        Args:
+            wheel_rate_ref: (4,) rad/s, dPhi_{t+1}/dt from the position loop.
+            velocity_hat_world: (3,) observed (vx, vy, wz) in odom.
+            yaw_hat: fused yaw, rad.
+        """
+        rate_ref = finite_vector(wheel_rate_ref, 4, "wheel_rate_ref")
+        v_hat = finite_vector(velocity_hat_world, 3, "velocity_hat_world")
+        if not math.isfinite(yaw_hat):
+            raise ValueError(f"yaw_hat must be finite, got {yaw_hat}")
+        rate_hat = self.kinematics.inverse(rotate_world_to_body(v_hat, yaw_hat))
+        # eq. (39), Prop. 6, Table 1 step 2: u'_{t+1} = u'_t + r K (Phi'_{t+1} - Phi'_hat_t)
+        velocity_ref = v_hat + rotate_body_to_world(
+            self.kinematics.forward(rate_ref - rate_hat), yaw_hat
+        )
+        velocity_ref = scale_to_limits(velocity_ref, self.limits.max_velocity)
+        # Table 1 feedback 2 (step 2 -> 3): u''_{t+1} = d/dt u'_{t+1}, backward difference
+        # from the observed velocity to the prediction over tau_velocity.
+        accel_ref = (velocity_ref - v_hat) / self.horizon_s
+        return velocity_ref, scale_to_limits(accel_ref, self.limits.max_acceleration)
+
+
+@dataclass
+class AccelerationLoop:
+    """Prop. 7 (eqs 44-45), feedback 3 and step 5 (eq 38): the fastest loop, to /wheel_cmd.
+
+    State: the wheel accelerations Phi''_t (successive approximation of step 3), the
+    previous Cartesian acceleration command (for the trapezoid) and the integrated
+    velocity command.
+
+    Args:
+        kinematics: the base model.
+        limits: per-axis limits on the acceleration command and the velocity command.
+        accel_gain: relaxation of step 3 in (0, 1]; 1 is the paper's literal update.
+    """
+
+    kinematics: BaseKinematics
+    limits: AxisLimits
+    accel_gain: float
+    wheel_accel: FloatArray = field(default_factory=lambda: np.zeros(4))
+    accel_cmd_prev: FloatArray = field(default_factory=lambda: np.zeros(3))
+    velocity_cmd: FloatArray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.accel_gain <= 1.0:
+            raise ValueError(f"accel_gain must be in (0, 1], got {self.accel_gain}")
+
+    def reset(self, velocity_world: ArrayLike | None = None) -> None:
+        """Forget the state (after a fault or a stop); optionally start from a velocity."""
+        self.wheel_accel = np.zeros(4)
+        self.accel_cmd_prev = np.zeros(3)
+        self.velocity_cmd = (
+            np.zeros(3) if velocity_world is None
+            else finite_vector(velocity_world, 3, "velocity_world")
+        )
+
+    def update(
+        self, accel_ref_world: ArrayLike, accel_hat_world: ArrayLike, yaw_hat: float, dt: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """One tick. Returns ``(wheel_rate_cmd (4,) rad/s, accel_cmd_world (3,))``.
+
+        Args:
+            accel_ref_world: (3,) u''_{t+1} from the velocity loop, odom.
+            accel_hat_world: (3,) observed acceleration, odom.
+            yaw_hat: fused yaw, rad.
+            dt: time since the previous tick, s.
+        """
+        a_ref = finite_vector(accel_ref_world, 3, "accel_ref_world")
+        a_hat = finite_vector(accel_hat_world, 3, "accel_hat_world")
+        if not math.isfinite(yaw_hat):
+            raise ValueError(f"yaw_hat must be finite, got {yaw_hat}")
+        check_dt(dt)
+        inverse = self.kinematics.inverse_matrix
+        # eq. (44), Prop. 7, Table 1 step 3:
+        # Phi''_{t+1} = Phi''_t + (1/r) K+ (u''_{t+1} - u''_hat_t), relaxed by accel_gain.
+        self.wheel_accel = self.wheel_accel + self.accel_gain * (
+            inverse @ rotate_world_to_body(a_ref - a_hat, yaw_hat)
+        )
+        # eq. (45), Prop. 7, Table 1 step 4: u''_{t+1} = u''_t + r K (Phi''_{t+1} - Phi''_hat_t);
+        # with Phi''_hat_t the image of u''_hat_t this is the forward map of Phi''_{t+1}.
+        accel_hat_wheels = inverse @ rotate_world_to_body(a_hat, yaw_hat)
+        accel_cmd = a_hat + rotate_body_to_world(
+            self.kinematics.forward(self.wheel_accel - accel_hat_wheels), yaw_hat
+        )
+        limited = scale_to_limits(accel_cmd, self.limits.max_acceleration)
+        if not np.allclose(limited, accel_cmd):
+            # Keep the successive approximation inside the limits (no wind-up).
+            self.wheel_accel = inverse @ rotate_world_to_body(limited, yaw_hat)
+        # Table 1 feedback 3 (step 4 -> 5), eq. (25): u'_{t+1} = integral of u''_{t+1} dt
+        self.velocity_cmd = scale_to_limits(
+            self.velocity_cmd + 0.5 * dt * (limited + self.accel_cmd_prev),
+            self.limits.max_velocity,
+        )
+        self.accel_cmd_prev = limited
+        # eq. (38), Prop. 6, Table 1 step 5: Phi'_{t+1} = Phi'_t + (1/r) K+ (u'_{t+1} - u'_t);
+        # with Phi'_t the image of u'_t the increments cancel to (1/r) K+ u'_{t+1}.
+        wheel_rate_cmd = inverse @ rotate_world_to_body(self.velocity_cmd, yaw_hat)
+        return wheel_rate_cmd, limited

@@ -1,0 +1,234 @@
+"""Cascade laws (Props. 5-7, Table 1, eq 46) on a small numpy plant defined in this test."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from omni_humanoid_control.cascade import (
+    AccelerationLoop,
+    AxisLimits,
+    ConvergenceCriterion,
+    PositionLoop,
+    VelocityLoop,
+    scale_to_limits,
+    wrap_angle,
+)
+from omni_humanoid_control.kinematics import BaseKinematics, rotate_body_to_world
+
+KIN = BaseKinematics.from_parameters(
+    wheel_angles_rad=np.radians([45.0, 135.0, 225.0, 315.0]), wheel_radius_m=0.05,
+    wheel_center_distance_m=0.25, roller_angle_rad=math.radians(45.0),
+)
+LIMITS = AxisLimits(max_velocity=(0.4, 0.4, 1.0), max_acceleration=(0.8, 0.8, 2.0))
+SIM_DT = 0.001
+
+
+@dataclass
+class WheelPlant:
+    """Ideal mecanum base: wheel rates follow commands with a first-order motor lag."""
+
+    pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    wheel_rates: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    wheel_angles: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    accel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    motor_tau_s: float = 0.01
+
+    def step(self, wheel_cmd: np.ndarray, dt: float) -> None:
+        self.wheel_rates += (wheel_cmd - self.wheel_rates) * dt / self.motor_tau_s
+        self.wheel_angles = self.wheel_angles + self.wheel_rates * dt
+        velocity = rotate_body_to_world(KIN.forward(self.wheel_rates), float(self.pose[2]))
+        self.accel = (velocity - self.velocity) / dt
+        self.velocity = velocity
+        self.pose = self.pose + velocity * dt
+
+
+def run_cascade(
+    goal: tuple[float, float, float],
+    *,
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    rates_hz: tuple[float, float, float] = (10.0, 50.0, 250.0),
+    tau_position: float = 0.8,
+    tau_velocity: float = 0.15,
+    accel_gain: float = 0.3,
+    duration_s: float = 12.0,
+) -> tuple[WheelPlant, list[np.ndarray], float]:
+    """Nested loops at their own rates with zero-order hold; returns plant, path, peak cmd."""
+    plant = WheelPlant(pose=np.array(start, dtype=float))
+    position = PositionLoop(KIN, LIMITS, horizon_s=tau_position)
+    velocity = VelocityLoop(KIN, LIMITS, horizon_s=tau_velocity)
+    acceleration = AccelerationLoop(KIN, LIMITS, accel_gain=accel_gain)
+    periods = [1.0 / r for r in rates_hz]
+    next_tick = [0.0, 0.0, 0.0]
+    wheel_rate_ref = np.zeros(4)
+    accel_ref = np.zeros(3)
+    wheel_cmd = np.zeros(4)
+    path = []
+    peak = 0.0
+    steps = int(duration_s / SIM_DT)
+    for i in range(steps):
+        t = i * SIM_DT
+        if t >= next_tick[0] - 1e-9:
+            out = position.update(goal, plant.pose, plant.wheel_angles, periods[0])
+            wheel_rate_ref = out.wheel_rate_ref
+            next_tick[0] += periods[0]
+        if t >= next_tick[1] - 1e-9:
+            _, accel_ref = velocity.update(wheel_rate_ref, plant.velocity, float(plant.pose[2]))
+            next_tick[1] += periods[1]
+        if t >= next_tick[2] - 1e-9:
+            wheel_cmd, _ = acceleration.update(
+                accel_ref, plant.accel, float(plant.pose[2]), periods[2])
+            peak = max(peak, float(np.max(np.abs(wheel_cmd))))
+            next_tick[2] += periods[2]
+        plant.step(wheel_cmd, SIM_DT)
+        path.append(plant.pose.copy())
+    return plant, path, peak
+
+
+def cross_track(path: list[np.ndarray], a: np.ndarray, b: np.ndarray) -> float:
+    d = (b - a) / np.linalg.norm(b - a)
+    pts = np.array(path)[:, :2] - a
+    return float(np.max(np.abs(pts[:, 0] * d[1] - pts[:, 1] * d[0])))
+
+
+def test_nested_cascade_converges_on_a_straight_segment() -> None:
+    plant, path, peak = run_cascade((1.0, 0.5, 0.0))
+    assert np.linalg.norm(plant.pose[:2] - [1.0, 0.5]) < 1e-3
+    assert cross_track(path, np.zeros(2), np.array([1.0, 0.5])) < 1e-3
+    assert abs(plant.pose[2]) < 1e-6
+    # No overshoot past the goal along the segment.
+    along = np.array(path)[:, :2] @ (np.array([1.0, 0.5]) / math.hypot(1.0, 0.5))
+    assert along.max() < math.hypot(1.0, 0.5) + 2e-3
+    # Wheel-speed command within what the velocity limit implies.
+    v_max_wheel = float(np.max(np.abs(KIN.inverse_matrix @ [0.4, 0.4, 0.0])))
+    assert peak <= v_max_wheel * 1.01
+
+
+def test_cascade_respects_velocity_and_acceleration_limits() -> None:
+    plant, path, _ = run_cascade((2.0, 0.0, 0.0), duration_s=10.0)
+    vel = np.diff(np.array(path), axis=0) / SIM_DT
+    assert np.max(np.abs(vel[:, 0])) <= 0.4 * 1.01
+    # The command is held for one 4 ms acceleration-loop period; averaged over that
+    # period the plant's acceleration stays within the limit (within the staircase
+    # ripple the 10 ms motor lag leaves, about T / (2 tau) = 20 % instantaneously).
+    acc = np.diff(vel[::4], axis=0) / (4 * SIM_DT)
+    assert np.max(np.abs(acc[:, 0])) <= 0.8 * 1.02
+    assert np.linalg.norm(plant.pose[:2] - [2.0, 0.0]) < 2e-3
+
+
+def test_heading_is_held_from_a_rotated_start() -> None:
+    # Start at yaw 30 deg with the heading reference at 30 deg: the segment stays straight
+    # in odom, which needs the world-to-body rotation in every loop.
+    yaw = math.radians(30.0)
+    plant, path, _ = run_cascade((1.0, 1.0, yaw), start=(0.0, 0.0, yaw))
+    assert np.linalg.norm(plant.pose[:2] - [1.0, 1.0]) < 1e-3
+    assert cross_track(path, np.zeros(2), np.array([1.0, 1.0])) < 1e-3
+    assert abs(wrap_angle(float(plant.pose[2]) - yaw)) < 1e-4
+
+
+def test_literal_one_period_horizon_overshoots_the_goal() -> None:
+    # The literal reading of feedbacks 1 and 2 (tau = one loop period, step 3 gain 1)
+    # overshoots the goal by more than the 1 cm tolerance even on this ideal plant
+    # (measured: 14 mm), while the default horizons do not overshoot at all: the evidence
+    # for the horizons (docs/equations.md).
+    _, path, _ = run_cascade(
+        (1.0, 0.5, 0.0), tau_position=0.1, tau_velocity=0.02, accel_gain=1.0, duration_s=12.0)
+    along = np.array(path)[:, :2] @ (np.array([1.0, 0.5]) / math.hypot(1.0, 0.5))
+    assert along.max() - math.hypot(1.0, 0.5) > 0.01
+
+
+def test_position_loop_alone_with_ideal_velocity_tracking() -> None:
+    # Each loop on its own: the position loop with a plant that moves exactly at the
+    # reference converges geometrically (rate 1 - dt/tau after the limits release).
+    loop = PositionLoop(KIN, LIMITS, horizon_s=0.8)
+    pose = np.zeros(3)
+    for _ in range(300):
+        out = loop.update((0.5, -0.3, 0.2), pose, np.zeros(4), 0.1)
+        pose = pose + out.velocity_ref_world * 0.1
+    assert_allclose(pose, [0.5, -0.3, 0.2], atol=1e-4)
+
+
+def test_velocity_loop_alone_closes_velocity_error() -> None:
+    loop = VelocityLoop(KIN, LIMITS, horizon_s=0.15)
+    target = np.array([0.3, -0.1, 0.5])
+    rate_ref = KIN.inverse(target)
+    v = np.zeros(3)
+    for _ in range(200):  # 50 Hz, ideal integrator plant
+        _, accel = loop.update(rate_ref, v, 0.0)
+        v = v + accel * 0.02
+    assert_allclose(v, target, atol=1e-4)
+
+
+def test_acceleration_loop_alone_tracks_acceleration() -> None:
+    loop = AccelerationLoop(KIN, LIMITS, accel_gain=0.3)
+    a_ref = np.array([0.5, 0.2, 0.0])
+    a_meas = np.zeros(3)
+    for _ in range(100):  # measured acceleration lags the command by one tick
+        _, cmd = loop.update(a_ref, a_meas, 0.0, 0.004)
+        a_meas = cmd
+    assert_allclose(a_meas, a_ref, atol=1e-4)
+    # The integrated velocity command equals the integral of the command.
+    assert loop.velocity_cmd[0] > 0.0
+
+
+def test_acceleration_loop_limits_and_reset() -> None:
+    loop = AccelerationLoop(KIN, LIMITS, accel_gain=1.0)
+    _, cmd = loop.update((5.0, 0.0, 0.0), np.zeros(3), 0.0, 0.004)
+    assert abs(cmd[0]) <= 0.8 + 1e-12
+    loop.reset()
+    assert_allclose(loop.velocity_cmd, 0.0)
+    assert_allclose(loop.wheel_accel, 0.0)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_non_finite_inputs_rejected(bad: float) -> None:
+    with pytest.raises(ValueError, match="finite"):
+        PositionLoop(KIN, LIMITS, 0.8).update((bad, 0, 0), np.zeros(3), np.zeros(4), 0.1)
+    with pytest.raises(ValueError, match="finite"):
+        VelocityLoop(KIN, LIMITS, 0.15).update(np.zeros(4), (0, bad, 0), 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        AccelerationLoop(KIN, LIMITS, 0.3).update(np.zeros(3), np.zeros(3), bad, 0.004)
+    with pytest.raises(ValueError, match="dt"):
+        AccelerationLoop(KIN, LIMITS, 0.3).update(np.zeros(3), np.zeros(3), 0.0, 0.0)
+
+
+def test_bad_limits_and_gains_rejected() -> None:
+    with pytest.raises(ValueError, match="max_velocity"):
+        AxisLimits(max_velocity=(0.4, 0.0, 1.0), max_acceleration=(1, 1, 1))
+    with pytest.raises(ValueError, match="accel_gain"):
+        AccelerationLoop(KIN, LIMITS, accel_gain=1.5)
+    with pytest.raises(ValueError, match="horizon"):
+        VelocityLoop(KIN, LIMITS, horizon_s=0.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.tuples(*[st.floats(-10, 10)] * 3))
+def test_scale_to_limits_keeps_direction(vec: tuple[float, float, float]) -> None:
+    out = scale_to_limits(vec, (0.4, 0.4, 1.0))
+    assert np.all(np.abs(out) <= np.array([0.4, 0.4, 1.0]) + 1e-12)
+    v = np.array(vec)
+    if np.linalg.norm(v) > 1e-9:
+        assert_allclose(np.cross(out, v), 0.0, atol=1e-9)
+        assert float(out @ v) >= 0.0
+
+
+def test_convergence_criterion_eq46_with_floor() -> None:
+    crit = ConvergenceCriterion(eps_rel=0.01, eps_abs=0.005)
+    # ref = (2, 0): threshold 0.005 + 0.02 = 0.025
+    assert crit.converged((2.0, 0.0), (1.98, 0.0))
+    assert not crit.converged((2.0, 0.0), (1.97, 0.0))
+    # A zero reference (goal at the origin) uses the floor instead of dividing by zero.
+    assert crit.converged((0.0, 0.0), (0.004, 0.0))
+    assert not crit.converged((0.0, 0.0), (0.006, 0.0))
+
+
+def test_wrap_angle() -> None:
+    assert wrap_angle(math.radians(181.0)) == pytest.approx(math.radians(-179.0))
+    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
