@@ -16,6 +16,11 @@ base:
   roller_angle_deg: 45.0
   rollers_per_wheel: 10
   roller_mass_kg: 0.02
+  # Roller collision shape (plant): one sphere per roller, centred on the roller axis.
+  # Large overlapping spheres keep the envelope round (see docs/plant.md).
+  roller_radius_m: 0.03
+  roller_friction: 1.0               # Coulomb coefficient of the roller tread
+  roller_joint_damping_nms: 0.0      # passive roller bearings: free
   chassis_size_m: [0.46, 0.24, 0.08]  # x (length), y (width), z (height)
   chassis_mass_kg: 12.0
   chassis_bottom_height_m: 0.07      # above the floor
@@ -28,6 +33,7 @@ trunk:
   yaw_joint: trunk_yaw               # the trunk's yaw joint (held at 0 by the plant)
   shoulder_height_m: 0.40            # shoulder axes above the trunk base
   shoulder_offset_y_m: 0.14          # left arm at +y, right arm at -y
+  max_yaw_torque_nm: 50.0            # servo holding the trunk yaw at 0 (plant)
 arms:
   names: [left_arm, right_arm]
   # Planar 3-joint arm in pitch (eqs 1-2): shoulder theta0, elbow theta1, wrist theta2.
@@ -40,3 +46,4 @@ arms:
   gear_teeth: {n1: 20, n5: 40, n6: 24, n8: 32}
   joint_limits_rad: [[-3.1, 3.1], [-2.6, 2.6], [-2.0, 2.0]]
   max_joint_torque_nm: 20.0
+  max_joint_speed_rad_s: 2.0         # arm position servos (plant)

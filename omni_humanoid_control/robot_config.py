@@ -32,6 +32,11 @@ class BaseGeometry:
         wheel_center_distance_m: L, distance from the base centre to each wheel centre (m).
         wheel_radius_m: r, wheel radius to the roller envelope (m).
         roller_angle_rad: angle between roller axis and wheel axle at the contact (rad).
+        roller_radius_m: radius of each roller's spherical collision shape (m); the plant
+            places the sphere centres so that the mean rolling radius is r.
+        roller_friction: Coulomb friction coefficient of the roller surface (PyBullet
+            multiplies it with the floor's coefficient).
+        roller_joint_damping_nms: viscous damping of each passive roller joint (N m s/rad).
     """
 
     wheel_names: tuple[str, ...]
@@ -48,6 +53,9 @@ class BaseGeometry:
     chassis_bottom_height_m: float
     max_wheel_speed_rad_s: float
     max_wheel_torque_nm: float
+    roller_radius_m: float
+    roller_friction: float
+    roller_joint_damping_nms: float
 
 
 @dataclass(frozen=True)
@@ -60,6 +68,7 @@ class TrunkGeometry:
     yaw_joint: str
     shoulder_height_m: float
     shoulder_offset_y_m: float
+    max_yaw_torque_nm: float
 
 
 @dataclass(frozen=True)
@@ -79,6 +88,7 @@ class ArmGeometry:
     gear_ratios: tuple[float, float, float]
     joint_limits_rad: tuple[tuple[float, float], ...]
     max_joint_torque_nm: float
+    max_joint_speed_rad_s: float
 
     def joint_names(self, arm: str) -> tuple[str, ...]:
         """Joint names of one arm, e.g. ``left_arm_shoulder``; raises for unknown arms."""
@@ -168,6 +178,16 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
     rollers = int(_require(b, "rollers_per_wheel", "base"))
     if rollers < 8:
         raise RobotConfigError(f"base.rollers_per_wheel must be at least 8, got {rollers}")
+    roller_radius = _positive(b, "roller_radius_m", "base")
+    if roller_radius >= _positive(b, "wheel_radius_m", "base"):
+        raise RobotConfigError(
+            f"base.roller_radius_m ({roller_radius}) must be smaller than base.wheel_radius_m"
+        )
+    damping = float(_require(b, "roller_joint_damping_nms", "base"))
+    if not math.isfinite(damping) or damping < 0.0:
+        raise RobotConfigError(
+            f"base.roller_joint_damping_nms must be finite and >= 0, got {damping}"
+        )
     base = BaseGeometry(
         wheel_names=names,
         wheel_angles_rad=tuple(math.radians(a) for a in angles_deg),
@@ -183,6 +203,9 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         chassis_bottom_height_m=_positive(b, "chassis_bottom_height_m", "base"),
         max_wheel_speed_rad_s=_positive(b, "max_wheel_speed_rad_s", "base"),
         max_wheel_torque_nm=_positive(b, "max_wheel_torque_nm", "base"),
+        roller_radius_m=roller_radius,
+        roller_friction=_positive(b, "roller_friction", "base"),
+        roller_joint_damping_nms=damping,
     )
     t = _section(data, "trunk")
     trunk = TrunkGeometry(
@@ -192,6 +215,7 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         yaw_joint=str(_require(t, "yaw_joint", "trunk")),
         shoulder_height_m=_positive(t, "shoulder_height_m", "trunk"),
         shoulder_offset_y_m=_positive(t, "shoulder_offset_y_m", "trunk"),
+        max_yaw_torque_nm=_positive(t, "max_yaw_torque_nm", "trunk"),
     )
     a = _section(data, "arms")
     lengths = tuple(float(v) for v in _require(a, "link_lengths_m", "arms"))
@@ -223,6 +247,7 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         ),
         joint_limits_rad=limits,
         max_joint_torque_nm=_positive(a, "max_joint_torque_nm", "arms"),
+        max_joint_speed_rad_s=_positive(a, "max_joint_speed_rad_s", "arms"),
     )
     return RobotConfig(base=base, trunk=trunk, arms=arms, source=source)
 
