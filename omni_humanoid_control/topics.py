@@ -36,7 +36,9 @@ ENCODERS = Topic("/encoders", "sensor_msgs/msg/JointState", QosKind.SENSOR)
 IMU = Topic("/imu", "sensor_msgs/msg/Imu", QosKind.SENSOR)
 OBSERVER_ODOM = Topic("/observer/odom", "nav_msgs/msg/Odometry", QosKind.COMMAND)
 OBSERVER_ACCEL = Topic("/observer/accel", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
-# Cascade references (README "Cascade topics"): position -> velocity -> acceleration loop.
+# Cascade references (README "Cascade topics"), in Table 1's order:
+# position_loop -> WHEEL_RATE_REF (steps 1, 1->2) -> velocity_loop -> VELOCITY_REF (step 2)
+# and ACCEL_REF (2->3) -> acceleration_loop -> ACCEL_CMD (steps 3-4) and WHEEL_CMD (4->5, 5).
 WHEEL_RATE_REF = Topic("/cascade/wheel_rate_ref", "sensor_msgs/msg/JointState", QosKind.COMMAND)
 VELOCITY_REF = Topic("/cascade/velocity_ref", "geometry_msgs/msg/TwistStamped", QosKind.COMMAND)
 ACCEL_REF = Topic("/cascade/accel_ref", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
@@ -58,7 +60,7 @@ ALL_TOPICS: tuple[Topic, ...] = (
 
 #: The topic whose header stamps time each loop (for achieved rate and jitter).
 LOOP_OUTPUT_TOPICS: dict[str, str] = {
-    "position_loop": VELOCITY_REF.name,
+    "position_loop": WHEEL_RATE_REF.name,
     "velocity_loop": ACCEL_REF.name,
     "acceleration_loop": ACCEL_CMD.name,
     "pid_baseline": WHEEL_CMD.name,

@@ -1,0 +1,114 @@
+"""acceleration_loop: Prop. 7 (eqs 44-45), feedback 3 and step 5: the fastest loop.
+
+Subscribes /cascade/accel_ref (from velocity_loop), /observer/accel and /observer/odom;
+publishes /cascade/accel_cmd (AccelStamped in odom: u''_{t+1} of step 4) and /wheel_cmd
+(JointState velocity: Phi'_{t+1} of step 5, rad/s). When an input is stale the wheels
+are commanded to zero and the loop state is reset. The math is
+``cascade.AccelerationLoop``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+
+from omni_humanoid_control import topics
+from omni_humanoid_control.cascade import AccelerationLoop
+from omni_humanoid_control.conversions import odometry_pose, odometry_world_velocity
+from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_control.node_main import run_node
+from omni_humanoid_control.node_params import ParamSpec
+from omni_humanoid_control.qos_profiles import profile_for
+
+PARAMS = (
+    ParamSpec("accel_gain", 0.3,
+              "Relaxation of step 3's successive approximation (eq 44); 1 is literal.",
+              0.01, 1.0),
+)
+
+
+def accel_vector(msg: AccelStamped) -> np.ndarray:
+    """(ax, ay, alpha_z) of an AccelStamped."""
+    a = msg.accel
+    return np.array([a.linear.x, a.linear.y, a.angular.z])
+
+
+class AccelerationLoopNode(LoopNode):
+    """Thin wrapper of :class:`cascade.AccelerationLoop`."""
+
+    def __init__(self) -> None:
+        super().__init__("acceleration_loop", "acceleration_rate_hz", PARAMS,
+                         ("accel_ref", "accel", "odom"))
+        self.loop = AccelerationLoop(self.kinematics, self.limits, self.params["accel_gain"])
+        self.wheel_names = list(self.robot.base.wheel_names)
+        self.accel_ref = np.zeros(3)
+        self.accel_hat = np.zeros(3)
+        self.velocity_hat = np.zeros(3)
+        self.yaw_hat = 0.0
+        self.was_stale = True
+        self.cmd_pub = self.create_publisher(
+            JointState, topics.WHEEL_CMD.name, profile_for(topics.WHEEL_CMD.qos))
+        self.acc_pub = self.create_publisher(
+            AccelStamped, topics.ACCEL_CMD.name, profile_for(topics.ACCEL_CMD.qos))
+        self.create_subscription(AccelStamped, topics.ACCEL_REF.name, self._on_accel_ref,
+                                 profile_for(topics.ACCEL_REF.qos))
+        self.create_subscription(AccelStamped, topics.OBSERVER_ACCEL.name, self._on_accel,
+                                 profile_for(topics.OBSERVER_ACCEL.qos))
+        self.create_subscription(Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
+                                 profile_for(topics.OBSERVER_ODOM.qos))
+
+    def _on_accel_ref(self, msg: AccelStamped) -> None:
+        value = accel_vector(msg)
+        if np.all(np.isfinite(value)):
+            self.accel_ref = value
+            self.mark_input("accel_ref")
+
+    def _on_accel(self, msg: AccelStamped) -> None:
+        value = accel_vector(msg)
+        if np.all(np.isfinite(value)):
+            self.accel_hat = value
+            self.mark_input("accel")
+
+    def _on_odom(self, msg: Odometry) -> None:
+        pose, velocity = odometry_pose(msg), odometry_world_velocity(msg)
+        if np.all(np.isfinite(pose)) and np.all(np.isfinite(velocity)):
+            self.yaw_hat, self.velocity_hat = float(pose[2]), velocity
+            self.mark_input("odom")
+
+    def step(self, now_s: float, dt_s: float) -> None:
+        if self.was_stale:
+            # Resume from the observed motion rather than from a stale integrator.
+            self.loop.reset(self.velocity_hat)
+            self.was_stale = False
+        wheel_cmd, accel_cmd = self.loop.update(self.accel_ref, self.accel_hat, self.yaw_hat, dt_s)
+        self.converged = bool(np.allclose(accel_cmd, self.accel_ref, atol=1e-2))
+        self._publish(wheel_cmd, accel_cmd)
+
+    def on_stale(self, now_s: float) -> None:
+        self.was_stale = True
+        self.loop.reset()
+        self._publish(np.zeros(4), np.zeros(3))
+
+    def _publish(self, wheel_cmd: np.ndarray, accel_cmd: np.ndarray) -> None:
+        stamp = self.get_clock().now().to_msg()
+        cmd = JointState()
+        cmd.header.stamp = stamp
+        cmd.name = self.wheel_names
+        cmd.velocity = [float(v) for v in wheel_cmd]
+        self.cmd_pub.publish(cmd)
+        accel = AccelStamped()
+        accel.header.stamp, accel.header.frame_id = stamp, "odom"
+        accel.accel.linear.x, accel.accel.linear.y = float(accel_cmd[0]), float(accel_cmd[1])
+        accel.accel.angular.z = float(accel_cmd[2])
+        self.acc_pub.publish(accel)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``acceleration_loop``."""
+    return run_node(AccelerationLoopNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

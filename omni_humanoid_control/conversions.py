@@ -1,0 +1,78 @@
+"""Message <-> array conversions shared by the nodes (the "unpack" and "pack" of a callback).
+
+Frames follow REP-105: poses in ``odom``; an Odometry twist is in its child frame
+(``base_link``) and is rotated into ``odom`` here with the message's own yaw.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Quaternion
+from nav_msgs.msg import Odometry
+from numpy.typing import NDArray
+from sensor_msgs.msg import JointState
+
+from omni_humanoid_control.kinematics import rotate_body_to_world
+
+FloatArray = NDArray[np.float64]
+
+
+def stamp_to_s(stamp: Time) -> float:
+    """A header stamp in seconds."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def s_to_stamp(seconds: float) -> Time:
+    """Seconds to a ``builtin_interfaces/Time``."""
+    nanos = round(seconds * 1e9)
+    return Time(sec=nanos // 1_000_000_000, nanosec=nanos % 1_000_000_000)
+
+
+def yaw_from_quaternion(q: Quaternion) -> float:
+    """Yaw (rad, about +z) of a quaternion."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def quaternion_from_yaw(yaw: float) -> Quaternion:
+    """The quaternion of a pure rotation about +z."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def odometry_pose(msg: Odometry) -> FloatArray:
+    """(x, y, yaw) in odom."""
+    p = msg.pose.pose
+    return np.array([p.position.x, p.position.y, yaw_from_quaternion(p.orientation)])
+
+
+def odometry_world_velocity(msg: Odometry) -> FloatArray:
+    """(vx, vy, wz) in odom, from the base_link twist and the message's yaw."""
+    t = msg.twist.twist
+    body = np.array([t.linear.x, t.linear.y, t.angular.z])
+    return rotate_body_to_world(body, yaw_from_quaternion(msg.pose.pose.orientation))
+
+
+def joint_values(
+    msg: JointState, names: Sequence[str], field_name: str = "position"
+) -> FloatArray:
+    """The ``field_name`` values of ``names``, in that order.
+
+    Raises:
+        ValueError: a name is missing, the field's length differs from ``msg.name``, or
+            a value is not finite.
+    """
+    values = list(getattr(msg, field_name))
+    if len(values) != len(msg.name):
+        raise ValueError(
+            f"JointState has {len(msg.name)} names but {len(values)} {field_name} values")
+    index = {n: i for i, n in enumerate(msg.name)}
+    missing = [n for n in names if n not in index]
+    if missing:
+        raise ValueError(f"JointState lacks joints {missing}")
+    out = np.array([values[index[n]] for n in names], dtype=np.float64)
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"JointState {field_name} has non-finite values: {out}")
+    return out

@@ -1,0 +1,108 @@
+"""The goal-point interface on topics (DESIGN.md), shared by position_loop and pid_baseline.
+
+* ``/goal_point`` (PointStamped) appends a goal; ``/goal_path`` (Path, transient local)
+  replaces the queue, and an empty path cancels it and stops the robot.
+* ``/goal_reached`` (PointStamped) is published once per goal reached.
+* NaN/inf coordinates, a frame other than ``odom`` and points outside the workspace are
+  rejected with a logged reason; the queue stays as it was.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Path
+from rclpy.node import Node
+
+from omni_humanoid_control import topics
+from omni_humanoid_control.cascade import ConvergenceCriterion
+from omni_humanoid_control.goals import Goal, GoalQueue, GoalRejectedError, Workspace
+from omni_humanoid_control.node_params import ParameterError, ParamSpec
+from omni_humanoid_control.qos_profiles import profile_for
+
+GOAL_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("goal_tolerance_m", 0.01,
+              "A goal is reached when the estimated position is this close (eq 46 floor).",
+              1e-4, 1.0),
+    ParamSpec("convergence_eps_rel", 0.0,
+              "Relative term of eq 46: reached when |e| < tol + eps_rel |goal|.", 0.0, 0.1),
+    ParamSpec("workspace", [-10.0, 10.0, -10.0, 10.0],
+              "Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m)."),
+)
+
+
+def workspace_from(values: Sequence[float]) -> Workspace:
+    """Workspace from the ``workspace`` parameter; ParameterError if malformed."""
+    if len(values) != 4:
+        raise ParameterError(f"workspace must be [x_min, x_max, y_min, y_max], got {values}")
+    try:
+        return Workspace(*(float(v) for v in values))
+    except ValueError as exc:
+        raise ParameterError(f"workspace: {exc}") from exc
+
+
+class GoalInterface:
+    """Subscriptions, queue and /goal_reached for one node."""
+
+    def __init__(self, node: Node, params: dict[str, object]) -> None:
+        self._node = node
+        self.queue = GoalQueue(workspace_from(params["workspace"]))  # type: ignore[arg-type]
+        self.criterion = ConvergenceCriterion(
+            eps_rel=float(params["convergence_eps_rel"]),  # type: ignore[arg-type]
+            eps_abs=float(params["goal_tolerance_m"]),  # type: ignore[arg-type]
+        )
+        #: The last goal reached; held (position regulation) until a new goal or a cancel.
+        self.hold: Goal | None = None
+        self._reached_pub = node.create_publisher(
+            PointStamped, topics.GOAL_REACHED.name, profile_for(topics.GOAL_REACHED.qos))
+        node.create_subscription(PointStamped, topics.GOAL_POINT.name, self._on_point,
+                                 profile_for(topics.GOAL_POINT.qos))
+        node.create_subscription(Path, topics.GOAL_PATH.name, self._on_path,
+                                 profile_for(topics.GOAL_PATH.qos))
+
+    def target(self) -> Goal | None:
+        """The goal to drive to: the current one, else the held last goal."""
+        return self.queue.current or self.hold
+
+    def check_reached(self, position_xy: np.ndarray) -> Goal | None:
+        """Pop and announce the current goal if ``position_xy`` meets the criterion."""
+        goal = self.queue.current
+        if goal is None or not self.criterion.converged((goal.x, goal.y), position_xy):
+            return None
+        self.queue.pop_reached()
+        self.hold = goal
+        msg = PointStamped()
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.header.frame_id = "odom"
+        msg.point.x, msg.point.y = goal.x, goal.y
+        self._reached_pub.publish(msg)
+        self._node.get_logger().info(
+            f"goal ({goal.x:.3f}, {goal.y:.3f}) reached; {len(self.queue)} left")
+        return goal
+
+    def _on_point(self, msg: PointStamped) -> None:
+        try:
+            goal = self.queue.append(msg.point.x, msg.point.y, msg.header.frame_id)
+        except GoalRejectedError as exc:
+            self._node.get_logger().error(f"/goal_point rejected: {exc}")
+            return
+        self._node.get_logger().info(
+            f"goal ({goal.x:.3f}, {goal.y:.3f}) queued; {len(self.queue)} in queue")
+
+    def _on_path(self, msg: Path) -> None:
+        points = [
+            (p.pose.position.x, p.pose.position.y, p.header.frame_id or msg.header.frame_id)
+            for p in msg.poses
+        ]
+        try:
+            goals = self.queue.replace(points)
+        except GoalRejectedError as exc:
+            self._node.get_logger().error(f"/goal_path rejected, queue unchanged: {exc}")
+            return
+        if not goals:
+            self.hold = None
+            self._node.get_logger().info("empty /goal_path: goals cancelled, stopping")
+        else:
+            self._node.get_logger().info(f"/goal_path: queue replaced by {len(goals)} goals")

@@ -1,0 +1,78 @@
+"""Loop timing statistics and input freshness, pure Python (no clock is read here).
+
+Every loop node reports its achieved rate and jitter on /diagnostics, and zeroes its
+output when an input goes stale. Both need only the sim-time stamps the node passes in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class LoopRateMonitor:
+    """Achieved rate and jitter of a periodic loop over a sliding window of ticks.
+
+    Args:
+        nominal_rate_hz: the configured rate.
+        window: how many recent periods are kept.
+    """
+
+    nominal_rate_hz: float
+    window: int = 500
+    _stamps: deque[float] = field(default_factory=deque)
+
+    def tick(self, stamp_s: float) -> None:
+        """Record one loop execution at sim time ``stamp_s``."""
+        self._stamps.append(stamp_s)
+        while len(self._stamps) > self.window + 1:
+            self._stamps.popleft()
+
+    def achieved_rate_hz(self) -> float:
+        """Mean rate over the window; NaN before two ticks."""
+        if len(self._stamps) < 2:
+            return math.nan
+        span = self._stamps[-1] - self._stamps[0]
+        return (len(self._stamps) - 1) / span if span > 0.0 else math.nan
+
+    def jitter_p99_ms(self) -> float:
+        """99th percentile of ``|period - 1/nominal|`` in ms; NaN before two ticks."""
+        if len(self._stamps) < 2:
+            return math.nan
+        periods = np.diff(np.fromiter(self._stamps, dtype=float))
+        return float(np.percentile(np.abs(periods - 1.0 / self.nominal_rate_hz), 99) * 1e3)
+
+
+@dataclass
+class InputFreshness:
+    """Last sim time each named input arrived; which are stale at a given time.
+
+    An input never received counts as stale.
+    """
+
+    names: Iterable[str]
+    timeout_s: float
+    _last: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.names = tuple(self.names)
+        if not self.timeout_s > 0.0:
+            raise ValueError(f"timeout_s must be positive, got {self.timeout_s}")
+
+    def mark(self, name: str, stamp_s: float) -> None:
+        """Input ``name`` arrived at sim time ``stamp_s``."""
+        if name not in self.names:
+            raise KeyError(f"unknown input {name!r}")
+        self._last[name] = stamp_s
+
+    def stale(self, now_s: float) -> list[str]:
+        """Inputs older than the timeout at ``now_s`` (or never received)."""
+        return [
+            n for n in self.names
+            if n not in self._last or now_s - self._last[n] > self.timeout_s
+        ]

@@ -1,0 +1,99 @@
+"""pid_baseline: a conventional PID position controller on the same topics and plant.
+
+It replaces the three cascade loops: it holds the same goal interface (/goal_point,
+/goal_path, /goal_reached), reads /observer/odom, and publishes /wheel_cmd with the same
+per-axis limits and inverse kinematics. The math is ``pid.PidPositionController``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+
+from omni_humanoid_control import topics
+from omni_humanoid_control.conversions import odometry_pose
+from omni_humanoid_control.goal_interface import GOAL_PARAMS, GoalInterface
+from omni_humanoid_control.kinematics import rotate_world_to_body
+from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_control.node_main import run_node
+from omni_humanoid_control.node_params import ParameterError, ParamSpec
+from omni_humanoid_control.pid import PidGains, PidPositionController
+from omni_humanoid_control.qos_profiles import profile_for
+
+PARAMS = (
+    *GOAL_PARAMS,
+    ParamSpec("rate_hz", 50.0, "PID timer rate.", 5.0, 1000.0),
+    ParamSpec("kp", 1.2, "Proportional gain (1/s).", 0.01, 50.0),
+    ParamSpec("ki", 0.1, "Integral gain (1/s^2).", 0.0, 50.0),
+    ParamSpec("kd", 0.05, "Derivative gain on the measurement (dimensionless).", 0.0, 10.0),
+    ParamSpec("integral_limit", 0.05, "Clamp of each axis' error integral (m s).", 0.0, 10.0),
+)
+
+
+class PidBaselineNode(LoopNode):
+    """Thin wrapper of :class:`pid.PidPositionController`."""
+
+    def __init__(self) -> None:
+        super().__init__("pid_baseline", "rate_hz", PARAMS, ("odom",),
+                         check_cascade_rates=False)
+        try:
+            gains = PidGains(self.params["kp"], self.params["ki"], self.params["kd"],
+                             self.params["integral_limit"])
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        self.pid = PidPositionController(gains, self.limits)
+        self.goals = GoalInterface(self, self.params)
+        self.wheel_names = list(self.robot.base.wheel_names)
+        self.pose: np.ndarray | None = None
+        self.heading_ref: float | None = None
+        self.pub = self.create_publisher(
+            JointState, topics.WHEEL_CMD.name, profile_for(topics.WHEEL_CMD.qos))
+        self.create_subscription(Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
+                                 profile_for(topics.OBSERVER_ODOM.qos))
+
+    def _on_odom(self, msg: Odometry) -> None:
+        pose = odometry_pose(msg)
+        if not np.all(np.isfinite(pose)):
+            return
+        self.pose = pose
+        if self.heading_ref is None:
+            self.heading_ref = float(pose[2])
+            self.get_logger().info(f"holding heading {math.degrees(self.heading_ref):.2f} deg")
+        self.mark_input("odom")
+
+    def step(self, now_s: float, dt_s: float) -> None:
+        assert self.pose is not None and self.heading_ref is not None
+        self.goals.check_reached(self.pose[:2])
+        target = self.goals.target()
+        if target is None:
+            self.converged = True
+            self.pid.reset()
+            self._publish(np.zeros(4))
+            return
+        self.converged = self.goals.queue.current is None
+        velocity = self.pid.update((target.x, target.y, self.heading_ref), self.pose, dt_s)
+        body = rotate_world_to_body(velocity, float(self.pose[2]))
+        self._publish(self.kinematics.inverse(body))
+
+    def on_stale(self, now_s: float) -> None:
+        self.pid.reset()
+        self._publish(np.zeros(4))
+
+    def _publish(self, wheel_cmd: np.ndarray) -> None:
+        cmd = JointState()
+        cmd.header.stamp = self.get_clock().now().to_msg()
+        cmd.name = self.wheel_names
+        cmd.velocity = [float(v) for v in wheel_cmd]
+        self.pub.publish(cmd)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``pid_baseline``."""
+    return run_node(PidBaselineNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

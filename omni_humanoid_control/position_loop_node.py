@@ -1,0 +1,115 @@
+"""position_loop: Prop. 5, the slowest loop. Holds the goal queue (goal_interface.py).
+
+Subscribes /observer/odom (fused pose) and /encoders (wheel angles Phi_hat); publishes
+/cascade/wheel_rate_ref (JointState: position = wheel-angle goal Phi_{t+1} of step 1,
+velocity = wheel-rate reference dPhi_{t+1}/dt of feedback 1) for the velocity loop, and
+/goal_reached. The math is ``cascade.PositionLoop``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+
+from omni_humanoid_control import topics
+from omni_humanoid_control.cascade import PositionLoop, wrap_angle
+from omni_humanoid_control.conversions import joint_values, odometry_pose
+from omni_humanoid_control.goal_interface import GOAL_PARAMS, GoalInterface
+from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_control.node_main import run_node
+from omni_humanoid_control.node_params import ParamSpec
+from omni_humanoid_control.qos_profiles import profile_for
+
+PARAMS = (
+    *GOAL_PARAMS,
+    ParamSpec("horizon_s", 0.8,
+              "tau_position: feedback 1 asks to close the pose error over this time.",
+              0.05, 10.0),
+    ParamSpec("decel_fraction", 0.7,
+              "Share of max_acceleration the approach profile brakes with.", 0.05, 1.0),
+    ParamSpec("hold_initial_heading", True,
+              "Hold the first observed yaw as the heading reference (else heading_ref_rad)."),
+    ParamSpec("heading_ref_rad", 0.0, "Heading reference when not holding the initial one.",
+              -math.pi, math.pi),
+)
+
+
+class PositionLoopNode(LoopNode):
+    """Thin wrapper of :class:`cascade.PositionLoop`."""
+
+    def __init__(self) -> None:
+        super().__init__("position_loop", "position_rate_hz", PARAMS, ("odom", "encoders"))
+        self.loop = PositionLoop(self.kinematics, self.limits, self.params["horizon_s"],
+                                 self.params["decel_fraction"])
+        self.goals = GoalInterface(self, self.params)
+        self.wheel_names = list(self.robot.base.wheel_names)
+        self.heading_ref: float | None = (
+            None if self.params["hold_initial_heading"] else self.params["heading_ref_rad"])
+        self.pose: np.ndarray | None = None
+        self.wheel_angles: np.ndarray | None = None
+        self.pub = self.create_publisher(
+            JointState, topics.WHEEL_RATE_REF.name, profile_for(topics.WHEEL_RATE_REF.qos))
+        self.create_subscription(Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
+                                 profile_for(topics.OBSERVER_ODOM.qos))
+        self.create_subscription(JointState, topics.ENCODERS.name, self._on_encoders,
+                                 profile_for(topics.ENCODERS.qos))
+
+    def _on_odom(self, msg: Odometry) -> None:
+        pose = odometry_pose(msg)
+        if not np.all(np.isfinite(pose)):
+            return
+        self.pose = pose
+        if self.heading_ref is None:
+            self.heading_ref = float(pose[2])
+            self.get_logger().info(f"holding heading {math.degrees(self.heading_ref):.2f} deg")
+        self.mark_input("odom")
+
+    def _on_encoders(self, msg: JointState) -> None:
+        try:
+            self.wheel_angles = joint_values(msg, self.wheel_names)
+        except ValueError as exc:
+            self.get_logger().warning(f"/encoders ignored: {exc}", throttle_duration_sec=1.0)
+            return
+        self.mark_input("encoders")
+
+    def step(self, now_s: float, dt_s: float) -> None:
+        assert self.pose is not None and self.wheel_angles is not None
+        assert self.heading_ref is not None
+        self.goals.check_reached(self.pose[:2])
+        target = self.goals.target()
+        if target is None:
+            self.converged = True
+            self._publish(self.wheel_angles, np.zeros(4))
+            return
+        goal = np.array([target.x, target.y, self.heading_ref])
+        out = self.loop.update(goal, self.pose, self.wheel_angles, dt_s)
+        self.converged = self.goals.queue.current is None
+        if abs(wrap_angle(float(out.error_world[2]))) > math.radians(5.0):
+            self.get_logger().warning(
+                f"heading error {math.degrees(out.error_world[2]):.1f} deg",
+                throttle_duration_sec=1.0)
+        self._publish(out.wheel_angle_goal, out.wheel_rate_ref)
+
+    def on_stale(self, now_s: float) -> None:
+        angles = self.wheel_angles if self.wheel_angles is not None else np.zeros(4)
+        self._publish(angles, np.zeros(4))
+
+    def _publish(self, angle_goal: np.ndarray, rate_ref: np.ndarray) -> None:
+        msg = JointState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.name = self.wheel_names
+        msg.position = [float(v) for v in angle_goal]
+        msg.velocity = [float(v) for v in rate_ref]
+        self.pub.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``position_loop``."""
+    return run_node(PositionLoopNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

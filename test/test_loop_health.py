@@ -1,0 +1,36 @@
+"""Loop rate/jitter statistics and input freshness."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from omni_humanoid_control.loop_health import InputFreshness, LoopRateMonitor
+
+
+def test_rate_and_jitter_of_a_jittery_loop() -> None:
+    mon = LoopRateMonitor(nominal_rate_hz=100.0, window=1000)
+    t = 0.0
+    for i in range(501):
+        mon.tick(t)
+        t += 0.010 + (0.002 if i % 2 else -0.002)  # periods alternate 8 ms and 12 ms
+    assert mon.achieved_rate_hz() == pytest.approx(100.0, rel=1e-3)
+    assert mon.jitter_p99_ms() == pytest.approx(2.0, abs=1e-6)
+
+
+def test_rate_before_two_ticks_is_nan() -> None:
+    mon = LoopRateMonitor(nominal_rate_hz=10.0)
+    mon.tick(1.0)
+    assert math.isnan(mon.achieved_rate_hz())
+
+
+def test_freshness() -> None:
+    fresh = InputFreshness(("odom", "accel"), timeout_s=0.2)
+    assert fresh.stale(0.0) == ["odom", "accel"]
+    fresh.mark("odom", 1.0)
+    fresh.mark("accel", 1.1)
+    assert fresh.stale(1.15) == []
+    assert fresh.stale(1.25) == ["odom"]
+    with pytest.raises(KeyError):
+        fresh.mark("nope", 1.0)
