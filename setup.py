@@ -9,6 +9,7 @@ PACKAGE = "omni_humanoid"
 # Executables: the same names serve `ros2 run omni_humanoid <name>` and the venv's bin/.
 # Each line is added by the change that implements the node.
 CONSOLE_SCRIPTS = [
+    "fusion_observer = omni_humanoid_control.fusion_observer_node:main",
     "position_loop = omni_humanoid_control.position_loop_node:main",
     "velocity_loop = omni_humanoid_control.velocity_loop_node:main",
     "acceleration_loop = omni_humanoid_control.acceleration_loop_node:main",

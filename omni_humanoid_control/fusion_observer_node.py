@@ -1,0 +1,189 @@
+"""fusion_observer: eqs 18-27, the encoder and IMU observers and Prop. 4's yaw fusion.
+
+Subscribes /encoders (JointState wheel angles from quantised pulses) and /imu (gyro z,
+absolute yaw in the orientation, body acceleration). Publishes on every encoder sample:
+
+* /observer/odom (nav_msgs/Odometry, ``odom`` -> ``base_link``): fused x, y, yaw, the
+  body twist, and covariances;
+* /observer/accel (AccelStamped in ``odom``): the accelerometer rotated by the fused yaw.
+
+Samples with non-finite fields or out-of-order stamps are dropped (counted on
+/diagnostics). A stale sensor is reported on /diagnostics and its covariance entries are
+set to :data:`UNKNOWN_VARIANCE`. The math is ``observers.FusionObserver``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
+
+from omni_humanoid_control import topics
+from omni_humanoid_control.conversions import (
+    joint_values,
+    quaternion_from_yaw,
+    s_to_stamp,
+    stamp_to_s,
+    yaw_from_quaternion,
+)
+from omni_humanoid_control.kinematics import BaseKinematics, KinematicsMode
+from omni_humanoid_control.node_main import run_node
+from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_control.observers import (
+    Estimate,
+    FusionMode,
+    FusionObserver,
+    Sensor,
+    SensorVariances,
+)
+from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_control.robot_config import load_robot_config
+
+#: Variance reported for a quantity whose sensor is stale or that is not modelled.
+UNKNOWN_VARIANCE = 1e6
+
+PARAMS = (
+    ParamSpec("robot_config", "", "Path of robot.yaml; empty for the installed one."),
+    ParamSpec("kinematics_mode", "physical", "Base model: 'physical' or 'paper'."),
+    ParamSpec("fusion_mode", "paper",
+              "'paper': equal weights (eqs 26-27); 'variance': inverse-variance weights."),
+    ParamSpec("initial_pose", [0.0, 0.0, 0.0], "Start pose in odom: [x m, y m, yaw rad]."),
+    ParamSpec("yaw_encoder_std_rad", 0.01, "Encoder yaw std (rad).", 1e-6, 10.0),
+    ParamSpec("yaw_absolute_std_rad", 0.01, "Absolute-yaw (compass) std (rad).", 1e-6, 10.0),
+    ParamSpec("yaw_gyro_std_rad", 0.01, "Integrated-gyro yaw std (rad).", 1e-6, 10.0),
+    ParamSpec("rate_encoder_std", 0.02, "Encoder yaw-rate std (rad/s).", 1e-6, 10.0),
+    ParamSpec("rate_absolute_std", 0.5,
+              "Std of the absolute yaw's derivative (rad/s).", 1e-6, 100.0),
+    ParamSpec("rate_gyro_std", 0.01, "Gyro rate std (rad/s).", 1e-6, 10.0),
+    ParamSpec("position_std_m", 0.01,
+              "Reported x/y std (m); position variance is not modelled.", 1e-6, 10.0),
+    ParamSpec("velocity_std_m_s", 0.01, "Reported vx/vy std (m/s).", 1e-6, 10.0),
+    ParamSpec("stale_timeout_s", 0.2, "A sensor silent this long (sim time) is stale.",
+              0.01, 5.0),
+)
+
+
+class FusionObserverNode(Node):
+    """Thin wrapper of :class:`observers.FusionObserver`."""
+
+    def __init__(self) -> None:
+        super().__init__("fusion_observer")
+        p = declare_params(self, PARAMS)
+        robot = load_robot_config(p["robot_config"] or None)
+        try:
+            kinematics = BaseKinematics.from_geometry(
+                robot.base, KinematicsMode(p["kinematics_mode"]))
+            mode = FusionMode(p["fusion_mode"])
+            variances = SensorVariances(
+                yaw_encoder_rad2=p["yaw_encoder_std_rad"] ** 2,
+                yaw_absolute_rad2=p["yaw_absolute_std_rad"] ** 2,
+                yaw_gyro_rad2=p["yaw_gyro_std_rad"] ** 2,
+                rate_encoder=p["rate_encoder_std"] ** 2,
+                rate_absolute=p["rate_absolute_std"] ** 2,
+                rate_gyro=p["rate_gyro_std"] ** 2,
+            )
+            initial = [float(v) for v in p["initial_pose"]]
+            if len(initial) != 3:
+                raise ValueError(f"initial_pose must be [x, y, yaw], got {initial}")
+            self.observer = FusionObserver(
+                kinematics.forward_matrix, variances, mode=mode,
+                initial_pose=(initial[0], initial[1], initial[2]))
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        self.params = p
+        self.wheel_names = list(robot.base.wheel_names)
+        self.dropped = {Sensor.ENCODERS: 0, Sensor.IMU: 0}
+        self.stale: frozenset[Sensor] = frozenset()
+        self.odom_pub = self.create_publisher(
+            Odometry, topics.OBSERVER_ODOM.name, profile_for(topics.OBSERVER_ODOM.qos))
+        self.accel_pub = self.create_publisher(
+            AccelStamped, topics.OBSERVER_ACCEL.name, profile_for(topics.OBSERVER_ACCEL.qos))
+        self.diag_pub = self.create_publisher(
+            DiagnosticArray, topics.DIAGNOSTICS.name, profile_for(topics.DIAGNOSTICS.qos))
+        self.create_subscription(JointState, topics.ENCODERS.name, self._on_encoders,
+                                 profile_for(topics.ENCODERS.qos))
+        self.create_subscription(Imu, topics.IMU.name, self._on_imu, profile_for(topics.IMU.qos))
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(f"fusion_observer: {mode.value} fusion, start pose {initial}")
+
+    def _on_encoders(self, msg: JointState) -> None:
+        try:
+            angles = joint_values(msg, self.wheel_names)
+        except ValueError:
+            angles = np.full(4, math.nan)  # counted as dropped below
+        if not self.observer.update_encoders(stamp_to_s(msg.header.stamp), angles):
+            self.dropped[Sensor.ENCODERS] += 1
+            return
+        estimate = self.observer.estimate()
+        if estimate is not None:
+            self._publish(estimate)
+
+    def _on_imu(self, msg: Imu) -> None:
+        accel = (msg.linear_acceleration.x, msg.linear_acceleration.y)
+        accepted = self.observer.update_imu(
+            stamp_to_s(msg.header.stamp), msg.angular_velocity.z,
+            yaw_from_quaternion(msg.orientation), accel)
+        if not accepted:
+            self.dropped[Sensor.IMU] += 1
+
+    def _publish(self, e: Estimate) -> None:
+        self.stale = self.observer.stale_sensors(e.t, self.params["stale_timeout_s"])
+        stamp = s_to_stamp(e.t)
+        odom = Odometry()
+        odom.header.stamp, odom.header.frame_id = stamp, "odom"
+        odom.child_frame_id = "base_link"
+        odom.pose.pose.position.x, odom.pose.pose.position.y = e.x, e.y
+        odom.pose.pose.orientation = quaternion_from_yaw(e.yaw)
+        odom.twist.twist.linear.x, odom.twist.twist.linear.y = e.vx_body, e.vy_body
+        odom.twist.twist.angular.z = e.wz
+        enc_stale = Sensor.ENCODERS in self.stale
+        imu_stale = Sensor.IMU in self.stale
+        pos_var = UNKNOWN_VARIANCE if enc_stale else self.params["position_std_m"] ** 2
+        vel_var = UNKNOWN_VARIANCE if enc_stale else self.params["velocity_std_m_s"] ** 2
+        yaw_var = UNKNOWN_VARIANCE if (enc_stale and imu_stale) else e.yaw_var
+        wz_var = UNKNOWN_VARIANCE if not math.isfinite(e.wz_var) else e.wz_var
+        # 6x6 row-major (x, y, z, roll, pitch, yaw); z, roll and pitch are not estimated.
+        odom.pose.covariance = _diagonal(pos_var, pos_var, yaw_var)
+        odom.twist.covariance = _diagonal(vel_var, vel_var, wz_var)
+        self.odom_pub.publish(odom)
+        accel = AccelStamped()
+        accel.header.stamp, accel.header.frame_id = stamp, "odom"
+        accel.accel.linear.x, accel.accel.linear.y = e.ax, e.ay
+        self.accel_pub.publish(accel)
+
+    def _publish_diagnostics(self) -> None:
+        stale = sorted(s.value for s in self.stale)
+        status = DiagnosticStatus(
+            name=self.get_name(), hardware_id="omni_humanoid",
+            level=DiagnosticStatus.ERROR if stale else DiagnosticStatus.OK,
+            message=f"stale: {', '.join(stale)}" if stale else "ok",
+            values=[
+                KeyValue(key="fusion_mode", value=self.params["fusion_mode"]),
+                KeyValue(key="stale_sensors", value=",".join(stale)),
+                KeyValue(key="dropped_encoder_samples", value=str(self.dropped[Sensor.ENCODERS])),
+                KeyValue(key="dropped_imu_samples", value=str(self.dropped[Sensor.IMU])),
+            ])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(msg)
+
+
+def _diagonal(a: float, b: float, yaw: float) -> list[float]:
+    cov = [0.0] * 36
+    cov[0], cov[7], cov[35] = a, b, yaw
+    cov[14] = cov[21] = cov[28] = UNKNOWN_VARIANCE
+    return cov
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``fusion_observer``."""
+    return run_node(FusionObserverNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
