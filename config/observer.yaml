@@ -1,0 +1,16 @@
+# fusion_observer parameters (usable with --ros-args --params-file). Every value equals
+# the node's declared default (test_config_files.py checks it).
+fusion_observer:
+  ros__parameters:
+    kinematics_mode: physical
+    fusion_mode: paper                     # paper: equal weights (eqs 26-27) | variance
+    initial_pose: [0.0, 0.0, 0.0]          # x m, y m, yaw rad
+    yaw_encoder_std_rad: 0.01
+    yaw_absolute_std_rad: 0.01
+    yaw_gyro_std_rad: 0.01
+    rate_encoder_std: 0.02
+    rate_absolute_std: 0.5
+    rate_gyro_std: 0.01
+    position_std_m: 0.01
+    velocity_std_m_s: 0.01
+    stale_timeout_s: 0.2

@@ -1,0 +1,110 @@
+"""The harness's own ROS node: waits for the graph, sends goals, counts /goal_reached.
+
+It runs on wall time (``use_sim_time`` false) and reads sim time from the plant's
+/sim/ground_truth stamps, so it needs no 500 Hz /clock subscription.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Protocol
+
+import rclpy
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from omni_humanoid_control import topics
+from omni_humanoid_control.conversions import stamp_to_s
+from omni_humanoid_control.qos_profiles import profile_for
+
+
+class _Processes(Protocol):
+    def dead(self) -> dict[str, int]: ...
+
+
+class RunMonitor:
+    """A private rclpy context and node for one run."""
+
+    def __init__(self) -> None:
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context)
+        self.node = Node("omni_humanoid_run", context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self.node)
+        self.sim_time_s = 0.0
+        self.reached_count = 0
+        self.odom_seen = False
+        self._goal_pub = self.node.create_publisher(
+            PointStamped, topics.GOAL_POINT.name, profile_for(topics.GOAL_POINT.qos))
+        self.node.create_subscription(
+            PointStamped, topics.GOAL_REACHED.name, self._on_reached,
+            profile_for(topics.GOAL_REACHED.qos))
+        self.node.create_subscription(
+            Odometry, topics.GROUND_TRUTH.name, self._on_truth, profile_for(topics.GROUND_TRUTH.qos))
+        self.node.create_subscription(
+            Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
+            profile_for(topics.OBSERVER_ODOM.qos))
+
+    def _on_reached(self, msg: PointStamped) -> None:
+        self.reached_count += 1
+
+    def _on_truth(self, msg: Odometry) -> None:
+        self.sim_time_s = stamp_to_s(msg.header.stamp)
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self.odom_seen = True
+
+    def spin_once(self, timeout_s: float) -> None:
+        """Process pending callbacks for up to ``timeout_s``."""
+        self._executor.spin_once(timeout_sec=timeout_s)
+
+    def spin_for(self, duration_s: float) -> None:
+        """Process callbacks for ``duration_s`` of wall time."""
+        end = time.monotonic() + duration_s
+        while time.monotonic() < end:
+            self.spin_once(0.05)
+
+    def wait_for_graph(self, processes: _Processes, timeout_s: float) -> None:
+        """Block until the plant, the observer, the controller and the recorder are up.
+
+        Up means: ground truth and observer odometry arrive, and two subscribers (the
+        controller and the recorder) listen on /goal_point.
+
+        Raises:
+            RuntimeError: on timeout or when a node exits meanwhile.
+        """
+        from omni_humanoid_tools.run import RunError
+
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.spin_once(0.1)
+            dead = processes.dead()
+            if dead:
+                raise RunError(f"node(s) exited while starting: {dead}")
+            goal_listeners = self.node.count_subscribers(topics.GOAL_POINT.name)
+            if self.sim_time_s > 0.0 and self.odom_seen and goal_listeners >= 2:
+                # Discovery is per endpoint: also wait until our goal publisher has matched.
+                if self._goal_pub.get_subscription_count() >= 2:
+                    return
+        raise RunError(
+            f"the graph did not come up within {timeout_s:g} s (ground truth: "
+            f"{self.sim_time_s > 0.0}, observer: {self.odom_seen}, /goal_point listeners: "
+            f"{self.node.count_subscribers(topics.GOAL_POINT.name)})")
+
+    def send_goals(self, goals: Sequence[tuple[float, float]]) -> None:
+        """Publish each goal on /goal_point (appends to the controller's queue)."""
+        for x, y in goals:
+            msg = PointStamped()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.header.frame_id = "odom"
+            msg.point.x, msg.point.y = float(x), float(y)
+            self._goal_pub.publish(msg)
+
+    def close(self) -> None:
+        """Destroy the node and shut the private context down."""
+        self._executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self._context)

@@ -1,0 +1,130 @@
+"""Scenario files (config/scenarios/*.yaml, DESIGN.md): parsing and validation.
+
+A bad file raises :class:`ScenarioError` whose message names the bad key; the harness
+turns it into exit code 2.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+CONTROLLERS = ("cascade", "pid")
+SENSOR_NOISE = ("default", "none")
+_KEYS = {
+    "name", "initial_pose", "goals", "tolerance", "timeout", "controller", "seed",
+    "params", "sensor_noise",
+}
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run; the message names the bad key."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.
+
+    Attributes:
+        name: used in the output folder name.
+        initial_pose: (x m, y m, yaw rad) in odom.
+        goals: ((x, y), ...) in odom, metres.
+        tolerance: m, a goal counts as reached within this distance.
+        timeout: s of sim time for the whole route.
+        controller: 'cascade' or 'pid'.
+        seed: seeds every noise source.
+        sensor_noise: 'default' (config/sensors.yaml noise) or 'none'.
+        params: per-node parameter overrides, {node_name: {param: value}}.
+    """
+
+    name: str
+    initial_pose: tuple[float, float, float]
+    goals: tuple[tuple[float, float], ...]
+    tolerance: float
+    timeout: float
+    controller: str = "cascade"
+    seed: int = 0
+    sensor_noise: str = "default"
+    params: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def _finite(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(f"{key}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ScenarioError(f"{key}: must be finite, got {value!r}")
+    return float(value)
+
+
+def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
+    """Validate a parsed scenario mapping.
+
+    Raises:
+        ScenarioError: naming the bad key, for unknown keys, missing keys, wrong types
+            and out-of-range values.
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: the top level must be a mapping")
+    unknown = sorted(set(data) - _KEYS)
+    if unknown:
+        raise ScenarioError(f"{source}: unknown key {unknown[0]!r} (known: {sorted(_KEYS)})")
+    for key in ("name", "goals", "tolerance", "timeout"):
+        if key not in data:
+            raise ScenarioError(f"{source}: missing key {key!r}")
+    name = data["name"]
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        raise ScenarioError(f"name: must be letters, digits, '_', '-' or '.', got {name!r}")
+    pose = data.get("initial_pose", {"x": 0.0, "y": 0.0, "yaw": 0.0})
+    if not isinstance(pose, dict) or set(pose) - {"x", "y", "yaw"}:
+        raise ScenarioError(f"initial_pose: expected {{x, y, yaw}}, got {pose!r}")
+    initial = tuple(_finite(pose.get(k, 0.0), f"initial_pose.{k}") for k in ("x", "y", "yaw"))
+    goals_raw = data["goals"]
+    if not isinstance(goals_raw, list) or not goals_raw:
+        raise ScenarioError("goals: expected a non-empty list of [x, y]")
+    goals = []
+    for i, g in enumerate(goals_raw):
+        if not isinstance(g, list | tuple) or len(g) != 2:
+            raise ScenarioError(f"goals[{i}]: expected [x, y], got {g!r}")
+        goals.append((_finite(g[0], f"goals[{i}][0]"), _finite(g[1], f"goals[{i}][1]")))
+    tolerance = _finite(data["tolerance"], "tolerance")
+    if tolerance <= 0.0:
+        raise ScenarioError(f"tolerance: must be positive, got {tolerance}")
+    timeout = _finite(data["timeout"], "timeout")
+    if timeout <= 0.0:
+        raise ScenarioError(f"timeout: must be positive, got {timeout}")
+    controller = data.get("controller", "cascade")
+    if controller not in CONTROLLERS:
+        raise ScenarioError(f"controller: must be one of {CONTROLLERS}, got {controller!r}")
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"seed: must be a non-negative integer, got {seed!r}")
+    noise = data.get("sensor_noise", "default")
+    if noise not in SENSOR_NOISE:
+        raise ScenarioError(f"sensor_noise: must be one of {SENSOR_NOISE}, got {noise!r}")
+    params = data.get("params") or {}
+    if not isinstance(params, dict) or not all(
+        isinstance(k, str) and isinstance(v, dict) for k, v in params.items()
+    ):
+        raise ScenarioError("params: expected {node_name: {param: value}}")
+    return Scenario(
+        name=name, initial_pose=(initial[0], initial[1], initial[2]), goals=tuple(goals),
+        tolerance=tolerance, timeout=timeout, controller=controller, seed=seed,
+        sensor_noise=noise, params={k: dict(v) for k, v in params.items()},
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; ScenarioError for unreadable or bad files."""
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario {p}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{p} is not valid YAML: {exc}") from exc
+    return parse_scenario(data, source=str(p))
