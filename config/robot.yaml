@@ -18,9 +18,13 @@ base:
   roller_mass_kg: 0.02
   # Roller collision shape (plant): one sphere per roller, centred on the roller axis.
   # Large overlapping spheres keep the envelope round (see docs/plant.md).
-  roller_radius_m: 0.03
+  roller_radius_m: 0.045
   roller_friction: 1.0               # Coulomb coefficient of the roller tread
   roller_joint_damping_nms: 0.0      # passive roller bearings: free
+  # Compliant rubber tread: lets all four wheels share the load on a rigid chassis
+  # without a suspension (static sag about 0.3 mm).
+  roller_contact_stiffness_n_m: 2.0e5
+  roller_contact_damping_n_s_m: 2000.0
   chassis_size_m: [0.46, 0.24, 0.08]  # x (length), y (width), z (height)
   chassis_mass_kg: 12.0
   chassis_bottom_height_m: 0.07      # above the floor

@@ -37,6 +37,8 @@ class BaseGeometry:
         roller_friction: Coulomb friction coefficient of the roller surface (PyBullet
             multiplies it with the floor's coefficient).
         roller_joint_damping_nms: viscous damping of each passive roller joint (N m s/rad).
+        roller_contact_stiffness_n_m: normal stiffness of a roller's rubber tread (N/m).
+        roller_contact_damping_n_s_m: normal damping of a roller's rubber tread (N s/m).
     """
 
     wheel_names: tuple[str, ...]
@@ -56,6 +58,8 @@ class BaseGeometry:
     roller_radius_m: float
     roller_friction: float
     roller_joint_damping_nms: float
+    roller_contact_stiffness_n_m: float
+    roller_contact_damping_n_s_m: float
 
 
 @dataclass(frozen=True)
@@ -206,6 +210,8 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         roller_radius_m=roller_radius,
         roller_friction=_positive(b, "roller_friction", "base"),
         roller_joint_damping_nms=damping,
+        roller_contact_stiffness_n_m=_positive(b, "roller_contact_stiffness_n_m", "base"),
+        roller_contact_damping_n_s_m=_positive(b, "roller_contact_damping_n_s_m", "base"),
     )
     t = _section(data, "trunk")
     trunk = TrunkGeometry(
