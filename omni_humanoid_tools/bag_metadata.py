@@ -1,0 +1,284 @@
+"""rosbag2 bag metadata (``metadata.yaml``, version 9) and QoS profile strings.
+
+Both are emitted in the layout rosbag2 Jazzy's yaml-cpp writer produces, so a bag written
+here and one written by ``ros2 bag record`` differ only in values. ``offered_qos_profiles``
+is itself a YAML document stored as a string (metadata version 9: enums as names, durations as
+``sec``/``nsec``); the same string goes into the MCAP channel metadata.
+
+Example:
+    >>> print(qos_profiles_yaml([QosSpec(depth=10)]).splitlines()[:4])
+    ['- history: keep_last', '  depth: 10', '  reliability: reliable', '  durability: volatile']
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from omni_humanoid_tools.errors import NotABagError
+
+METADATA_FILE = "metadata.yaml"
+METADATA_VERSION = 9
+ROS_DISTRO = "jazzy"
+
+#: rmw's RMW_DURATION_INFINITE, as the graph reports an unset deadline, lifespan or lease.
+INFINITE_SEC = 9223372036
+INFINITE_NSEC = 854775807
+INFINITE_NS = INFINITE_SEC * 1_000_000_000 + INFINITE_NSEC
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """One offered QoS profile, with rmw's enum names and durations in ns (0 = infinite).
+
+    ``deadline_ns``, ``lifespan_ns`` and ``liveliness_lease_ns`` of 0 ("use the default") are
+    written as infinite, which is what rosbag2 reads back from the graph for such publishers.
+    """
+
+    history: str = "keep_last"
+    depth: int = 10
+    reliability: str = "reliable"
+    durability: str = "volatile"
+    deadline_ns: int = 0
+    lifespan_ns: int = 0
+    liveliness: str = "automatic"
+    liveliness_lease_ns: int = 0
+    avoid_ros_namespace_conventions: bool = False
+
+
+def _duration_lines(name: str, ns: int, indent: str) -> list[str]:
+    if ns <= 0 or ns >= INFINITE_NS:
+        sec, nsec = INFINITE_SEC, INFINITE_NSEC
+    else:
+        sec, nsec = divmod(ns, 1_000_000_000)
+    return [f"{indent}{name}:", f"{indent}  sec: {sec}", f"{indent}  nsec: {nsec}"]
+
+
+def qos_profiles_yaml(profiles: Sequence[QosSpec]) -> str:
+    """The ``offered_qos_profiles`` string of a topic (no trailing newline, ``[]`` if empty)."""
+    if not profiles:
+        return "[]"
+    lines: list[str] = []
+    for qos in profiles:
+        avoid = "true" if qos.avoid_ros_namespace_conventions else "false"
+        lines += [
+            f"- history: {qos.history}",
+            f"  depth: {qos.depth}",
+            f"  reliability: {qos.reliability}",
+            f"  durability: {qos.durability}",
+            *_duration_lines("deadline", qos.deadline_ns, "  "),
+            *_duration_lines("lifespan", qos.lifespan_ns, "  "),
+            f"  liveliness: {qos.liveliness}",
+            *_duration_lines("liveliness_lease_duration", qos.liveliness_lease_ns, "  "),
+            f"  avoid_ros_namespace_conventions: {avoid}",
+        ]
+    return "\n".join(lines)
+
+
+@dataclass
+class TopicMetadata:
+    """One entry of ``topics_with_message_count``."""
+
+    name: str
+    type: str  # pkg/msg/Type
+    offered_qos_profiles: str
+    type_description_hash: str = ""
+    serialization_format: str = "cdr"
+    message_count: int = 0
+
+
+@dataclass(frozen=True)
+class FileMetadata:
+    """One entry of ``files``: a storage file of the bag, times in ns."""
+
+    path: str
+    starting_time_ns: int
+    duration_ns: int
+    message_count: int
+
+
+@dataclass
+class BagMetadata:
+    """The content of ``metadata.yaml``; times in ns (log time: the recorder's clock)."""
+
+    topics: list[TopicMetadata]
+    files: list[FileMetadata]
+    starting_time_ns: int = 0
+    duration_ns: int = 0
+    message_count: int = 0
+    custom_data: dict[str, str] = field(default_factory=dict)
+    compression_format: str = ""
+    compression_mode: str = ""
+    storage_identifier: str = "mcap"
+    version: int = METADATA_VERSION
+    ros_distro: str = ROS_DISTRO
+
+    @property
+    def relative_file_paths(self) -> list[str]:
+        """The storage files, relative to the bag directory."""
+        return [f.path for f in self.files]
+
+    def topic(self, name: str) -> TopicMetadata | None:
+        """The entry of topic ``name``, if recorded."""
+        return next((t for t in self.topics if t.name == name), None)
+
+
+_PLAIN_RE = re.compile(r"^[A-Za-z_/][A-Za-z0-9_/.\-]*$")
+_YAML_WORDS = {"true", "false", "yes", "no", "on", "off", "null", "y", "n"}
+
+
+def _scalar(value: str) -> str:
+    """A YAML scalar: plain when unambiguous, otherwise double quoted (as yaml-cpp does)."""
+    if _PLAIN_RE.match(value) and value.lower() not in _YAML_WORDS:
+        return value
+    return json.dumps(value, ensure_ascii=False)
+
+
+def _body_lines(meta: BagMetadata) -> list[str]:
+    lines = [
+        f"version: {meta.version}",
+        f"storage_identifier: {_scalar(meta.storage_identifier)}",
+        "duration:",
+        f"  nanoseconds: {meta.duration_ns}",
+        "starting_time:",
+        f"  nanoseconds_since_epoch: {meta.starting_time_ns}",
+        f"message_count: {meta.message_count}",
+    ]
+    if meta.topics:
+        lines.append("topics_with_message_count:")
+        for topic in meta.topics:
+            lines += [
+                "  - topic_metadata:",
+                f"      name: {_scalar(topic.name)}",
+                f"      type: {_scalar(topic.type)}",
+                f"      serialization_format: {_scalar(topic.serialization_format)}",
+                f"      offered_qos_profiles: {_scalar(topic.offered_qos_profiles)}",
+                f"      type_description_hash: {_scalar(topic.type_description_hash)}",
+                f"    message_count: {topic.message_count}",
+            ]
+    else:
+        lines.append("topics_with_message_count: []")
+    lines += [
+        f"compression_format: {_scalar(meta.compression_format)}",
+        f"compression_mode: {_scalar(meta.compression_mode)}",
+    ]
+    if meta.files:
+        lines.append("relative_file_paths:")
+        lines += [f"  - {_scalar(f.path)}" for f in meta.files]
+        lines.append("files:")
+        for info in meta.files:
+            lines += [
+                f"  - path: {_scalar(info.path)}",
+                "    starting_time:",
+                f"      nanoseconds_since_epoch: {info.starting_time_ns}",
+                "    duration:",
+                f"      nanoseconds: {info.duration_ns}",
+                f"    message_count: {info.message_count}",
+            ]
+    else:
+        lines += ["relative_file_paths: []", "files: []"]
+    if meta.custom_data:
+        lines.append("custom_data:")
+        lines += [f"  {_scalar(k)}: {_scalar(v)}" for k, v in meta.custom_data.items()]
+    else:
+        lines.append("custom_data: ~")
+    lines.append(f"ros_distro: {_scalar(meta.ros_distro)}")
+    return lines
+
+
+def serialized_metadata(meta: BagMetadata) -> str:
+    """The bare BagMetadata YAML, as rosbag2 stores it in the MCAP ``rosbag2`` metadata record."""
+    return "\n".join(_body_lines(meta))
+
+
+def metadata_yaml(meta: BagMetadata) -> str:
+    """The text of ``metadata.yaml`` (the metadata under ``rosbag2_bagfile_information``)."""
+    body = "\n".join("  " + line for line in _body_lines(meta))
+    return "rosbag2_bagfile_information:\n" + body + "\n"
+
+
+def write_metadata(bag_dir: Path, meta: BagMetadata) -> Path:
+    """Write ``bag_dir/metadata.yaml`` atomically (a temporary file, then a rename)."""
+    path = bag_dir / METADATA_FILE
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(metadata_yaml(meta), encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def _get(dct: Mapping[str, Any], key: str, where: Path) -> Any:
+    if key not in dct:
+        raise NotABagError(f"{where}: metadata key {key!r} is missing")
+    return dct[key]
+
+
+def parse_metadata(dct: Mapping[str, Any], where: Path) -> BagMetadata:
+    """A :class:`BagMetadata` from the parsed mapping under ``rosbag2_bagfile_information``.
+
+    Raises:
+        NotABagError: a required key is missing or the version is newer than 9.
+    """
+    version = int(_get(dct, "version", where))
+    if version > METADATA_VERSION:
+        raise NotABagError(f"{where}: metadata version {version} is newer than {METADATA_VERSION}")
+    topics = []
+    for entry in _get(dct, "topics_with_message_count", where) or []:
+        tm = _get(entry, "topic_metadata", where)
+        qos = tm.get("offered_qos_profiles", "")
+        topics.append(TopicMetadata(
+            name=str(_get(tm, "name", where)),
+            type=str(_get(tm, "type", where)),
+            offered_qos_profiles=qos if isinstance(qos, str) else yaml.safe_dump(qos),
+            type_description_hash=str(tm.get("type_description_hash", "") or ""),
+            serialization_format=str(tm.get("serialization_format", "cdr")),
+            message_count=int(entry.get("message_count", 0)),
+        ))
+    files = [
+        FileMetadata(
+            path=str(_get(f, "path", where)),
+            starting_time_ns=int(f["starting_time"]["nanoseconds_since_epoch"]),
+            duration_ns=int(f["duration"]["nanoseconds"]),
+            message_count=int(f["message_count"]),
+        )
+        for f in dct.get("files") or []
+    ]
+    if not files:
+        files = [FileMetadata(str(p), 0, 0, 0) for p in _get(dct, "relative_file_paths", where)]
+    return BagMetadata(
+        topics=topics,
+        files=files,
+        starting_time_ns=int(_get(dct, "starting_time", where)["nanoseconds_since_epoch"]),
+        duration_ns=int(_get(dct, "duration", where)["nanoseconds"]),
+        message_count=int(_get(dct, "message_count", where)),
+        custom_data={str(k): str(v) for k, v in (dct.get("custom_data") or {}).items()},
+        compression_format=str(dct.get("compression_format", "") or ""),
+        compression_mode=str(dct.get("compression_mode", "") or ""),
+        storage_identifier=str(_get(dct, "storage_identifier", where)),
+        version=version,
+        ros_distro=str(dct.get("ros_distro", "") or ""),
+    )
+
+
+def read_metadata(bag_dir: Path) -> BagMetadata:
+    """Read ``bag_dir/metadata.yaml``.
+
+    Raises:
+        NotABagError: the file is missing, is not YAML, or lacks rosbag2 keys.
+    """
+    path = bag_dir / METADATA_FILE
+    try:
+        loaded = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise NotABagError(f"{bag_dir}: no {METADATA_FILE} (not a rosbag2 bag?)") from None
+    except (OSError, yaml.YAMLError) as exc:
+        raise NotABagError(f"{path}: cannot read: {exc}") from None
+    if not isinstance(loaded, dict) or "rosbag2_bagfile_information" not in loaded:
+        raise NotABagError(f"{path}: no 'rosbag2_bagfile_information' mapping")
+    return parse_metadata(loaded["rosbag2_bagfile_information"], path)
