@@ -1,0 +1,112 @@
+"""encoders: wheel encoder model on the true joint states (eq 18).
+
+Subscribes /sim/joint_states and publishes /encoders (JointState of the four wheels,
+``position`` only: angles 2 pi eta / R from the integer pulse count eta; ``velocity`` is
+left empty because the observer differentiates the angles, eqs 19-20). The output is
+stamped with the joint-state sample's sim time and decimated to ``rate_hz``. Defaults are
+the "default sensor noise" of config/sensors.yaml; ``noise_free:=true`` switches the
+missed pulses and dropouts off. The model is :class:`sensor_models.EncoderModel`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from omni_humanoid_control import topics
+from omni_humanoid_control.conversions import joint_values, stamp_to_s
+from omni_humanoid_control.node_main import run_node
+from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_control.robot_config import load_robot_config
+from omni_humanoid_sim.sensor_models import (
+    ENCODER_STREAM,
+    EncoderModel,
+    EncoderNoise,
+    SampleDecimator,
+    make_rng,
+)
+
+PARAMS = (
+    ParamSpec("robot_config", "", "Path of robot.yaml (wheel names); empty: the installed one."),
+    ParamSpec("pulses_per_rev", 2048, "Encoder pulses per wheel revolution, R (eq 18).",
+              1, 10_000_000),
+    ParamSpec("rate_hz", 250.0, "/encoders rate in sim time (Hz); at most the joint-state rate.",
+              1.0, 10000.0),
+    ParamSpec("missed_pulse_probability", 0.001, "Probability that a pulse is not counted.",
+              0.0, 0.5),
+    ParamSpec("dropout_probability", 0.002, "Probability that a sample is not published.",
+              0.0, 0.5),
+    ParamSpec("seed", 0, "Seed of the noise generator.", 0, 2**31 - 1),
+    ParamSpec("noise_free", False, "True: no missed pulses and no dropouts (quantisation only)."),
+)
+
+
+@dataclass(frozen=True)
+class EncodersConfig:
+    """The encoders node's checked parameters (units and ranges in :data:`PARAMS`)."""
+
+    robot_config: str
+    pulses_per_rev: int
+    rate_hz: float
+    noise: EncoderNoise
+    seed: int
+
+    @classmethod
+    def from_params(cls, p: dict[str, Any]) -> EncodersConfig:
+        """Build from :func:`declare_params` output; raises ParameterError."""
+        try:
+            noise = EncoderNoise() if p["noise_free"] else EncoderNoise(
+                missed_pulse_probability=p["missed_pulse_probability"],
+                dropout_probability=p["dropout_probability"])
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        return cls(robot_config=p["robot_config"], pulses_per_rev=p["pulses_per_rev"],
+                   rate_hz=p["rate_hz"], noise=noise, seed=p["seed"])
+
+
+class EncodersNode(Node):
+    """Thin wrapper of :class:`EncoderModel`."""
+
+    def __init__(self) -> None:
+        super().__init__("encoders")
+        self.config = EncodersConfig.from_params(declare_params(self, PARAMS))
+        self.wheel_names = list(load_robot_config(self.config.robot_config or None)
+                                .base.wheel_names)
+        self.model = EncoderModel(self.config.pulses_per_rev, len(self.wheel_names),
+                                  self.config.noise, make_rng(self.config.seed, ENCODER_STREAM))
+        self.decimator = SampleDecimator(self.config.rate_hz)
+        self.pub = self.create_publisher(JointState, topics.ENCODERS.name,
+                                         profile_for(topics.ENCODERS.qos))
+        self.create_subscription(JointState, topics.SIM_JOINT_STATES.name, self._on_joints,
+                                 profile_for(topics.SIM_JOINT_STATES.qos))
+        self.get_logger().info(f"encoders: R = {self.config.pulses_per_rev}, "
+                               f"{self.config.rate_hz} Hz, {self.config.noise}")
+
+    def _on_joints(self, msg: JointState) -> None:
+        t = stamp_to_s(msg.header.stamp)
+        if not self.decimator.due(t):
+            return
+        try:
+            true_angles = joint_values(msg, self.wheel_names)
+        except ValueError as exc:
+            self.get_logger().warning(f"bad /sim/joint_states: {exc}", throttle_duration_sec=1.0)
+            return
+        angles = self.model.measure(true_angles)
+        if angles is None:
+            return  # dropout
+        out = JointState(name=self.wheel_names, position=angles.tolist())
+        out.header.stamp = msg.header.stamp
+        self.pub.publish(out)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``encoders``."""
+    return run_node(EncodersNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,142 @@
+"""imu: gyro, accelerometer and absolute-yaw ("inclinometer") model on the ground truth.
+
+Subscribes /sim/ground_truth (the plant publishes it at 250 Hz, so the IMU can run at
+250 Hz without a topic of its own) and publishes /imu (sensor_msgs/Imu, frame
+``base_link``), stamped with the truth sample's sim time and decimated to ``rate_hz``:
+
+* angular_velocity: true body rate + white noise, plus the constant bias on z;
+* linear_acceleration: specific force in base_link, +g on z for a level robot at rest
+  (REP-145), the truth's ``delta v / delta t`` over the sample interval, plus white noise;
+* orientation: the quaternion of the absolute yaw (PAPER_NOTES 11: compass-like) + noise;
+  roll and pitch are not measured (0, variance :data:`UNMEASURED_VARIANCE`).
+
+Covariances are diagonal from the configured noise (at least :data:`VARIANCE_FLOOR`, since
+an all-zero matrix means "unknown" in sensor_msgs/Imu). Defaults are the "default sensor
+noise" of config/sensors.yaml; ``noise_free:=true`` zeroes every noise and the bias.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import Imu
+
+from omni_humanoid_control import topics
+from omni_humanoid_control.conversions import stamp_to_s
+from omni_humanoid_control.node_main import run_node
+from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_sim.sensor_models import (
+    IMU_STREAM,
+    ImuModel,
+    ImuNoise,
+    ImuSample,
+    SampleDecimator,
+    make_rng,
+)
+
+#: Reported variance of the unmeasured roll and pitch (rad^2): effectively unknown.
+UNMEASURED_VARIANCE = 1e6
+#: Smallest reported variance, so a noise-free IMU does not read as "covariance unknown".
+VARIANCE_FLOOR = 1e-12
+
+PARAMS = (
+    ParamSpec("rate_hz", 250.0, "/imu rate in sim time (Hz); at most the ground-truth rate.",
+              1.0, 10000.0),
+    ParamSpec("gyro_bias_rad_s", 0.005, "Constant bias of the yaw-rate gyro (rad/s).", -1.0, 1.0),
+    ParamSpec("gyro_noise_std_rad_s", 0.01, "Gyro white noise std, each axis (rad/s).",
+              0.0, 10.0),
+    ParamSpec("accel_noise_std_m_s2", 0.05, "Accelerometer white noise std, each axis (m/s^2).",
+              0.0, 100.0),
+    ParamSpec("yaw_noise_std_rad", 0.01, "Absolute-yaw white noise std (rad).", 0.0, 3.14),
+    ParamSpec("gravity", 9.81, "Gravity magnitude (m/s^2).", 0.0, 100.0),
+    ParamSpec("seed", 0, "Seed of the noise generator.", 0, 2**31 - 1),
+    ParamSpec("noise_free", False, "True: no bias and no noise on any output."),
+)
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    """The imu node's checked parameters (units and ranges in :data:`PARAMS`)."""
+
+    rate_hz: float
+    noise: ImuNoise
+    gravity_m_s2: float
+    seed: int
+
+    @classmethod
+    def from_params(cls, p: dict[str, Any]) -> ImuConfig:
+        """Build from :func:`declare_params` output; raises ParameterError."""
+        try:
+            noise = ImuNoise() if p["noise_free"] else ImuNoise(
+                gyro_bias_rad_s=p["gyro_bias_rad_s"],
+                gyro_noise_std_rad_s=p["gyro_noise_std_rad_s"],
+                accel_noise_std_m_s2=p["accel_noise_std_m_s2"],
+                yaw_noise_std_rad=p["yaw_noise_std_rad"])
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        return cls(rate_hz=p["rate_hz"], noise=noise, gravity_m_s2=p["gravity"],
+                   seed=p["seed"])
+
+
+class ImuNode(Node):
+    """Thin wrapper of :class:`ImuModel`."""
+
+    def __init__(self) -> None:
+        super().__init__("imu")
+        self.config = ImuConfig.from_params(declare_params(self, PARAMS))
+        self.model = ImuModel(self.config.noise, make_rng(self.config.seed, IMU_STREAM),
+                              self.config.gravity_m_s2)
+        self.decimator = SampleDecimator(self.config.rate_hz)
+        n = self.config.noise
+        self.variances = (
+            max(n.gyro_noise_std_rad_s**2, VARIANCE_FLOOR),
+            max(n.accel_noise_std_m_s2**2, VARIANCE_FLOOR),
+            max(n.yaw_noise_std_rad**2, VARIANCE_FLOOR),
+        )
+        self.pub = self.create_publisher(Imu, topics.IMU.name, profile_for(topics.IMU.qos))
+        self.create_subscription(Odometry, topics.GROUND_TRUTH.name, self._on_truth,
+                                 profile_for(topics.GROUND_TRUTH.qos))
+        self.get_logger().info(f"imu: {self.config.rate_hz} Hz, {n}")
+
+    def _on_truth(self, msg: Odometry) -> None:
+        # Every truth sample feeds the model (the accelerometer differences velocities);
+        # only the due ones are published.
+        t = stamp_to_s(msg.header.stamp)
+        q, v, w = msg.pose.pose.orientation, msg.twist.twist.linear, msg.twist.twist.angular
+        sample = self.model.measure(t, (q.x, q.y, q.z, q.w), (v.x, v.y, v.z), (w.x, w.y, w.z))
+        if sample is not None and self.decimator.due(t):
+            out = self._imu_msg(sample)
+            out.header.stamp = msg.header.stamp
+            self.pub.publish(out)
+
+    def _imu_msg(self, sample: ImuSample) -> Imu:
+        gyro_var, accel_var, yaw_var = self.variances
+        msg = Imu()
+        msg.header.frame_id = "base_link"
+        o = msg.orientation
+        o.x, o.y, o.z, o.w = sample.orientation_xyzw.tolist()
+        a, f = msg.angular_velocity, msg.linear_acceleration
+        a.x, a.y, a.z = sample.angular_velocity_rad_s.tolist()
+        f.x, f.y, f.z = sample.linear_acceleration_m_s2.tolist()
+        # Row-major 3x3 about x, y, z.
+        msg.orientation_covariance = _diagonal(UNMEASURED_VARIANCE, UNMEASURED_VARIANCE, yaw_var)
+        msg.angular_velocity_covariance = _diagonal(gyro_var, gyro_var, gyro_var)
+        msg.linear_acceleration_covariance = _diagonal(accel_var, accel_var, accel_var)
+        return msg
+
+
+def _diagonal(x: float, y: float, z: float) -> list[float]:
+    return [x, 0.0, 0.0, 0.0, y, 0.0, 0.0, 0.0, z]
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``imu``."""
+    return run_node(ImuNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

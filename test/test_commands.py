@@ -1,0 +1,120 @@
+"""Command gates and pacing of the plant (pure: no ROS, no PyBullet)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from omni_humanoid_sim.commands import (
+    ArmCommandGate,
+    Rejection,
+    WheelCommandGate,
+    check_joint_values,
+    check_stamp,
+)
+from omni_humanoid_sim.pacing import Pacer, steps_per_sample
+
+WHEELS = ("wheel_fl", "wheel_rl", "wheel_rr", "wheel_fr")
+
+
+@pytest.mark.parametrize(
+    ("names", "values", "expected"),
+    [
+        (list(WHEELS), [1.0, 2.0, math.nan, 4.0], Rejection.NON_FINITE),
+        (list(WHEELS), [1.0, 2.0, math.inf, 4.0], Rejection.NON_FINITE),
+        (["wheel_fl", "wheel_rl", "wheel_rr", "wheel_xx"], [0.0] * 4, Rejection.UNKNOWN_NAME),
+        (list(WHEELS), [1.0, 2.0, 3.0], Rejection.LENGTH_MISMATCH),
+        ([], [], Rejection.LENGTH_MISMATCH),
+        (["wheel_fl", "wheel_fl", "wheel_rr", "wheel_fr"], [0.0] * 4, Rejection.DUPLICATE_NAME),
+        (["wheel_fl", "wheel_rl"], [0.0] * 2, Rejection.MISSING_NAME),
+    ],
+)
+def test_bad_wheel_commands_are_rejected_and_change_nothing(
+    names: list[str], values: list[float], expected: Rejection
+) -> None:
+    gate = WheelCommandGate(WHEELS, 0.2)
+    assert gate.submit(list(WHEELS), [1.0, 2.0, 3.0, 4.0], 1.0, 1.0) is None
+    assert gate.submit(names, values, 1.05, 1.05) is expected
+    assert_allclose(gate.rates(1.1), [1.0, 2.0, 3.0, 4.0])
+    assert gate.rejected[expected] == 1
+
+
+def test_wheel_command_in_any_order() -> None:
+    gate = WheelCommandGate(WHEELS, 0.2)
+    order = ["wheel_fr", "wheel_fl", "wheel_rr", "wheel_rl"]
+    assert gate.submit(order, [4.0, 1.0, 3.0, 2.0], 0.0, 2.0) is None
+    assert_allclose(gate.rates(2.0), [1.0, 2.0, 3.0, 4.0])
+
+
+def test_wheel_command_times_out_in_sim_time() -> None:
+    gate = WheelCommandGate(WHEELS, 0.2)
+    assert gate.timed_out(0.0)
+    assert_allclose(gate.rates(0.0), 0.0)
+    gate.submit(list(WHEELS), [1.0] * 4, 10.0, 10.0)
+    assert_allclose(gate.rates(10.2), 1.0)
+    assert not gate.timed_out(10.2)
+    assert gate.timed_out(10.201)
+    assert_allclose(gate.rates(10.201), 0.0)
+
+
+@pytest.mark.parametrize(("stamp", "expected"), [
+    (0.0, None), (9.81, None), (10.19, None), (9.79, Rejection.STALE), (10.21, Rejection.FUTURE),
+])
+def test_stamp_window(stamp: float, expected: Rejection | None) -> None:
+    assert check_stamp(stamp, 10.0, 0.2) is expected
+
+
+def test_stale_command_is_not_applied() -> None:
+    gate = WheelCommandGate(WHEELS, 0.2)
+    assert gate.submit(list(WHEELS), [1.0] * 4, 5.0, 5.5) is Rejection.STALE
+    assert gate.timed_out(5.5)
+
+
+def test_arm_gate_accepts_subsets() -> None:
+    gate = ArmCommandGate(("a", "b", "c"), 0.2)
+    assert gate.submit(["c"], [0.5], 0.0, 3.0) == {"c": 0.5}
+    assert gate.submit(["c", "d"], [0.5, 0.1], 0.0, 3.0) is Rejection.UNKNOWN_NAME
+    assert gate.submit(["c"], [math.nan], 0.0, 3.0) is Rejection.NON_FINITE
+    assert gate.submit(["c"], [0.1], 1.0, 3.0) is Rejection.STALE
+    assert sum(gate.rejected.values()) == 3
+
+
+def test_check_joint_values_returns_mapping() -> None:
+    assert check_joint_values(["b", "a"], [2.0, 1.0], ("a", "b"), require_all=True) == {
+        "a": 1.0, "b": 2.0}
+
+
+def test_steps_per_sample() -> None:
+    assert steps_per_sample(500.0, 0.002) == 1
+    assert steps_per_sample(250.0, 0.002) == 2
+    assert steps_per_sample(100.0, 0.002) == 5
+    assert steps_per_sample(5000.0, 0.002) == 1
+    with pytest.raises(ValueError):
+        steps_per_sample(0.0, 0.002)
+
+
+def test_pacer_follows_rtf() -> None:
+    pacer = Pacer(0.002, 2.0)
+    sim = 0.0
+    for k in range(1, 1001):
+        wall = 0.001 * k
+        sim += 0.002 * pacer.steps_due(wall, sim)
+    assert sim == pytest.approx(2.0 * 1.0, abs=0.0041)
+
+
+def test_pacer_gives_up_lost_time_instead_of_bursting() -> None:
+    pacer = Pacer(0.002, 1.0, max_steps_per_call=25)
+    assert pacer.steps_due(0.0, 0.0) == 0
+    assert pacer.steps_due(10.0, 0.0) == 25  # 10 s behind: capped, re-anchored
+    assert pacer.steps_due(10.0, 0.05) == 0
+    assert pacer.steps_due(10.01, 0.05) == 5
+
+
+def test_pacer_free_running() -> None:
+    pacer = Pacer(0.002, 0.0, max_steps_per_call=10)
+    assert pacer.steps_due(0.0, 0.0) == 10 and pacer.period_s() == 0.0
+    assert Pacer(0.002, 1.0).period_s() == pytest.approx(0.002)
+    assert np.isclose(Pacer(0.002, 10.0).period_s(), 0.001)
