@@ -14,6 +14,9 @@ CONSOLE_SCRIPTS = [
     "velocity_loop = omni_humanoid_control.velocity_loop_node:main",
     "acceleration_loop = omni_humanoid_control.acceleration_loop_node:main",
     "pid_baseline = omni_humanoid_control.pid_baseline_node:main",
+    "plant = omni_humanoid_sim.plant_node:main",
+    "encoders = omni_humanoid_sim.encoders_node:main",
+    "imu = omni_humanoid_sim.imu_node:main",
 ]
 
 setup(
