@@ -135,6 +135,7 @@ class McapBagFile:
         self._writer.add_metadata(
             ROSBAG2_METADATA_RECORD, {"serialized_metadata": serialized_metadata(self.metadata())}
         )
+        self._writer.flush()  # the magic, header and that record are on disk from the start
 
     @property
     def topics(self) -> list[str]:

@@ -6,7 +6,8 @@ rosbags object) field by field with the rclpy original.
 
 Run as a script, this module is a publisher node driven by lines on stdin:
 
-* ``wait``: block until every topic has a matched subscription, then print ``ready``.
+* ``wait [TOPIC...]``: block until the topics (default: all) have a matched subscription,
+  then print ``ready``.
 * ``publish TOPIC START COUNT``: publish messages START..START+COUNT-1, print ``done``.
 * ``quit``: exit.
 
@@ -169,8 +170,9 @@ def main() -> int:
             if words[0] == "quit":
                 break
             if words[0] == "wait":
-                deadline = time.monotonic() + 60.0
-                while any(p.get_subscription_count() < 1 for p in pubs.values()):
+                waited = [pubs[name] for name in words[1:]] or list(pubs.values())
+                deadline = time.monotonic() + 50.0
+                while any(p.get_subscription_count() < 1 for p in waited):
                     if time.monotonic() > deadline:
                         print("timeout", flush=True)
                         return 1

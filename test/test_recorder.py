@@ -1,0 +1,270 @@
+"""The recorder as a real process: every type recorded and read back, no loss on a reliable
+KEEP_ALL topic, a valid bag after SIGINT/SIGTERM, recovery after SIGKILL, no overwrite."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from recorder_support import assert_same, index_of, make_message
+from rosbags.rosbag2 import Reader as RosbagsReader
+from rosbags.typesys import Stores, get_typestore
+
+from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_control.topics import ALL_TOPICS, GOAL_POINT, WHEEL_CMD
+from omni_humanoid_tools.bag_metadata import read_metadata
+from omni_humanoid_tools.bag_reader import BagReader, scan_mcap
+from omni_humanoid_tools.errors import NotABagError
+
+pytestmark = pytest.mark.integration
+
+SUPPORT = Path(__file__).with_name("recorder_support.py")
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+RELIABLE = {t.name for t in ALL_TOPICS if profile_for(t.qos).reliability.name == "RELIABLE"}
+SHUTDOWN_LIMIT_S = 5.0
+_domains = itertools.count()
+
+
+@pytest.fixture
+def ros_env() -> dict[str, str]:
+    """An environment with a ROS domain of its own and localhost-only discovery."""
+    domain = 100 + (os.getpid() * 7 + next(_domains)) % 131
+    return dict(
+        os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        PYTHONUNBUFFERED="1",
+    )
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
+    """Poll ``predicate`` until true; fail after ``timeout_s`` seconds."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(0.05)
+
+
+class Publisher:
+    """The stdin-driven publisher process of :mod:`recorder_support`."""
+
+    def __init__(self, env: dict[str, str]) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, str(SUPPORT)], env=env, text=True,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        )
+        self._lines: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=self._read, args=(self.proc.stdout,), daemon=True).start()
+
+    def _read(self, stream: IO[str]) -> None:
+        for line in stream:
+            self._lines.put(line.strip())
+
+    def command(self, line: str, reply: str, timeout_s: float = 60.0) -> None:
+        """Send ``line`` and wait for the ``reply`` line."""
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                got = self._lines.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                pytest.fail(f"publisher gave no {reply!r} to {line!r} in {timeout_s} s")
+            if got == reply:
+                return
+            if got in ("timeout", "ready", "done") or got.startswith("Traceback"):
+                pytest.fail(f"publisher answered {got!r} to {line!r}")
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            assert self.proc.stdin is not None
+            self.proc.stdin.write("quit\n")
+            self.proc.stdin.close()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+@pytest.fixture
+def publisher(ros_env: dict[str, str]) -> Iterator[Publisher]:
+    pub = Publisher(ros_env)
+    yield pub
+    pub.close()
+
+
+def start_recorder(env: dict[str, str], bag_dir: Path, *extra: str) -> subprocess.Popen[str]:
+    """The recorder with use_sim_time false, logging to ``<bag_dir>.log``."""
+    log = open(f"{bag_dir}.log", "w")  # noqa: SIM115 (closed with the process)
+    cmd = [
+        sys.executable, "-m", "omni_humanoid_tools.recorder_node", "--ros-args",
+        "-p", f"output:={bag_dir}", "-p", "use_sim_time:=false",
+        "-p", "flush_period_s:=0.2", *extra,
+    ]
+    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
+    log.close()
+    return proc
+
+
+def stop(proc: subprocess.Popen[str], sig: signal.Signals) -> float:
+    """Send ``sig`` and return the seconds until the process exited."""
+    started = time.monotonic()
+    proc.send_signal(sig)
+    try:
+        proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        pytest.fail(f"recorder ignored {sig.name} for 30 s")
+    return time.monotonic() - started
+
+
+def flushed_counts(bag_dir: Path) -> dict[str, int]:
+    """Messages per topic already in the (unfinished) MCAP file."""
+    path = bag_dir / f"{bag_dir.name}_0.mcap"
+    try:
+        scan = scan_mcap(path)
+    except NotABagError:  # not created yet
+        return {}
+    topics = {cid: ch.topic for cid, ch in scan.channels.items()}
+    counts: dict[str, int] = {}
+    for message in scan.messages:
+        counts[topics[message.channel_id]] = counts.get(topics[message.channel_id], 0) + 1
+    return counts
+
+
+def _decoded_by_topic(bag_path: Path) -> list[dict[str, list[Any]]]:
+    """The bag's messages per topic as decoded by mcap_ros2 and by rosbags."""
+    via_mcap: dict[str, list[Any]] = {}
+    with BagReader(bag_path) as bag:
+        for item in bag.messages():
+            via_mcap.setdefault(item.topic, []).append(item.message)
+    via_rosbags: dict[str, list[Any]] = {}
+    with RosbagsReader(bag_path) as reader:
+        for connection, _, raw in reader.messages():
+            msg = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
+            via_rosbags.setdefault(connection.topic, []).append(msg)
+    return [via_mcap, via_rosbags]
+
+
+def test_records_every_type_and_finishes_on_sigint(
+    tmp_path: Path, ros_env: dict[str, str], publisher: Publisher
+) -> None:
+    bag_dir = tmp_path / "roundtrip"
+    recorder = start_recorder(ros_env, bag_dir, "-p", "controller:=unit_test")
+    publisher.command("wait", "ready")
+    sent = {t.name: (2000 if t.name == GOAL_POINT.name else 10) for t in ALL_TOPICS}
+    for name, count in sent.items():
+        publisher.command(f"publish {name} 0 {count}", "done")
+
+    def complete() -> bool:
+        counts = flushed_counts(bag_dir)
+        reliable_done = all(counts.get(n, 0) == sent[n] for n in RELIABLE)
+        return reliable_done and all(counts.get(t.name, 0) >= 1 for t in ALL_TOPICS)
+
+    wait_until(complete, 60.0, "every message to reach the bag")
+    elapsed = stop(recorder, signal.SIGINT)
+    print(f"SIGINT: recorder exited after {elapsed:.2f} s")
+    assert recorder.returncode == 0
+    assert elapsed < SHUTDOWN_LIMIT_S
+
+    topics = {t.name: t for t in ALL_TOPICS}
+    mcap_path = bag_dir / "roundtrip_0.mcap"
+    for bag_path in (bag_dir, mcap_path):  # a bag directory and the bare .mcap file
+        for decoded in _decoded_by_topic(bag_path):
+            assert set(decoded) == set(topics)  # every type read back
+            for name, messages in decoded.items():
+                indices = [index_of(m) for m in messages]
+                if name in RELIABLE:
+                    assert indices == list(range(sent[name])), name
+                else:  # best effort: whatever arrived, in order and intact
+                    assert indices == sorted(set(indices)) and indices[-1] < sent[name], name
+                for msg, index in zip(messages, indices, strict=True):
+                    assert_same(msg, make_message(topics[name], index), name)
+
+    meta = read_metadata(bag_dir)
+    assert meta.custom_data == {"controller": "unit_test"}
+    assert yaml.safe_load((bag_dir / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    with open(mcap_path, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert meta.message_count == summary.statistics.message_count
+    for channel_id, channel in summary.channels.items():
+        entry = meta.topic(channel.topic)
+        assert entry is not None
+        assert entry.message_count == summary.statistics.channel_message_counts[channel_id]
+        assert channel.metadata["offered_qos_profiles"] == entry.offered_qos_profiles
+    assert meta.topic(GOAL_POINT.name).message_count == 2000  # type: ignore[union-attr]
+
+
+def test_sigterm_finishes_a_valid_bag(
+    tmp_path: Path, ros_env: dict[str, str], publisher: Publisher
+) -> None:
+    bag_dir = tmp_path / "sigterm"
+    recorder = start_recorder(ros_env, bag_dir, "-p", f"topics:=['{WHEEL_CMD.name}']")
+    publisher.command(f"wait {WHEEL_CMD.name}", "ready")
+    publisher.command(f"publish {WHEEL_CMD.name} 0 50", "done")
+    wait_until(lambda: flushed_counts(bag_dir).get(WHEEL_CMD.name) == 50, 60.0, "50 messages")
+    elapsed = stop(recorder, signal.SIGTERM)
+    print(f"SIGTERM: recorder exited after {elapsed:.2f} s")
+    assert recorder.returncode == 0
+    assert elapsed < SHUTDOWN_LIMIT_S
+    with RosbagsReader(bag_dir) as reader:
+        assert reader.message_count == 50
+        assert [c.topic for c in reader.connections] == [WHEEL_CMD.name]
+
+
+def test_sigkill_then_recover_loses_at_most_the_last_chunk(
+    tmp_path: Path, ros_env: dict[str, str], publisher: Publisher
+) -> None:
+    bag_dir = tmp_path / "killed"
+    recorder = start_recorder(ros_env, bag_dir, "-p", "scenario:=crash")
+    publisher.command("wait", "ready")
+    publisher.command(f"publish {GOAL_POINT.name} 0 300", "done")
+    wait_until(lambda: flushed_counts(bag_dir).get(GOAL_POINT.name) == 300, 60.0, "a flush")
+    publisher.command(f"publish {GOAL_POINT.name} 300 200", "done")
+    recorder.kill()
+    recorder.wait()
+    assert not (bag_dir / "metadata.yaml").exists()
+    with pytest.raises(Exception, match="metadata"):
+        RosbagsReader(bag_dir).open()
+
+    result = subprocess.run(
+        [sys.executable, "-m", "omni_humanoid_tools.cli", "recover", str(bag_dir)],
+        capture_output=True, text=True, timeout=60, check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "recovered" in result.stdout
+    with RosbagsReader(bag_dir) as reader:
+        indices = [index_of(TYPESTORE.deserialize_cdr(raw, c.msgtype))
+                   for c, _, raw in reader.messages()]
+        assert reader.message_count == len(indices)
+    lost = 500 - len(indices)
+    print(f"SIGKILL: {len(indices)} of 500 messages recovered, {lost} lost")
+    assert indices == list(range(len(indices)))  # a clean prefix, nothing corrupted
+    assert 0 <= lost <= 200  # at most what came after the last flush
+    assert read_metadata(bag_dir).custom_data == {"scenario": "crash"}
+
+
+def test_existing_output_is_refused(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    bag_dir = tmp_path / "exists"
+    bag_dir.mkdir()
+    (bag_dir / "keep.txt").write_text("precious")
+    recorder = start_recorder(ros_env, bag_dir)
+    assert recorder.wait(timeout=60) == 2
+    log = Path(f"{bag_dir}.log").read_text()
+    assert "already exists" in log and "Traceback" not in log
+    assert [p.name for p in bag_dir.iterdir()] == ["keep.txt"]
