@@ -46,7 +46,7 @@ class PlantSettings:
     """
 
     time_step_s: float = DEFAULT_TIME_STEP_S
-    solver_iterations: int = 10
+    solver_iterations: int = 20
     ground_friction: float = 1.0
     gravity_m_s2: float = 9.81
     initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)

@@ -42,13 +42,16 @@ from omni_humanoid_control.qos_profiles import profile_for
 from omni_humanoid_control.robot_config import load_robot_config
 from omni_humanoid_sim.commands import ArmCommandGate, Rejection, WheelCommandGate
 from omni_humanoid_sim.pacing import Pacer, steps_per_sample
-from omni_humanoid_sim.physics import DEFAULT_TIME_STEP_S, MecanumPlant, PlantSettings, PlantState
+from omni_humanoid_sim.physics import MecanumPlant, PlantSettings, PlantState
+
+_DEFAULTS = PlantSettings()
 
 PARAMS = (
     ParamSpec("robot_config", "", "Path of robot.yaml; empty for the installed one."),
-    ParamSpec("time_step", DEFAULT_TIME_STEP_S,
+    ParamSpec("time_step", _DEFAULTS.time_step_s,
               "Fixed physics step (s); 1/500 keeps 4x real time (docs/plant.md).", 1e-4, 0.01),
-    ParamSpec("solver_iterations", 10, "Constraint-solver iterations per step.", 1, 200),
+    ParamSpec("solver_iterations", _DEFAULTS.solver_iterations,
+              "Constraint-solver iterations per step (docs/plant.md).", 1, 200),
     ParamSpec("rtf", 1.0, "Real-time factor to pace sim time at; 0 = as fast as possible.",
               0.0, 100.0),
     ParamSpec("clock_rate_hz", 500.0, "/clock rate in sim time (Hz).", 1.0, 10000.0),
@@ -60,8 +63,9 @@ PARAMS = (
               "Sim time (s) without a valid /wheel_cmd before the wheels stop; also the "
               "accepted stamp window around sim time.", 0.01, 10.0),
     ParamSpec("initial_pose", [0.0, 0.0, 0.0], "Start pose in odom: [x m, y m, yaw rad]."),
-    ParamSpec("ground_friction", 1.0, "Floor friction coefficient.", 0.01, 10.0),
-    ParamSpec("gravity", 9.81, "Gravity magnitude (m/s^2).", 0.0, 100.0),
+    ParamSpec("ground_friction", _DEFAULTS.ground_friction, "Floor friction coefficient.",
+              0.01, 10.0),
+    ParamSpec("gravity", _DEFAULTS.gravity_m_s2, "Gravity magnitude (m/s^2).", 0.0, 100.0),
     ParamSpec("diagnostics_period", 1.0, "Wall time between /diagnostics (s).", 0.1, 60.0),
 )
 
