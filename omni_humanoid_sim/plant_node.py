@@ -31,6 +31,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
@@ -114,6 +115,9 @@ class PlantNode(Node):
 
     def __init__(self) -> None:
         super().__init__("plant")
+        # The plant owns the clock: its node clock must not wait for its own /clock (and
+        # need not receive it). Every stamp it publishes is the physics time.
+        self.set_parameters([Parameter("use_sim_time", value=False)])
         self.config = PlantNodeConfig.from_params(declare_params(self, PARAMS))
         robot = load_robot_config(self.config.robot_config or None)
         self.plant = MecanumPlant(robot, self.config.settings)
