@@ -315,6 +315,16 @@ class BagReader:
             message_count=total,
         )
 
+    def raw_messages(
+        self, topics: Iterable[str] | None = None
+    ) -> Iterator[tuple[str, int, bytes]]:
+        """(topic, log time ns, CDR bytes) of ``topics`` (all if None) in log-time order."""
+        wanted = None if topics is None else list(topics)
+        for _schema, channel, message in self.reader.iter_messages(
+            topics=wanted, log_time_order=True
+        ):
+            yield channel.topic, message.log_time, message.data
+
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
         """Decoded messages of ``topics`` (all if None) in log-time order."""
         wanted = None if topics is None else list(topics)

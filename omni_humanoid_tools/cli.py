@@ -21,6 +21,25 @@ EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 
 
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from omni_humanoid_tools.analysis import analyze, format_metrics
+
+    metrics = analyze(args.bag_dir)
+    print(format_metrics(metrics))
+    print(f"wrote {Path(args.bag_dir) / 'metrics.json'} and {Path(args.bag_dir) / 'figures'}/")
+    return EXIT_OK
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from omni_humanoid_tools.comparison import compare
+
+    table = compare(args.bag_dirs, out=args.out)
+    print(table.render())
+    if args.out is not None:
+        print(f"wrote {args.out}")
+    return EXIT_OK
+
+
 def _cmd_recover(args: argparse.Namespace) -> int:
     from omni_humanoid_tools.bag_recovery import recover
 
@@ -30,6 +49,14 @@ def _cmd_recover(args: argparse.Namespace) -> int:
 
 def _add_bag_dir(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag_dir", type=Path, help="a recorded bag directory")
+
+
+def _add_compare(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag_dirs", type=Path, nargs="+", help="bag directories to compare")
+    parser.add_argument(
+        "--out", type=Path, default=None,
+        help="overlay figure of every bag's path (PNG); default: none",
+    )
 
 
 @dataclass(frozen=True)
@@ -43,6 +70,12 @@ class Subcommand:
 
 #: Every subcommand; adding one is a ``_cmd_`` function and a line here.
 SUBCOMMANDS: dict[str, Subcommand] = {
+    "analyze": Subcommand(
+        "metrics.json and figures/ of a recorded bag", _add_bag_dir, _cmd_analyze
+    ),
+    "compare": Subcommand(
+        "side-by-side metrics of several bags (e.g. cascade vs pid)", _add_compare, _cmd_compare
+    ),
     "recover": Subcommand(
         "make a bag whose recorder was killed readable again", _add_bag_dir, _cmd_recover
     ),

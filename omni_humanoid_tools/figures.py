@@ -1,0 +1,252 @@
+"""The analysis figures (matplotlib's object API with the Agg canvas: no display needed).
+
+Figs 10-13 follow the paper's (path, displacement, velocity, acceleration); two more show the
+observer's error against ground truth and the loops' timing. Time axes start at the first
+goal (s of sim time).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from omni_humanoid_tools.analysis import (
+    Goal,
+    RunData,
+    goal_timeline,
+    observer_error_series,
+    segments,
+)
+
+FIGURE_NAMES = (
+    "fig10_path.png", "fig11_displacement.png", "fig12_velocity.png",
+    "fig13_acceleration.png", "observer_vs_truth.png", "loop_timing.png",
+)
+DPI = 120
+
+
+def _figure(
+    rows: int = 1, height: float = 4.0, *, sharex: bool = True
+) -> tuple[Figure, list[Axes]]:
+    """A figure of ``rows`` stacked axes, each ``height`` inches tall, on an Agg canvas."""
+    fig = Figure(figsize=(7.5, height * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, 1, squeeze=False, sharex=sharex and rows > 1)
+    return fig, [ax for row in axes for ax in row]
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _mark_goals(ax: Axes, goals: Sequence[Goal], color: str = "tab:red") -> None:
+    if not goals:
+        return
+    ax.scatter([g.x_m for g in goals], [g.y_m for g in goals], marker="x", s=60,
+               color=color, zorder=5, label="goals")
+    for goal in goals:
+        ax.annotate(str(goal.index), (goal.x_m, goal.y_m), textcoords="offset points",
+                    xytext=(6, 6), color=color, fontweight="bold")
+
+
+def _frontiers(axes: Sequence[Axes], goals: Sequence[Goal], t0: float) -> None:
+    """Vertical lines at each goal's reach time: the frontiers between segments."""
+    reached = [g for g in goals if g.reached_s is not None]
+    for ax in axes:
+        for k, goal in enumerate(reached):
+            ax.axvline(float(goal.reached_s or 0.0) - t0, color="0.5", linestyle=":",
+                       label="goal reached" if k == 0 else None)
+
+
+def _empty(ax: Axes, text: str) -> None:
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes)
+    ax.set_axis_off()
+
+
+def path_figure(run: RunData, goals: Sequence[Goal], path: Path) -> Path:
+    """Fig. 10: x-y path of ground truth and observer, goals numbered, equal aspect."""
+    fig, (ax,) = _figure(height=6.0)
+    truth = run.truth
+    ax.plot(truth.x_m, truth.y_m, color="tab:blue", label="ground truth")
+    if run.observer is not None:
+        ax.plot(run.observer.x_m, run.observer.y_m, color="tab:orange", linestyle="--",
+                label="observer")
+    ax.plot(truth.x_m[:1], truth.y_m[:1], "o", color="tab:green", label="start")
+    for seg in segments(run, goals):
+        ax.plot([seg.start_xy[0], seg.goal.x_m], [seg.start_xy[1], seg.goal.y_m],
+                color="0.6", linewidth=0.8, linestyle=":")
+    _mark_goals(ax, goals)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.08)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"Fig. 10 - path ({run.name})")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    return _save(fig, path)
+
+
+def displacement_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
+    """Fig. 11: x, y and distance to the current goal against time, with the frontiers."""
+    fig, axes = _figure(3, height=2.6)
+    truth = run.truth
+    t = truth.t_s - t0
+    axes[0].plot(t, truth.x_m, label="x (ground truth)")
+    axes[1].plot(t, truth.y_m, label="y (ground truth)", color="tab:purple")
+    for seg in segments(run, goals):
+        mask = truth.window(seg.t0_s, seg.t1_s)
+        distance = np.hypot(truth.x_m[mask] - seg.goal.x_m, truth.y_m[mask] - seg.goal.y_m)
+        axes[2].plot(t[mask], distance, label=f"to goal {seg.goal.index}")
+    for k, goal in enumerate(goals):
+        label = "goal coordinates" if k == 0 else None
+        axes[0].axhline(goal.x_m, color="tab:red", linewidth=0.6, alpha=0.5, label=label)
+        axes[1].axhline(goal.y_m, color="tab:red", linewidth=0.6, alpha=0.5, label=label)
+    _frontiers(axes, goals, t0)
+    for ax, label in zip(axes, ("x [m]", "y [m]", "distance to goal [m]"), strict=True):
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+    axes[-1].set_xlabel("time since first goal [s]")
+    axes[0].set_title(f"Fig. 11 - displacement ({run.name})")
+    return _save(fig, path)
+
+
+def velocity_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
+    """Fig. 12: vx, vy of ground truth (world frame) and the commanded velocity_ref."""
+    fig, axes = _figure(2, height=3.0)
+    truth = run.truth
+    for ax, values, name in ((axes[0], truth.vx_mps, "vx"), (axes[1], truth.vy_mps, "vy")):
+        ax.plot(truth.t_s - t0, values, label=f"{name} ground truth")
+    if run.velocity_ref is not None:
+        ref = run.velocity_ref
+        axes[0].plot(ref.t_s - t0, ref.x, linestyle="--", label="vx command (velocity_ref)")
+        axes[1].plot(ref.t_s - t0, ref.y, linestyle="--", label="vy command (velocity_ref)")
+    _frontiers(axes, goals, t0)
+    for ax, label in zip(axes, ("vx [m/s]", "vy [m/s]"), strict=True):
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+    axes[-1].set_xlabel("time since first goal [s]")
+    axes[0].set_title(f"Fig. 12 - velocity in odom ({run.name})")
+    return _save(fig, path)
+
+
+def acceleration_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
+    """Fig. 13: ax, ay from the ground-truth velocity derivative and the accel_ref command."""
+    fig, axes = _figure(2, height=3.0)
+    t, ax_values, ay_values = run.truth.acceleration()
+    axes[0].plot(t - t0, ax_values, label="ax ground truth (d/dt vx)")
+    axes[1].plot(t - t0, ay_values, label="ay ground truth (d/dt vy)")
+    if run.accel_ref is not None:
+        ref = run.accel_ref
+        axes[0].plot(ref.t_s - t0, ref.x, linestyle="--", label="ax command (accel_ref)")
+        axes[1].plot(ref.t_s - t0, ref.y, linestyle="--", label="ay command (accel_ref)")
+    _frontiers(axes, goals, t0)
+    for ax, label in zip(axes, ("ax [m/s²]", "ay [m/s²]"), strict=True):
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+    axes[-1].set_xlabel("time since first goal [s]")
+    axes[0].set_title(f"Fig. 13 - acceleration in odom ({run.name})")
+    return _save(fig, path)
+
+
+def observer_figure(run: RunData, t0: float, path: Path) -> Path:
+    """Observer minus ground truth: x and y (mm) and yaw (deg) against time."""
+    t, ex, ey, eyaw = observer_error_series(run)
+    if len(t) == 0:
+        fig, (ax,) = _figure()
+        _empty(ax, "no /observer/odom samples in this bag")
+        ax.set_title(f"observer vs truth ({run.name})")
+        return _save(fig, path)
+    fig, axes = _figure(3, height=2.4)
+    series = ((ex * 1e3, "x error [mm]"), (ey * 1e3, "y error [mm]"),
+              (np.degrees(eyaw), "yaw error [deg]"))
+    for ax, (values, label) in zip(axes, series, strict=True):
+        ax.plot(t - t0, values, label=label.split(" [")[0])
+        ax.axhline(0.0, color="0.5", linewidth=0.6)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+    axes[-1].set_xlabel("time since first goal [s]")
+    axes[0].set_title(f"observer - ground truth ({run.name})")
+    return _save(fig, path)
+
+
+def loop_timing_figure(run: RunData, loops: dict[str, dict[str, Any]], path: Path) -> Path:
+    """Per loop: histogram of output periods (ms), nominal period marked."""
+    if not loops:
+        fig, (ax,) = _figure()
+        _empty(ax, "no loop output in this bag")
+        ax.set_title(f"loop timing ({run.name})")
+        return _save(fig, path)
+    fig, axes = _figure(len(loops), height=2.4, sharex=False)
+    for ax, (node, info) in zip(axes, loops.items(), strict=True):
+        stamps = np.sort(run.loop_stamps_s.get(info["output_topic"], np.empty(0)))
+        periods_ms = np.round(np.diff(stamps) * 1e3, 4)  # 0.1 us: below stamp float noise
+        if len(periods_ms):
+            ax.hist(periods_ms, bins=50, color="tab:blue", alpha=0.8, label="periods")
+        rate = info["configured_rate_hz"]
+        if rate:
+            ax.axvline(1e3 / rate, color="tab:red", linestyle="--",
+                       label=f"nominal {1e3 / rate:.3g} ms")
+        achieved = info["achieved_rate_hz"]
+        jitter = info["jitter_p99_ms"]
+        ax.set_title(
+            f"{node} ({info['output_topic']}): achieved "
+            + ("n/a" if achieved is None else f"{achieved:.2f} Hz")
+            + ", jitter p99 " + ("n/a" if jitter is None else f"{jitter:.3f} ms"),
+            fontsize="medium",
+        )
+        ax.set_ylabel("count")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+        ax.set_xlabel("period between output stamps [ms]")
+        ax.ticklabel_format(axis="x", useOffset=False)
+    return _save(fig, path)
+
+
+def write_figures(run: RunData, metrics: dict[str, Any], out_dir: Path) -> list[Path]:
+    """Write every figure of :data:`FIGURE_NAMES` into ``out_dir`` (created if needed)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    goals = goal_timeline(run.events)
+    t0 = float(metrics["start_time_s"])
+    return [
+        path_figure(run, goals, out_dir / FIGURE_NAMES[0]),
+        displacement_figure(run, goals, t0, out_dir / FIGURE_NAMES[1]),
+        velocity_figure(run, goals, t0, out_dir / FIGURE_NAMES[2]),
+        acceleration_figure(run, goals, t0, out_dir / FIGURE_NAMES[3]),
+        observer_figure(run, t0, out_dir / FIGURE_NAMES[4]),
+        loop_timing_figure(run, metrics["loops"], out_dir / FIGURE_NAMES[5]),
+    ]
+
+
+def overlay_figure(runs: Sequence[tuple[str, RunData]], path: Path) -> Path:
+    """Every run's ground-truth path on one plot, with the goals of each run marked."""
+    fig, (ax,) = _figure(height=6.0)
+    colors = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
+    seen_goals: list[tuple[float, float]] = []
+    for k, (label, run) in enumerate(runs):
+        color = colors[k % len(colors)]
+        ax.plot(run.truth.x_m, run.truth.y_m, color=color, label=label)
+        goals = [g for g in goal_timeline(run.events)
+                 if (g.x_m, g.y_m) not in seen_goals]
+        seen_goals += [(g.x_m, g.y_m) for g in goals]
+        _mark_goals(ax, goals, color="tab:red")
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    ax.legend(unique.values(), unique.keys(), loc="upper right")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title("paths (ground truth) of " + ", ".join(label for label, _ in runs))
+    ax.grid(True, alpha=0.3)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return _save(fig, path)
