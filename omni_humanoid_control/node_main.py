@@ -6,19 +6,26 @@ import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from omni_humanoid_control.node_params import ParameterError
 from omni_humanoid_control.robot_config import RobotConfigError
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+def run_node(
+    factory: Callable[[], Node], args: list[str] | None = None, *, events_executor: bool = True
+) -> int:
     """Create the node with ``factory`` and spin until SIGINT/SIGTERM or shutdown.
 
     ``use_sim_time`` defaults to true (DESIGN.md); a later ``-p use_sim_time:=false``
     on the command line overrides it. A bad parameter or robot config is reported on
     stderr and gives exit code 2, not a traceback. Returns the process exit code.
+
+    ``events_executor`` picks rclpy's C++ EventsExecutor (default) over the Python
+    SingleThreadedExecutor; the latter is for callbacks the events executor does not
+    support (message-info callbacks of serialized subscriptions).
     """
     argv = list(sys.argv if args is None else args)
     argv[1:1] = ["--ros-args", "-p", "use_sim_time:=true", "--"]
@@ -27,7 +34,14 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
-        rclpy.spin(node)
+        # The C++ events executor costs about a third of the CPU per callback of the
+        # default SingleThreadedExecutor (measured here: 185 vs 630 us per message with a
+        # 250 Hz timer), which decides whether the whole stack fits on two cores.
+        executor = EventsExecutor() if events_executor else SingleThreadedExecutor()
+        executor.add_node(node)
+        # spin_once in a loop: EventsExecutor.spin() of rclpy 7.1 never fires timers here.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (ParameterError, RobotConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
