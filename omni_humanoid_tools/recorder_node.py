@@ -31,13 +31,14 @@ import queue
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from omni_humanoid_control.node_main import run_node
 from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
@@ -77,6 +78,8 @@ PARAMS = (
 
 #: The writer thread is asked to stop with this on the queue.
 _STOP = object()
+#: Messages a callback takes directly from its subscription after the one it was given.
+DRAIN_MAX = 200
 #: How long shutdown waits for the writer thread to drain the queue and close the bag (s).
 CLOSE_TIMEOUT_S = 4.0
 
@@ -196,28 +199,45 @@ class RecorderNode(Node):
         self._thread = threading.Thread(target=self._write_loop, name="bag_writer", daemon=True)
         self._thread.start()
         for topic in topics:
-            self.create_subscription(
-                message_class(topic.type),
-                topic.name,
-                self._callback_for(topic.name),
-                subscription_qos(profile_for(topic.qos), params["queue_depth"]),
-                raw=True,
-            )
+            self._subscribe(topic, subscription_qos(profile_for(topic.qos), params["queue_depth"]))
         self.get_logger().info(
             f"recording {len(topics)} topics to {self._bag.bag_dir} "
             f"(flush every {self._flush_period_s} s)"
         )
 
-    def _callback_for(self, topic: str) -> Any:
+    def _subscribe(self, topic: Topic, qos: QoSProfile) -> None:
+        """A raw subscription whose callback also drains what else is waiting on it.
+
+        rclpy's executor rebuilds its wait set for every message it takes, which caps it at
+        a few thousand messages per second; taking the backlog of a subscription directly in
+        its callback (at most :data:`DRAIN_MAX` at a time, so other topics and /clock keep
+        their turn) lets the recorder keep up with a full run.
+        """
         clock = self.get_clock()
         put = self._queue.put
+        name = topic.name
+        subscription: list[Subscription] = []
+
+        def enqueue(data: bytes, info: dict[str, Any]) -> None:
+            put(_Item(name, data, clock.now().nanoseconds, info.get("source_timestamp") or 0,
+                      info.get("publication_sequence_number") or 0))
 
         def callback(data: bytes, info: dict[str, Any]) -> None:
-            log_time = clock.now().nanoseconds
-            sequence = info.get("publication_sequence_number") or 0
-            put(_Item(topic, data, log_time, info.get("source_timestamp") or 0, sequence))
+            enqueue(data, info)
+            sub = subscription[0]
+            for _ in range(DRAIN_MAX):
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    return
+                enqueue(*taken)
 
-        return callback
+        # rclpy passes the MessageInfo to callbacks taking two arguments; its stubs only
+        # declare the one-argument form.
+        handler = cast("Callable[[bytes], None]", callback)
+        subscription.append(
+            self.create_subscription(message_class(topic.type), name, handler, qos, raw=True)
+        )
 
     def _write_loop(self) -> None:
         pending: list[_Item] = []  # received while the clock still read 0
@@ -291,7 +311,7 @@ class RecorderNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the recorder; returns the exit code (2 for a bad parameter or existing bag)."""
-    return run_node(RecorderNode, args)
+    return run_node(RecorderNode, args, events_executor=False)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
 from omni_humanoid_control.qos_profiles import profile_for
-from omni_humanoid_control.topics import ALL_TOPICS, GOAL_POINT, WHEEL_CMD
+from omni_humanoid_control.topics import ALL_TOPICS, CLOCK, GOAL_POINT, GROUND_TRUTH, WHEEL_CMD
 from omni_humanoid_tools.bag_metadata import read_metadata
 from omni_humanoid_tools.bag_reader import BagReader, scan_mcap
 from omni_humanoid_tools.errors import NotABagError
@@ -257,6 +257,39 @@ def test_sigkill_then_recover_loses_at_most_the_last_chunk(
     assert indices == list(range(len(indices)))  # a clean prefix, nothing corrupted
     assert 0 <= lost <= 200  # at most what came after the last flush
     assert read_metadata(bag_dir).custom_data == {"scenario": "crash"}
+
+
+def test_sim_time_log_times_follow_clock(
+    tmp_path: Path, ros_env: dict[str, str], publisher: Publisher
+) -> None:
+    """With use_sim_time (the default) log times are /clock times, not the system clock."""
+    bag_dir = tmp_path / "simtime"
+    cmd = [
+        sys.executable, "-m", "omni_humanoid_tools.recorder_node", "--ros-args",
+        "-p", f"output:={bag_dir}", "-p", "flush_period_s:=0.2",
+        "-p", f"topics:=['{CLOCK.name}', '{GROUND_TRUTH.name}']",
+    ]
+    recorder = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+    publisher.command(f"wait {CLOCK.name} {GROUND_TRUTH.name}", "ready")
+    ticks_ns = []
+    for index in range(1, 21):  # sim time `index` s, then a pose stamped at that time
+        publisher.command(f"publish {CLOCK.name} {index} 1", "done")
+        publisher.command(f"publish {GROUND_TRUTH.name} {index} 1", "done")
+        ticks_ns.append(index * 10**9 + 1000 * index + 7)
+    wait_until(lambda: flushed_counts(bag_dir).get(GROUND_TRUTH.name) == 20, 60.0, "20 poses")
+    stop(recorder, signal.SIGINT)
+    with BagReader(bag_dir) as bag:
+        log_times = [item.log_time_ns for item in bag.messages([GROUND_TRUTH.name])]
+        stamps = [index_of(item.message) for item in bag.messages([GROUND_TRUTH.name])]
+    assert stamps == list(range(1, 21))
+    # Each pose is logged at a /clock value no earlier than the tick before its own (the
+    # executor may run its callback before or, under load, well after the clock's).
+    assert all(t in ticks_ns for t in log_times)
+    assert all(t >= ticks_ns[max(k - 1, 0)] for k, t in enumerate(log_times))
+    assert log_times == sorted(log_times)
+    lag = [ticks_ns.index(t) - k for k, t in enumerate(log_times)]
+    print(f"sim time: log time lag behind the stamp, in clock ticks: {lag}")
 
 
 def test_existing_output_is_refused(tmp_path: Path, ros_env: dict[str, str]) -> None:
