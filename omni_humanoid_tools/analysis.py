@@ -143,7 +143,7 @@ def period_statistics(stamps_s: FloatArray, nominal_rate_hz: float | None) -> di
     nominal = 1.0 / nominal_rate_hz if nominal_rate_hz else float(np.median(periods))
     jitter_ms = np.abs(periods - nominal) * 1e3
     return result | {
-        "achieved_rate_hz": (len(stamps) - 1) / (stamps[-1] - stamps[0]),
+        "achieved_rate_hz": float((len(stamps) - 1) / (stamps[-1] - stamps[0])),
         "period_mean_ms": float(np.mean(periods) * 1e3),
         "period_std_ms": float(np.std(periods) * 1e3),
         "jitter_mean_ms": float(np.mean(jitter_ms)),

@@ -24,7 +24,7 @@ from typing import IO, Any
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader, make_reader
-from mcap.records import Channel, Header, Message, Metadata, Schema
+from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -141,7 +141,6 @@ class _Prefix(io.RawIOBase):
 class McapScan:
     """What :func:`scan_mcap` could read from an MCAP file, in file order."""
 
-    profile: str = ""
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
     messages: list[Message] = field(default_factory=list)
@@ -183,8 +182,6 @@ def scan_mcap(path: Path) -> McapScan:
                     scan.schemas[record.id] = record
                 elif isinstance(record, Metadata):
                     scan.metadata.append(record)
-                elif isinstance(record, Header):
-                    scan.profile = record.profile
         except EndOfFile:
             pass
         except (McapError, ValueError, struct.error) as exc:

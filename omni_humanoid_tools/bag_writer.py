@@ -138,11 +138,6 @@ class McapBagFile:
         self._writer.flush()  # the magic, header and that record are on disk from the start
 
     @property
-    def topics(self) -> list[str]:
-        """The registered topic names, in registration order."""
-        return list(self._channels)
-
-    @property
     def trimmed_bytes(self) -> int:
         """Bytes cut from buffers past their CDR end so far (bytes)."""
         return self._stats.trimmed_bytes

@@ -245,3 +245,16 @@ def test_recover_a_torn_bag(tmp_path: Path) -> None:
     assert indices == list(range(30))
     assert sorted(p.name for p in bag_dir.iterdir()) == ["metadata.yaml", "torn_0.mcap"]
     assert recover(bag_dir).was_complete  # running it again only rewrites metadata.yaml
+
+
+@pytest.mark.parametrize(
+    "module",
+    ["message_definitions", "cdr_length", "bag_metadata", "bag_writer", "bag_reader", "analysis"],
+)
+def test_docstring_examples(module: str) -> None:
+    """The worked examples in the docstrings are tests too."""
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(f"omni_humanoid_tools.{module}"))
+    assert result.failed == 0
