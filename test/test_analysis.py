@@ -233,3 +233,17 @@ def test_pure_helpers() -> None:
               GoalEvent(2.0, "reached", ((1.0, 1.0),), stamp_s=2.0)]
     (goal,) = goal_timeline(events)
     assert goal.cancelled and goal.reached_s is None  # an empty path cancels the queue
+
+
+def test_analysis_needs_no_rclpy() -> None:
+    """The bag tools run anywhere: importing them loads no ROS client library."""
+    code = (
+        "import sys\n"
+        "import omni_humanoid_tools.analysis, omni_humanoid_tools.figures\n"
+        "import omni_humanoid_tools.comparison, omni_humanoid_tools.bag_recovery\n"
+        "import omni_humanoid_tools.cli\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces')))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=60, check=True)
+    assert result.stdout.strip() == "[]"
