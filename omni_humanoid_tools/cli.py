@@ -9,6 +9,8 @@ Exit codes: 0 success, 1 the command ran but its goal failed (e.g. goals not rea
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -47,6 +49,63 @@ def _cmd_recover(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from omni_humanoid_tools.run import RunError, run_scenario
+    from omni_humanoid_tools.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+        if args.controller is not None:
+            scenario = dataclasses.replace(scenario, controller=args.controller)
+        if args.sensor_noise is not None:
+            scenario = dataclasses.replace(scenario, sensor_noise=args.sensor_noise)
+    except ScenarioError as exc:
+        print(f"omni-humanoid run: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if not (args.rtf == 0.0 or 0.01 <= args.rtf <= 100.0):
+        print(f"omni-humanoid run: error: --rtf must be 0 or in [0.01, 100], got {args.rtf}",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        result = run_scenario(scenario, args.out, rtf=args.rtf)
+    except RunError as exc:
+        print(f"omni-humanoid run: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK if result.ok else EXIT_FAILED
+
+
+def _add_run(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", type=Path, help="scenario YAML (config/scenarios/*.yaml)")
+    parser.add_argument("--out", type=Path, default=Path("bags"),
+                        help="folder for the run directory (default: bags)")
+    parser.add_argument("--controller", choices=("cascade", "pid"), default=None,
+                        help="override the scenario's controller")
+    parser.add_argument("--sensor-noise", choices=("default", "none"), default=None,
+                        help="override the scenario's sensor noise")
+    parser.add_argument("--rtf", type=float, default=1.0,
+                        help="plant real-time factor; 0 = as fast as possible (default 1)")
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from omni_humanoid_sim.bench import bench_plant
+    from omni_humanoid_sim.physics import DEFAULT_TIME_STEP_S
+
+    result = bench_plant(args.duration, args.time_step or DEFAULT_TIME_STEP_S)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.out is not None:
+        args.out.write_text(text + "\n")
+    return EXIT_OK
+
+
+def _add_bench(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("target", choices=("plant",), help="what to benchmark")
+    parser.add_argument("--duration", type=float, default=10.0, help="sim seconds to run")
+    parser.add_argument("--time-step", type=float, default=None,
+                        help="physics step in s (default: the plant's default)")
+    parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+
+
 def _add_bag_dir(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag_dir", type=Path, help="a recorded bag directory")
 
@@ -70,6 +129,9 @@ class Subcommand:
 
 #: Every subcommand; adding one is a ``_cmd_`` function and a line here.
 SUBCOMMANDS: dict[str, Subcommand] = {
+    "run": Subcommand(
+        "run a scenario: start every node, send the goals, record, analyse", _add_run, _cmd_run
+    ),
     "analyze": Subcommand(
         "metrics.json and figures/ of a recorded bag", _add_bag_dir, _cmd_analyze
     ),
@@ -79,13 +141,14 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "recover": Subcommand(
         "make a bag whose recorder was killed readable again", _add_bag_dir, _cmd_recover
     ),
+    "bench": Subcommand("performance benchmarks, as JSON", _add_bench, _cmd_bench),
 }
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand of :data:`SUBCOMMANDS`."""
     parser = argparse.ArgumentParser(
-        prog="omni-humanoid", description="omni_humanoid harness: analyse and compare runs"
+        prog="omni-humanoid", description="omni_humanoid harness: run, analyse, compare, bench"
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, command in SUBCOMMANDS.items():
