@@ -88,13 +88,14 @@ class Publisher:
                 pytest.fail(f"publisher answered {got!r} to {line!r}")
 
     def close(self) -> None:
+        """Ask the publisher to quit; kill it if it does not within 10 s."""
         if self.proc.poll() is None:
             assert self.proc.stdin is not None
-            self.proc.stdin.write("quit\n")
-            self.proc.stdin.close()
             try:
+                self.proc.stdin.write("quit\n")
+                self.proc.stdin.close()
                 self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
+            except (BrokenPipeError, subprocess.TimeoutExpired):
                 self.proc.kill()
                 self.proc.wait()
 
@@ -106,17 +107,40 @@ def publisher(ros_env: dict[str, str]) -> Iterator[Publisher]:
     pub.close()
 
 
-def start_recorder(env: dict[str, str], bag_dir: Path, *extra: str) -> subprocess.Popen[str]:
-    """The recorder with use_sim_time false, logging to ``<bag_dir>.log``."""
-    log = open(f"{bag_dir}.log", "w")  # noqa: SIM115 (closed with the process)
-    cmd = [
-        sys.executable, "-m", "omni_humanoid_tools.recorder_node", "--ros-args",
-        "-p", f"output:={bag_dir}", "-p", "use_sim_time:=false",
-        "-p", "flush_period_s:=0.2", *extra,
-    ]
-    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
-    log.close()
-    return proc
+class Recorders:
+    """Starts recorder processes; whatever still runs at teardown is killed."""
+
+    def __init__(self, env: dict[str, str]) -> None:
+        self.env = env
+        self.procs: list[subprocess.Popen[str]] = []
+
+    def start(self, bag_dir: Path, *extra: str, sim_time: bool = False) -> subprocess.Popen[str]:
+        """A recorder (use_sim_time false unless ``sim_time``), logging to ``<bag_dir>.log``."""
+        log = open(f"{bag_dir}.log", "w")  # noqa: SIM115 (closed once the child has it)
+        cmd = [
+            sys.executable, "-m", "omni_humanoid_tools.recorder_node", "--ros-args",
+            "-p", f"output:={bag_dir}", "-p", "flush_period_s:=0.2", *extra,
+        ]
+        if not sim_time:
+            cmd += ["-p", "use_sim_time:=false"]
+        proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                text=True)
+        log.close()
+        self.procs.append(proc)
+        return proc
+
+    def kill_all(self) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+
+
+@pytest.fixture
+def recorders(ros_env: dict[str, str]) -> Iterator[Recorders]:
+    started = Recorders(ros_env)
+    yield started
+    started.kill_all()
 
 
 def stop(proc: subprocess.Popen[str], sig: signal.Signals) -> float:
@@ -161,10 +185,10 @@ def _decoded_by_topic(bag_path: Path) -> list[dict[str, list[Any]]]:
 
 
 def test_records_every_type_and_finishes_on_sigint(
-    tmp_path: Path, ros_env: dict[str, str], publisher: Publisher
+    tmp_path: Path, recorders: Recorders, publisher: Publisher
 ) -> None:
     bag_dir = tmp_path / "roundtrip"
-    recorder = start_recorder(ros_env, bag_dir, "-p", "controller:=unit_test")
+    recorder = recorders.start(bag_dir, "-p", "controller:=unit_test")
     publisher.command("wait", "ready")
     sent = {t.name: (2000 if t.name == GOAL_POINT.name else 10) for t in ALL_TOPICS}
     for name, count in sent.items():
@@ -211,10 +235,10 @@ def test_records_every_type_and_finishes_on_sigint(
 
 
 def test_sigterm_finishes_a_valid_bag(
-    tmp_path: Path, ros_env: dict[str, str], publisher: Publisher
+    tmp_path: Path, recorders: Recorders, publisher: Publisher
 ) -> None:
     bag_dir = tmp_path / "sigterm"
-    recorder = start_recorder(ros_env, bag_dir, "-p", f"topics:=['{WHEEL_CMD.name}']")
+    recorder = recorders.start(bag_dir, "-p", f"topics:=['{WHEEL_CMD.name}']")
     publisher.command(f"wait {WHEEL_CMD.name}", "ready")
     publisher.command(f"publish {WHEEL_CMD.name} 0 50", "done")
     wait_until(lambda: flushed_counts(bag_dir).get(WHEEL_CMD.name) == 50, 60.0, "50 messages")
@@ -228,10 +252,10 @@ def test_sigterm_finishes_a_valid_bag(
 
 
 def test_sigkill_then_recover_loses_at_most_the_last_chunk(
-    tmp_path: Path, ros_env: dict[str, str], publisher: Publisher
+    tmp_path: Path, recorders: Recorders, publisher: Publisher
 ) -> None:
     bag_dir = tmp_path / "killed"
-    recorder = start_recorder(ros_env, bag_dir, "-p", "scenario:=crash")
+    recorder = recorders.start(bag_dir, "-p", "scenario:=crash")
     publisher.command("wait", "ready")
     publisher.command(f"publish {GOAL_POINT.name} 0 300", "done")
     wait_until(lambda: flushed_counts(bag_dir).get(GOAL_POINT.name) == 300, 60.0, "a flush")
@@ -260,17 +284,13 @@ def test_sigkill_then_recover_loses_at_most_the_last_chunk(
 
 
 def test_sim_time_log_times_follow_clock(
-    tmp_path: Path, ros_env: dict[str, str], publisher: Publisher
+    tmp_path: Path, recorders: Recorders, publisher: Publisher
 ) -> None:
     """With use_sim_time (the default) log times are /clock times, not the system clock."""
     bag_dir = tmp_path / "simtime"
-    cmd = [
-        sys.executable, "-m", "omni_humanoid_tools.recorder_node", "--ros-args",
-        "-p", f"output:={bag_dir}", "-p", "flush_period_s:=0.2",
-        "-p", f"topics:=['{CLOCK.name}', '{GROUND_TRUTH.name}']",
-    ]
-    recorder = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
+    recorder = recorders.start(
+        bag_dir, "-p", f"topics:=['{CLOCK.name}', '{GROUND_TRUTH.name}']", sim_time=True
+    )
     publisher.command(f"wait {CLOCK.name} {GROUND_TRUTH.name}", "ready")
     ticks_ns = []
     for index in range(1, 21):  # sim time `index` s, then a pose stamped at that time
@@ -292,11 +312,11 @@ def test_sim_time_log_times_follow_clock(
     print(f"sim time: log time lag behind the stamp, in clock ticks: {lag}")
 
 
-def test_existing_output_is_refused(tmp_path: Path, ros_env: dict[str, str]) -> None:
+def test_existing_output_is_refused(tmp_path: Path, recorders: Recorders) -> None:
     bag_dir = tmp_path / "exists"
     bag_dir.mkdir()
     (bag_dir / "keep.txt").write_text("precious")
-    recorder = start_recorder(ros_env, bag_dir)
+    recorder = recorders.start(bag_dir)
     assert recorder.wait(timeout=60) == 2
     log = Path(f"{bag_dir}.log").read_text()
     assert "already exists" in log and "Traceback" not in log
