@@ -40,7 +40,8 @@ class AccelerationLoopNode(LoopNode):
 
     def __init__(self) -> None:
         super().__init__("acceleration_loop", "acceleration_rate_hz", PARAMS,
-                         ("accel_ref", "accel", "odom"))
+                         ("accel_ref", "accel", "odom"),
+                         producer_rate_params={"accel_ref": "velocity_rate_hz"})
         self.loop = AccelerationLoop(self.kinematics, self.limits, self.params["accel_gain"])
         self.wheel_names = list(self.robot.base.wheel_names)
         self.accel_ref = np.zeros(3)

@@ -52,17 +52,27 @@ class LoopRateMonitor:
 class InputFreshness:
     """Last sim time each named input arrived; which are stale at a given time.
 
-    An input never received counts as stale.
+    An input never received counts as stale. Each input's timeout is ``timeout_s``, or
+    three periods of its producer when that is longer (``producer_periods_s``), so a slow
+    but healthy producer (the 10 Hz position loop) is not called stale for one late tick.
     """
 
     names: Iterable[str]
     timeout_s: float
+    producer_periods_s: dict[str, float] = field(default_factory=dict)
     _last: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.names = tuple(self.names)
         if not self.timeout_s > 0.0:
             raise ValueError(f"timeout_s must be positive, got {self.timeout_s}")
+        unknown = set(self.producer_periods_s) - set(self.names)
+        if unknown:
+            raise KeyError(f"producer periods for unknown inputs {sorted(unknown)}")
+
+    def timeout_for(self, name: str) -> float:
+        """The stale timeout of input ``name``, s."""
+        return max(self.timeout_s, 3.0 * self.producer_periods_s.get(name, 0.0))
 
     def mark(self, name: str, stamp_s: float) -> None:
         """Input ``name`` arrived at sim time ``stamp_s``."""
@@ -74,5 +84,5 @@ class InputFreshness:
         """Inputs older than the timeout at ``now_s`` (or never received)."""
         return [
             n for n in self.names
-            if n not in self._last or now_s - self._last[n] > self.timeout_s
+            if n not in self._last or now_s - self._last[n] > self.timeout_for(n)
         ]

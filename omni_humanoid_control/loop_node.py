@@ -84,6 +84,9 @@ class LoopNode(Node):
             baseline passes its own parameter name).
         own_params: the node's own ParamSpecs.
         inputs: names of the inputs whose freshness is tracked.
+        producer_rate_params: for inputs made by another loop, the rate parameter of
+            that loop; such an input is stale after three of its periods if that is
+            longer than ``stale_timeout_s``.
     """
 
     def __init__(
@@ -93,6 +96,7 @@ class LoopNode(Node):
         own_params: Sequence[ParamSpec],
         inputs: Sequence[str],
         *,
+        producer_rate_params: dict[str, str] | None = None,
         check_cascade_rates: bool = True,
     ) -> None:
         super().__init__(name)
@@ -109,7 +113,9 @@ class LoopNode(Node):
         self.kinematics = BaseKinematics.from_geometry(self.robot.base, mode)
         self.limits = limits_from(self.params)
         self.rate_hz = float(self.params[rate_param])
-        self.freshness = InputFreshness(inputs, self.params["stale_timeout_s"])
+        periods = {name: 1.0 / float(self.params[param])
+                   for name, param in (producer_rate_params or {}).items()}
+        self.freshness = InputFreshness(inputs, self.params["stale_timeout_s"], periods)
         self.monitor = LoopRateMonitor(self.rate_hz)
         self.fault = ""
         self.converged = False

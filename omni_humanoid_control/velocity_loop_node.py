@@ -36,7 +36,8 @@ class VelocityLoopNode(LoopNode):
     """Thin wrapper of :class:`cascade.VelocityLoop`."""
 
     def __init__(self) -> None:
-        super().__init__("velocity_loop", "velocity_rate_hz", PARAMS, ("wheel_rate_ref", "odom"))
+        super().__init__("velocity_loop", "velocity_rate_hz", PARAMS, ("wheel_rate_ref", "odom"),
+                         producer_rate_params={"wheel_rate_ref": "position_rate_hz"})
         self.loop = VelocityLoop(self.kinematics, self.limits, self.params["horizon_s"])
         self.wheel_names = list(self.robot.base.wheel_names)
         self.rate_ref = np.zeros(4)

@@ -117,6 +117,18 @@ class ProcessGroup:
         self.procs[executable] = subprocess.Popen(  # noqa: S603 - our own executables
             cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """CPU time (user + system) each live process has used so far; Linux only."""
+        ticks = os.sysconf("SC_CLK_TCK")
+        usage: dict[str, float] = {}
+        for name, proc in self.procs.items():
+            try:
+                fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            usage[name] = (int(fields[11]) + int(fields[12])) / ticks
+        return usage
+
     def dead(self) -> dict[str, int]:
         """Processes that have exited, with their exit codes."""
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
@@ -255,6 +267,10 @@ def run_scenario(
                 raise RunError(f"node(s) exited during the run: {dead}; see {bag_dir}/logs")
         # Let the recorder catch the last messages (e.g. the final /goal_reached).
         monitor.spin_for(0.5)
+        cpu = group.cpu_seconds()
+        busy = time.monotonic() - wall0
+        progress("CPU per node (share of one core over the run): " + ", ".join(
+            f"{n} {c / busy:.0%}" for n, c in sorted(cpu.items(), key=lambda kv: -kv[1])))
     except KeyboardInterrupt:
         progress("interrupted: stopping every node")
     finally:

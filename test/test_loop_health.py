@@ -34,3 +34,15 @@ def test_freshness() -> None:
     assert fresh.stale(1.25) == ["odom"]
     with pytest.raises(KeyError):
         fresh.mark("nope", 1.0)
+
+
+def test_slow_producer_gets_three_periods() -> None:
+    # A 10 Hz producer is stale after 0.3 s, not after the 0.2 s default.
+    fresh = InputFreshness(("ref", "odom"), timeout_s=0.2, producer_periods_s={"ref": 0.1})
+    fresh.mark("ref", 1.0)
+    fresh.mark("odom", 1.0)
+    assert fresh.timeout_for("ref") == pytest.approx(0.3)
+    assert fresh.stale(1.25) == ["odom"]
+    assert fresh.stale(1.31) == ["ref", "odom"]
+    with pytest.raises(KeyError):
+        InputFreshness(("a",), 0.2, producer_periods_s={"b": 0.1})
