@@ -36,8 +36,9 @@ def bench_plant(duration_s: float = 10.0, time_step: float = DEFAULT_TIME_STEP_S
 
     Returns:
         A JSON-able dict: ``steps_per_s`` (physics steps per wall second),
-        ``real_time_factor`` (sim s per wall s), the settings, and the distance driven as
-        a sanity check that the robot moved.
+        ``real_time_factor`` (sim s per wall s), ``real_time_factor_cpu`` (sim s per CPU s
+        of this process: what the machine could do if not shared), the settings, and the
+        distance driven as a sanity check that the robot moved.
 
     Raises:
         ValueError: for a non-positive duration or an invalid step.
@@ -49,9 +50,10 @@ def bench_plant(duration_s: float = 10.0, time_step: float = DEFAULT_TIME_STEP_S
     steps = max(1, round(duration_s / time_step))
     with MecanumPlant(cfg, settings) as plant:
         plant.set_wheel_rates(BaseKinematics.from_geometry(cfg.base).inverse(BENCH_TWIST))
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         plant.step(steps)
         wall = time.perf_counter() - start
+        cpu = time.process_time() - cpu_start
         distance = float(np.linalg.norm(plant.state().position_m[:2]))
     return {
         "benchmark": "plant",
@@ -61,6 +63,8 @@ def bench_plant(duration_s: float = 10.0, time_step: float = DEFAULT_TIME_STEP_S
         "steps": steps,
         "steps_per_s": steps / wall,
         "real_time_factor": steps * time_step / wall,
+        "cpu_s": cpu,
+        "real_time_factor_cpu": steps * time_step / cpu,
         "rollers_per_wheel": cfg.base.rollers_per_wheel,
         "solver_iterations": settings.solver_iterations,
         "distance_driven_m": distance,

@@ -6,6 +6,7 @@ twist: the intended components within 5 % and the unintended ones within 3 % of 
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 
 from omni_humanoid_control.kinematics import BaseKinematics
 from omni_humanoid_control.robot_config import load_robot_config
+from omni_humanoid_sim.bench import bench_plant
 from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
 
 CFG = load_robot_config()
@@ -102,3 +104,12 @@ def test_settings_are_validated() -> None:
         PlantSettings(time_step_s=0.0)
     with pytest.raises(ValueError):
         PlantSettings(initial_pose=(0.0, float("nan"), 0.0))
+
+
+def test_bench_plant_reports_json() -> None:
+    """The benchmark runs and reports (no speed assertion: the machine is shared)."""
+    result = bench_plant(0.2, 0.002)
+    json.dumps(result)
+    assert result["steps"] == 100 and result["steps_per_s"] > 0.0
+    assert result["real_time_factor"] == pytest.approx(0.2 / result["wall_s"])
+    assert result["distance_driven_m"] > 0.01

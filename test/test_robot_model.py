@@ -4,12 +4,18 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.robot_config import load_robot_config
+from omni_humanoid_control.robot_config import (
+    RobotConfigError,
+    load_robot_config,
+    parse_robot_config,
+)
 from omni_humanoid_sim import robot_model
 
 CFG = load_robot_config()
@@ -98,3 +104,14 @@ def test_inertia_formulas() -> None:
     axial, transverse = robot_model.cylinder_inertia(2.0, 0.5, 3.0)
     assert axial == pytest.approx(0.25) and transverse == pytest.approx(2.0 * (0.75 + 9) / 12)
     assert robot_model.sphere_inertia(5.0, 1.0) == pytest.approx(2.0)
+
+
+def test_roller_keys_are_validated() -> None:
+    data = yaml.safe_load(Path(CFG.source).read_text())
+    data["base"]["roller_radius_m"] = data["base"]["wheel_radius_m"]
+    with pytest.raises(RobotConfigError, match="roller_radius_m"):
+        parse_robot_config(data)
+    del data["base"]["roller_contact_stiffness_n_m"]
+    data["base"]["roller_radius_m"] = 0.01
+    with pytest.raises(RobotConfigError, match="roller_contact_stiffness_n_m"):
+        parse_robot_config(data)
