@@ -1,9 +1,10 @@
-"""rosbag2 bag metadata (``metadata.yaml``, version 9) and QoS profile strings.
+"""rosbag2 bag metadata (``metadata.yaml``, version 9) and QoS profile lists.
 
 Both are emitted in the layout rosbag2 Jazzy's yaml-cpp writer produces, so a bag written
-here and one written by ``ros2 bag record`` differ only in values. ``offered_qos_profiles``
-is itself a YAML document stored as a string (metadata version 9: enums as names, durations as
-``sec``/``nsec``); the same string goes into the MCAP channel metadata.
+here and one written by ``ros2 bag record`` differ only in values. A topic's
+``offered_qos_profiles`` is a YAML list of profiles (version 9: enums as names, durations as
+``sec``/``nsec``); metadata.yaml holds it as a nested list, and the MCAP channel metadata (a
+string map) holds the same list serialized as a YAML string, :func:`qos_profiles_yaml`.
 
 Example:
     >>> print(qos_profiles_yaml([QosSpec(depth=10)]).splitlines()[:4])
@@ -36,33 +37,69 @@ INFINITE_NS = INFINITE_SEC * 1_000_000_000 + INFINITE_NSEC
 
 @dataclass(frozen=True)
 class QosSpec:
-    """One offered QoS profile, with rmw's enum names and durations in ns (0 = infinite).
+    """One offered QoS profile, with rmw's enum names and durations in ns.
 
-    ``deadline_ns``, ``lifespan_ns`` and ``liveliness_lease_ns`` of 0 ("use the default") are
-    written as infinite, which is what rosbag2 reads back from the graph for such publishers.
+    A duration of None ("use the default") is written as infinite, which is what rosbag2
+    reads back from the graph for such publishers.
     """
 
     history: str = "keep_last"
     depth: int = 10
     reliability: str = "reliable"
     durability: str = "volatile"
-    deadline_ns: int = 0
-    lifespan_ns: int = 0
+    deadline_ns: int | None = None
+    lifespan_ns: int | None = None
     liveliness: str = "automatic"
-    liveliness_lease_ns: int = 0
+    liveliness_lease_ns: int | None = None
     avoid_ros_namespace_conventions: bool = False
 
 
-def _duration_lines(name: str, ns: int, indent: str) -> list[str]:
-    if ns <= 0 or ns >= INFINITE_NS:
+def _duration_lines(name: str, ns: int | None, indent: str) -> list[str]:
+    if ns is None or ns >= INFINITE_NS:
         sec, nsec = INFINITE_SEC, INFINITE_NSEC
     else:
         sec, nsec = divmod(ns, 1_000_000_000)
     return [f"{indent}{name}:", f"{indent}  sec: {sec}", f"{indent}  nsec: {nsec}"]
 
 
+def _duration_ns(value: Any) -> int | None:
+    if not isinstance(value, Mapping):
+        return None
+    ns = int(value.get("sec", 0)) * 1_000_000_000 + int(value.get("nsec", 0))
+    return None if ns >= INFINITE_NS else ns
+
+
+def qos_specs(profiles: Any) -> list[QosSpec]:
+    """Profiles from a parsed v9 list, or from its YAML string (MCAP channel metadata).
+
+    Raises:
+        ValueError: not a list of profile mappings.
+    """
+    if isinstance(profiles, str):
+        profiles = yaml.safe_load(profiles) if profiles.strip() else []
+    if not isinstance(profiles, list) or not all(isinstance(p, Mapping) for p in profiles):
+        raise ValueError(f"offered_qos_profiles is not a list of profiles: {profiles!r}")
+    return [
+        QosSpec(
+            history=str(p.get("history", "unknown")),
+            depth=int(p.get("depth", 0)),
+            reliability=str(p.get("reliability", "unknown")),
+            durability=str(p.get("durability", "unknown")),
+            deadline_ns=_duration_ns(p.get("deadline")),
+            lifespan_ns=_duration_ns(p.get("lifespan")),
+            liveliness=str(p.get("liveliness", "unknown")),
+            liveliness_lease_ns=_duration_ns(p.get("liveliness_lease_duration")),
+            avoid_ros_namespace_conventions=bool(p.get("avoid_ros_namespace_conventions")),
+        )
+        for p in profiles
+    ]
+
+
 def qos_profiles_yaml(profiles: Sequence[QosSpec]) -> str:
-    """The ``offered_qos_profiles`` string of a topic (no trailing newline, ``[]`` if empty)."""
+    """The YAML list of a topic's offered profiles: the MCAP ``offered_qos_profiles`` string.
+
+    Block style as yaml-cpp dumps it, no trailing newline; ``[]`` when empty.
+    """
     if not profiles:
         return "[]"
     lines: list[str] = []
@@ -84,7 +121,11 @@ def qos_profiles_yaml(profiles: Sequence[QosSpec]) -> str:
 
 @dataclass
 class TopicMetadata:
-    """One entry of ``topics_with_message_count``."""
+    """One entry of ``topics_with_message_count``.
+
+    ``offered_qos_profiles`` is kept as the serialized YAML list (:func:`qos_profiles_yaml`);
+    metadata.yaml shows it as a nested list.
+    """
 
     name: str
     type: str  # pkg/msg/Type
@@ -141,6 +182,14 @@ def _scalar(value: str) -> str:
     return json.dumps(value, ensure_ascii=False)
 
 
+def _nested(key_line: str, block: str) -> list[str]:
+    """``key:`` followed by a block-style YAML list indented under it (or ``key: []``)."""
+    if block.strip() in ("", "[]"):
+        return [f"{key_line}: []"]
+    indent = " " * (len(key_line) - len(key_line.lstrip()) + 2)
+    return [f"{key_line}:", *(indent + line for line in block.splitlines())]
+
+
 def _body_lines(meta: BagMetadata) -> list[str]:
     lines = [
         f"version: {meta.version}",
@@ -159,7 +208,7 @@ def _body_lines(meta: BagMetadata) -> list[str]:
                 f"      name: {_scalar(topic.name)}",
                 f"      type: {_scalar(topic.type)}",
                 f"      serialization_format: {_scalar(topic.serialization_format)}",
-                f"      offered_qos_profiles: {_scalar(topic.offered_qos_profiles)}",
+                *_nested("      offered_qos_profiles", topic.offered_qos_profiles),
                 f"      type_description_hash: {_scalar(topic.type_description_hash)}",
                 f"    message_count: {topic.message_count}",
             ]
@@ -231,11 +280,16 @@ def parse_metadata(dct: Mapping[str, Any], where: Path) -> BagMetadata:
     topics = []
     for entry in _get(dct, "topics_with_message_count", where) or []:
         tm = _get(entry, "topic_metadata", where)
-        qos = tm.get("offered_qos_profiles", "")
+        qos = tm.get("offered_qos_profiles") or []
+        if version >= METADATA_VERSION or not isinstance(qos, str):
+            try:
+                qos = qos_profiles_yaml(qos_specs(qos))
+            except ValueError as exc:
+                raise NotABagError(f"{where}: {exc}") from None
         topics.append(TopicMetadata(
             name=str(_get(tm, "name", where)),
             type=str(_get(tm, "type", where)),
-            offered_qos_profiles=qos if isinstance(qos, str) else yaml.safe_dump(qos),
+            offered_qos_profiles=qos,
             type_description_hash=str(tm.get("type_description_hash", "") or ""),
             serialization_format=str(tm.get("serialization_format", "cdr")),
             message_count=int(entry.get("message_count", 0)),

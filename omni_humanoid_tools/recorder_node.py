@@ -108,10 +108,10 @@ def qos_spec(profile: QoSProfile) -> QosSpec:
         depth=profile.depth,
         reliability=profile.reliability.name.lower(),
         durability=profile.durability.name.lower(),
-        deadline_ns=profile.deadline.nanoseconds,
-        lifespan_ns=profile.lifespan.nanoseconds,
+        deadline_ns=profile.deadline.nanoseconds or None,
+        lifespan_ns=profile.lifespan.nanoseconds or None,
         liveliness="automatic" if default_liveliness else liveliness.name.lower(),
-        liveliness_lease_ns=profile.liveliness_lease_duration.nanoseconds,
+        liveliness_lease_ns=profile.liveliness_lease_duration.nanoseconds or None,
         avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
     )
 

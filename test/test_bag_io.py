@@ -156,6 +156,8 @@ def test_metadata_matches_mcap(tmp_path: Path) -> None:
     assert raw["ros_distro"] == "jazzy" and raw["custom_data"] == {"controller": "unit"}
     assert raw["compression_format"] == "" and raw["compression_mode"] == ""
     assert raw["relative_file_paths"] == ["bag_0.mcap"]
+    raw_topics = {t["topic_metadata"]["name"]: t["topic_metadata"]
+                  for t in raw["topics_with_message_count"]}
     with open(bag_dir / "bag_0.mcap", "rb") as stream:
         reader = make_reader(stream)
         assert reader.get_header().profile == "ros2"
@@ -172,6 +174,10 @@ def test_metadata_matches_mcap(tmp_path: Path) -> None:
             assert entry.message_count == stats.channel_message_counts[channel_id]
             assert channel.message_encoding == "cdr"
             assert channel.metadata["offered_qos_profiles"] == entry.offered_qos_profiles
+            # v9: a nested list in metadata.yaml, the same list as a YAML string in the MCAP.
+            nested = raw_topics[channel.topic]["offered_qos_profiles"]
+            assert isinstance(nested, list) and nested[0]["depth"] == 7
+            assert yaml.safe_load(channel.metadata["offered_qos_profiles"]) == nested
             assert channel.metadata["topic_type_hash"] == entry.type_description_hash
             assert entry.type_description_hash.startswith("RIHS01_")
             schema = summary.schemas[channel.schema_id]

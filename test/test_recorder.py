@@ -231,6 +231,8 @@ def test_records_every_type_and_finishes_on_sigint(
         assert entry is not None
         assert entry.message_count == summary.statistics.channel_message_counts[channel_id]
         assert channel.metadata["offered_qos_profiles"] == entry.offered_qos_profiles
+        assert yaml.safe_load(entry.offered_qos_profiles)[0]["reliability"] == (
+            profile_for(topics[channel.topic].qos).reliability.name.lower())
     assert meta.topic(GOAL_POINT.name).message_count == 2000  # type: ignore[union-attr]
 
 
