@@ -1,12 +1,12 @@
 """Writing rosbag2-compatible MCAP bags (no rclpy needed).
 
-A bag is a directory holding ``metadata.yaml`` and one ``<dir name>_0.mcap`` file. The MCAP file
-uses the ``ros2`` profile, one ``ros2msg`` schema per message type (the full dependent text,
-as ``ros2 bag record`` writes it), ``cdr`` message encoding, and channel metadata
-``offered_qos_profiles`` (metadata.yaml's profile list as a YAML string) and ``topic_type_hash``.
-Like rosbag2,
-the file ends with a ``rosbag2`` metadata record holding the serialized bag metadata; another
-one, written when the file is opened, carries ``custom_data`` for :mod:`bag_recovery`.
+A bag is a directory holding ``metadata.yaml`` and one ``<dir name>_0.mcap`` file. The MCAP
+file uses the ``ros2`` profile, one ``ros2msg`` schema per message type (the full dependent
+text, as ``ros2 bag record`` writes it), ``cdr`` message encoding, and channel metadata
+``offered_qos_profiles`` (metadata.yaml's profile list as a YAML string) and
+``topic_type_hash``. Like rosbag2, the file ends with a ``rosbag2`` metadata record holding the
+serialized bag metadata; another one, written when the file is opened, carries
+``custom_data`` for :mod:`bag_recovery`.
 
 Example:
     >>> import tempfile
