@@ -13,6 +13,7 @@ import os
 import platform
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -26,12 +27,14 @@ BENCH_TWIST = (0.3, 0.15, 0.4)
 
 
 def bench_plant(duration_s: float = 10.0, time_step: float = DEFAULT_TIME_STEP_S, *,
+                solver_iterations: int | None = None,
                 robot_config: str | None = None) -> dict[str, Any]:
     """Step the plant for ``duration_s`` of sim time and time it.
 
     Args:
         duration_s: simulated time to run (s).
         time_step: physics step (s).
+        solver_iterations: constraint-solver iterations (default: the plant's default).
         robot_config: robot.yaml path (default: the package's).
 
     Returns:
@@ -47,6 +50,8 @@ def bench_plant(duration_s: float = 10.0, time_step: float = DEFAULT_TIME_STEP_S
         raise ValueError(f"duration_s must be positive, got {duration_s}")
     cfg = load_robot_config(robot_config)
     settings = PlantSettings(time_step_s=time_step)
+    if solver_iterations is not None:
+        settings = replace(settings, solver_iterations=solver_iterations)
     steps = max(1, round(duration_s / time_step))
     with MecanumPlant(cfg, settings) as plant:
         plant.set_wheel_rates(BaseKinematics.from_geometry(cfg.base).inverse(BENCH_TWIST))
@@ -79,8 +84,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=10.0, help="sim seconds to run")
     parser.add_argument("--time-step", type=float, default=DEFAULT_TIME_STEP_S,
                         help="physics step (s)")
+    parser.add_argument("--solver-iterations", type=int, default=None,
+                        help="constraint-solver iterations (default: the plant's)")
     args = parser.parse_args(argv)
-    print(json.dumps(bench_plant(args.duration, args.time_step), indent=2))
+    result = bench_plant(args.duration, args.time_step, solver_iterations=args.solver_iterations)
+    print(json.dumps(result, indent=2))
     return 0
 
 
