@@ -94,7 +94,11 @@ def test_bad_commands_give_no_motion(graph: Graph) -> None:
 
 @dataclass
 class Drive:
-    last_command_s: float
+    sent_s: list[float]
+
+    @property
+    def last_command_s(self) -> float:
+        return self.sent_s[-1]
 
 
 @pytest.fixture(scope="module")
@@ -110,14 +114,17 @@ def drive(graph: Graph) -> Drive:
 
     probe.spin_sim(1.0, tick=command)
     probe.spin_sim(1.0)
-    return Drive(last_command_s=sent[-1])
+    return Drive(sent_s=sent)
 
 
 def test_timeout_stops_the_robot(graph: Graph, drive: Drive) -> None:
     """Speed < 0.01 m/s within timeout + 0.3 s of sim time after the last command."""
     probe, t = graph.probe, drive.last_command_s
-    assert speeds_between(probe, t - 0.3, t).min() > 0.25  # it was driving
-    assert speeds_between(probe, t, t + 0.1).min() > 0.25  # and kept going until the timeout
+    gaps = np.diff(drive.sent_s)
+    before = speeds_between(probe, t - 0.3, t)
+    assert before.min() > 0.25, f"not at speed: {before.min()}, command gaps {gaps.max()} s"
+    kept = speeds_between(probe, t, t + 0.1)
+    assert kept.min() > 0.25, f"stopped before the timeout: {kept.min()}"
     after = speeds_between(probe, t + TIMEOUT_S + 0.3, t + 1.0)
     assert after.size > 50 and after.max() < 0.01, after.max()
 
