@@ -311,6 +311,8 @@ class RecorderNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the recorder; returns the exit code (2 for a bad parameter or existing bag)."""
+    # SingleThreadedExecutor: under the events executor, test_recorder's every-type test
+    # lost messages (checked with rclpy 7.1.6).
     return run_node(RecorderNode, args, events_executor=False)
 
 
