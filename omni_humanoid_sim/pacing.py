@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import math
 
+#: Shortest timer period used (s): rclpy timers hold about 1 kHz.
+MIN_PERIOD_S = 1e-3
+
 
 def steps_per_sample(rate_hz: float, time_step_s: float) -> int:
     """Physics steps between two samples of a ``rate_hz`` output (at least 1).
@@ -63,8 +66,10 @@ class Pacer:
         return max(due, 0)
 
     def period_s(self) -> float:
-        """Wall period (s) at which to call :meth:`steps_due`: one step's worth of wall time
-        (at most 1 kHz, the practical limit of an rclpy timer), or as fast as possible."""
+        """Wall period (s) at which to call :meth:`steps_due`: one step's worth of wall time,
+        but at most 1 kHz, the practical limit of an rclpy timer. With ``rtf`` = 0 the
+        1 ms timer is always due, so batches run back to back with the executor's other
+        work (subscriptions) in between."""
         if self.rtf == 0.0:
-            return 0.0
-        return max(self.time_step_s / self.rtf, 1e-3)
+            return MIN_PERIOD_S
+        return max(self.time_step_s / self.rtf, MIN_PERIOD_S)

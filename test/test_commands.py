@@ -115,6 +115,6 @@ def test_pacer_gives_up_lost_time_instead_of_bursting() -> None:
 
 def test_pacer_free_running() -> None:
     pacer = Pacer(0.002, 0.0, max_steps_per_call=10)
-    assert pacer.steps_due(0.0, 0.0) == 10 and pacer.period_s() == 0.0
+    assert pacer.steps_due(0.0, 0.0) == 10 and pacer.period_s() == pytest.approx(0.001)
     assert Pacer(0.002, 1.0).period_s() == pytest.approx(0.002)
     assert np.isclose(Pacer(0.002, 10.0).period_s(), 0.001)
