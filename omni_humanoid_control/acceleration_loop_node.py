@@ -42,7 +42,9 @@ class AccelerationLoopNode(LoopNode):
         super().__init__("acceleration_loop", "acceleration_rate_hz", PARAMS,
                          ("accel_ref", "accel", "odom"),
                          producer_rate_params={"accel_ref": "velocity_rate_hz"})
-        self.loop = AccelerationLoop(self.kinematics, self.limits, self.params["accel_gain"])
+        # The IMU measures linear acceleration only: yaw acceleration is not observed.
+        self.loop = AccelerationLoop(self.kinematics, self.limits, self.params["accel_gain"],
+                                     measured_axes=(True, True, False))
         self.wheel_names = list(self.robot.base.wheel_names)
         self.accel_ref = np.zeros(3)
         self.accel_hat = np.zeros(3)

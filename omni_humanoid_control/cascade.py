@@ -272,11 +272,16 @@ class AccelerationLoop:
         kinematics: the base model.
         limits: per-axis limits on the acceleration command and the velocity command.
         accel_gain: relaxation of step 3 in (0, 1]; 1 is the paper's literal update.
+        measured_axes: which of (x, y, yaw) the observed acceleration really measures.
+            An accelerometer gives no yaw acceleration: for an unmeasured axis the loop
+            takes its own previous command as u''_hat, so step 3 relaxes to the
+            reference instead of integrating an error that never closes.
     """
 
     kinematics: BaseKinematics
     limits: AxisLimits
     accel_gain: float
+    measured_axes: tuple[bool, bool, bool] = (True, True, True)
     wheel_accel: FloatArray = field(default_factory=lambda: np.zeros(4))
     accel_cmd_prev: FloatArray = field(default_factory=lambda: np.zeros(3))
     velocity_cmd: FloatArray = field(default_factory=lambda: np.zeros(3))
@@ -306,7 +311,8 @@ class AccelerationLoop:
             dt: time since the previous tick, s.
         """
         a_ref = finite_vector(accel_ref_world, 3, "accel_ref_world")
-        a_hat = finite_vector(accel_hat_world, 3, "accel_hat_world")
+        a_hat = np.where(self.measured_axes, finite_vector(accel_hat_world, 3, "accel_hat_world"),
+                         self.accel_cmd_prev)
         if not math.isfinite(yaw_hat):
             raise ValueError(f"yaw_hat must be finite, got {yaw_hat}")
         check_dt(dt)

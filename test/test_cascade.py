@@ -178,6 +178,19 @@ def test_acceleration_loop_alone_tracks_acceleration() -> None:
     assert loop.velocity_cmd[0] > 0.0
 
 
+def test_unmeasured_yaw_acceleration_relaxes_to_the_reference() -> None:
+    # With no yaw-acceleration measurement (always 0), step 3 must not integrate the
+    # never-closing error: the yaw command settles at the reference.
+    loop = AccelerationLoop(KIN, LIMITS, accel_gain=0.3, measured_axes=(True, True, False))
+    for _ in range(200):
+        _, cmd = loop.update((0.0, 0.0, 0.5), np.zeros(3), 0.0, 0.004)
+    assert cmd[2] == pytest.approx(0.5, abs=1e-6)
+    literal = AccelerationLoop(KIN, LIMITS, accel_gain=0.3)
+    for _ in range(200):
+        _, cmd = literal.update((0.0, 0.0, 0.5), np.zeros(3), 0.0, 0.004)
+    assert cmd[2] == pytest.approx(LIMITS.max_acceleration[2])  # wound up to the limit
+
+
 def test_acceleration_loop_limits_and_reset() -> None:
     loop = AccelerationLoop(KIN, LIMITS, accel_gain=1.0)
     _, cmd = loop.update((5.0, 0.0, 0.0), np.zeros(3), 0.0, 0.004)
