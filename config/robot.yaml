@@ -30,6 +30,10 @@ base:
   chassis_bottom_height_m: 0.07      # above the floor
   max_wheel_speed_rad_s: 30.0        # motor limit, applied by the plant
   max_wheel_torque_nm: 4.0           # motor torque limit, applied by the plant
+  # Odometry calibration (x, y, yaw): the plant's realised body motion over the geometric
+  # model's, measured by `python -m omni_humanoid_sim.calibrate`; test_calibration.py
+  # re-measures it. The lateral gain is lowest: rollers off the bottom tilt their axes.
+  body_axis_gains: [0.9927, 0.9714, 0.9830]
 trunk:
   height_m: 0.45
   radius_m: 0.09

@@ -147,6 +147,7 @@ class BaseKinematics:
             wheel_center_distance_m=geometry.wheel_center_distance_m,
             roller_angle_rad=geometry.roller_angle_rad,
             mode=mode,
+            body_gains=geometry.body_axis_gains if mode is KinematicsMode.PHYSICAL else None,
         )
 
     @classmethod
@@ -158,8 +159,14 @@ class BaseKinematics:
         wheel_center_distance_m: float,
         roller_angle_rad: float,
         mode: KinematicsMode = KinematicsMode.PHYSICAL,
+        body_gains: ArrayLike | None = None,
     ) -> BaseKinematics:
         """Build the maps from explicit geometry.
+
+        ``body_gains`` (x, y, yaw), default 1: the measured ratio of realised to
+        geometric body motion (odometry calibration, robot.yaml ``body_axis_gains``).
+        The forward map becomes ``diag(g) F`` and the inverse ``J diag(1/g)``, so the
+        controller commands what the plant really does and the observer reads it back.
 
         Raises:
             ValueError: for non-positive lengths, a roller angle outside (0, pi/2], or a
@@ -188,6 +195,10 @@ class BaseKinematics:
             radius = wheel_radius_m * math.sin(roller_angle_rad)
             # Physical model (PAPER_NOTES 1-2): phi_dot_k = (beta_k . v - L wz) / r_eff
             inverse = np.hstack((k.T, yaw_column)) / radius
+        gains = np.ones(3) if body_gains is None else np.asarray(body_gains, dtype=np.float64)
+        if gains.shape != (3,) or not np.all(np.isfinite(gains)) or np.any(gains <= 0.0):
+            raise ValueError(f"body_gains must be three positive numbers, got {gains}")
+        inverse = inverse / gains  # J diag(1/g): columns scaled
         forward = np.asarray(np.linalg.pinv(inverse), dtype=np.float64)
         return cls(
             mode=mode,

@@ -39,6 +39,9 @@ class BaseGeometry:
         roller_joint_damping_nms: viscous damping of each passive roller joint (N m s/rad).
         roller_contact_stiffness_n_m: normal stiffness of a roller's rubber tread (N/m).
         roller_contact_damping_n_s_m: normal damping of a roller's rubber tread (N s/m).
+        body_axis_gains: (x, y, yaw) ratio of the plant's realised body motion to the
+            geometric model's, measured by ``python -m omni_humanoid_sim.calibrate``
+            (odometry calibration; 1 = the pure geometric model).
     """
 
     wheel_names: tuple[str, ...]
@@ -60,6 +63,7 @@ class BaseGeometry:
     roller_joint_damping_nms: float
     roller_contact_stiffness_n_m: float
     roller_contact_damping_n_s_m: float
+    body_axis_gains: tuple[float, float, float] = (1.0, 1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -153,6 +157,14 @@ def _positive(section: dict[str, Any], key: str, where: str) -> float:
     return value
 
 
+def _gains(values: Any) -> tuple[float, float, float]:
+    gains = [float(v) for v in values]
+    if len(gains) != 3 or not all(math.isfinite(g) and 0.5 <= g <= 1.5 for g in gains):
+        raise RobotConfigError(f"base.body_axis_gains must be three numbers in [0.5, 1.5], "
+                               f"got {values}")
+    return (gains[0], gains[1], gains[2])
+
+
 def _section(data: dict[str, Any], key: str) -> dict[str, Any]:
     value = _require(data, key, "robot.yaml")
     if not isinstance(value, dict):
@@ -212,6 +224,7 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         roller_joint_damping_nms=damping,
         roller_contact_stiffness_n_m=_positive(b, "roller_contact_stiffness_n_m", "base"),
         roller_contact_damping_n_s_m=_positive(b, "roller_contact_damping_n_s_m", "base"),
+        body_axis_gains=_gains(b.get("body_axis_gains", [1.0, 1.0, 1.0])),
     )
     t = _section(data, "trunk")
     trunk = TrunkGeometry(
