@@ -22,12 +22,16 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from omni_humanoid_control import topics
 from omni_humanoid_control.conversions import s_to_stamp, stamp_to_s
 from omni_humanoid_control.qos_profiles import profile_for
+
+#: Subscription queue depth of the probe's recorders.
+RECORD_DEPTH = 1000
 
 
 def domain_id(offset: int = 0) -> int:
@@ -93,8 +97,9 @@ class Probe:
             (JointState, topics.ENCODERS, self.encoders), (Imu, topics.IMU, self.imu),
             (DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics),
         ):
-            self.node.create_subscription(msg_type, topic.name, self._recorder(store),
-                                          profile_for(topic.qos))
+            # A deep queue: a probe starved of CPU (shared machine) loses no samples.
+            qos = QoSProfile(depth=RECORD_DEPTH, reliability=profile_for(topic.qos).reliability)
+            self.node.create_subscription(msg_type, topic.name, self._recorder(store), qos)
         self.wheel_pub = self.node.create_publisher(JointState, topics.WHEEL_CMD.name,
                                                     profile_for(topics.WHEEL_CMD.qos))
         self.arm_pub = self.node.create_publisher(JointState, topics.ARM_CMD.name,

@@ -40,8 +40,10 @@ def graph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Graph]:
     procs = NodeProcesses(domain, log_dir)
     probe = Probe(domain)
     try:
+        # Half real time: a probe starved of CPU for a moment (shared machine) still
+        # commands the wheels well within the 0.2 s timeout of sim time.
         procs.start("plant", "omni_humanoid_sim.plant_node",
-                    {"rtf": 1.0, "command_timeout": TIMEOUT_S, "diagnostics_period": 0.5})
+                    {"rtf": 0.5, "command_timeout": TIMEOUT_S, "diagnostics_period": 0.5})
         procs.start("encoders", "omni_humanoid_sim.encoders_node",
                     {"noise_free": True, "pulses_per_rev": PULSES})
         procs.start("imu", "omni_humanoid_sim.imu_node", {"noise_free": True})
