@@ -17,6 +17,7 @@ position_loop:
     decel_fraction: 0.7
     goal_tolerance_m: 0.01
     convergence_eps_rel: 0.0
+    reach_fraction: 0.5                    # announce reached within 0.5 x tolerance
     workspace: [-10.0, 10.0, -10.0, 10.0]
     hold_initial_heading: true
 velocity_loop:
@@ -33,4 +34,6 @@ pid_baseline:
     kd: 0.05
     integral_limit: 0.05
     goal_tolerance_m: 0.01
+    convergence_eps_rel: 0.0
+    reach_fraction: 0.5
     workspace: [-10.0, 10.0, -10.0, 10.0]

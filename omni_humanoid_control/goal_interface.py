@@ -28,6 +28,10 @@ GOAL_PARAMS: tuple[ParamSpec, ...] = (
               1e-4, 1.0),
     ParamSpec("convergence_eps_rel", 0.0,
               "Relative term of eq 46: reached when |e| < tol + eps_rel |goal|.", 0.0, 0.1),
+    ParamSpec("reach_fraction", 0.5,
+              "Announce a goal reached when the estimate is within this fraction of "
+              "goal_tolerance_m, leaving the rest of the tolerance to the observer's error.",
+              0.05, 1.0),
     ParamSpec("workspace", [-10.0, 10.0, -10.0, 10.0],
               "Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m)."),
 )
@@ -51,7 +55,8 @@ class GoalInterface:
         self.queue = GoalQueue(workspace_from(params["workspace"]))  # type: ignore[arg-type]
         self.criterion = ConvergenceCriterion(
             eps_rel=float(params["convergence_eps_rel"]),  # type: ignore[arg-type]
-            eps_abs=float(params["goal_tolerance_m"]),  # type: ignore[arg-type]
+            eps_abs=float(params["goal_tolerance_m"])  # type: ignore[arg-type]
+            * float(params["reach_fraction"]),  # type: ignore[arg-type]
         )
         #: The last goal reached; held (position regulation) until a new goal or a cancel.
         self.hold: Goal | None = None
