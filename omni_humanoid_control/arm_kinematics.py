@@ -414,3 +414,28 @@ def arm_step(
         theta, goal, arm, gain, damping_m, arm.max_joint_speed_rad_s * dt
     )
     return np.clip(theta + step, low, high)
+
+
+def joint_step_towards(
+    theta_measured: npt.ArrayLike, theta_goal: npt.ArrayLike, max_step_rad: float
+) -> FloatArray:
+    """Next joint command on the way to ``theta_goal``, no joint moving more than ``max_step``.
+
+    The whole step is scaled uniformly, so the joints arrive together. Used by the arm
+    controller to follow the joint angles :func:`solve_arm_target` found with Prop. 1.
+
+    Example:
+        >>> joint_step_towards([0.0, 0.0, 0.0], [1.0, 0.5, 0.0], 0.1).round(3).tolist()
+        [0.1, 0.05, 0.0]
+
+    Raises:
+        ValueError: for bad shapes, non-finite inputs or ``max_step_rad <= 0``.
+    """
+    if not (math.isfinite(max_step_rad) and max_step_rad > 0.0):
+        raise ValueError(f"max_step_rad must be positive and finite, got {max_step_rad}")
+    theta = _vector(theta_measured, 3, "theta_measured")
+    step = _vector(theta_goal, 3, "theta_goal") - theta
+    largest = float(np.max(np.abs(step)))
+    if largest > max_step_rad:
+        step *= max_step_rad / largest
+    return theta + step

@@ -55,7 +55,9 @@ PARAMS = (
               "Constraint-solver iterations per step (docs/plant.md).", 1, 200),
     ParamSpec("rtf", 1.0, "Real-time factor to pace sim time at; 0 = as fast as possible.",
               0.0, 100.0),
-    ParamSpec("clock_rate_hz", 500.0, "/clock rate in sim time (Hz).", 1.0, 10000.0),
+    ParamSpec("clock_rate_hz", 250.0,
+              "/clock rate in sim time (Hz); the fastest sim-time timer (the 250 Hz "
+              "acceleration loop) cannot fire faster.", 1.0, 10000.0),
     ParamSpec("joint_state_rate_hz", 250.0, "/sim/joint_states rate in sim time (Hz).",
               1.0, 10000.0),
     ParamSpec("ground_truth_rate_hz", 250.0, "/sim/ground_truth rate in sim time (Hz).",

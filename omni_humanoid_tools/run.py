@@ -9,6 +9,7 @@ analyses the bag. Each run leaves ``OUT/<name>_<UTC stamp>/``: the rosbag2 bag
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import shutil
@@ -32,6 +33,9 @@ DISTRIBUTION = "omni_humanoid"
 #: Seconds each stop signal is given before the next one (SIGINT -> SIGTERM -> SIGKILL).
 STOP_GRACE_S = 5.0
 GRAPH_TIMEOUT_S = 90.0
+#: The recorder runs at a lower CPU priority: on two cores the whole stack is close to
+#: saturating them, and the recorder can absorb delays in its queues; the loops cannot.
+RECORDER_NICENESS = 10
 
 
 class RunError(RuntimeError):
@@ -107,15 +111,22 @@ class ProcessGroup:
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self._logs: list[IO[bytes]] = []
 
-    def start(self, executable: str, params_files: list[Path]) -> None:
-        """Start ``executable`` with ``--ros-args --params-file ...``."""
+    def start(self, executable: str, params_files: list[Path], *, niceness: int = 0) -> None:
+        """Start ``executable`` with ``--ros-args --params-file ...``.
+
+        ``niceness`` > 0 lowers its CPU priority (the recorder: it buffers, the loops
+        cannot wait).
+        """
         cmd = [sys.executable, "-m", node_module(executable), "--ros-args"]
         for path in params_files:
             cmd += ["--params-file", str(path)]
         log = (self.log_dir / f"{executable}.log").open("wb")
         self._logs.append(log)
-        self.procs[executable] = subprocess.Popen(  # noqa: S603 - our own executables
+        proc = subprocess.Popen(
             cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        if niceness:
+            os.setpriority(os.PRIO_PROCESS, proc.pid, niceness)
+        self.procs[executable] = proc
 
     def cpu_seconds(self) -> dict[str, float]:
         """CPU time (user + system) each live process has used so far; Linux only."""
@@ -168,10 +179,8 @@ class ProcessGroup:
 
 
 def _signal_group(proc: subprocess.Popen[bytes], sig: signal.Signals) -> None:
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.killpg(proc.pid, sig)
-    except ProcessLookupError:
-        pass
 
 
 def write_params(path: Path, node: str, params: dict[str, Any]) -> Path:
@@ -238,7 +247,8 @@ def run_scenario(
     sim_time = 0.0
     previous_handler = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        group.start("recorder", params_files_for("recorder", overrides["recorder"], work))
+        group.start("recorder", params_files_for("recorder", overrides["recorder"], work),
+                    niceness=RECORDER_NICENESS)
         for name in nodes:
             group.start(name, params_files_for(name, overrides.get(name, {}), work))
         monitor.wait_for_graph(group, GRAPH_TIMEOUT_S)

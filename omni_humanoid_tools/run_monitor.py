@@ -1,7 +1,8 @@
 """The harness's own ROS node: waits for the graph, sends goals, counts /goal_reached.
 
 It runs on wall time (``use_sim_time`` false) and reads sim time from the plant's
-/sim/ground_truth stamps, so it needs no 500 Hz /clock subscription.
+/diagnostics (``sim_time_s``, once per wall second) and the /goal_reached stamps, so it
+subscribes to no high-rate topic: on two cores every callback counts.
 """
 
 from __future__ import annotations
@@ -11,9 +12,9 @@ from collections.abc import Sequence
 from typing import Protocol
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
-from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from omni_humanoid_control import topics
@@ -32,30 +33,29 @@ class RunMonitor:
         self._context = rclpy.Context()
         rclpy.init(context=self._context)
         self.node = Node("omni_humanoid_run", context=self._context)
-        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor = EventsExecutor(context=self._context)
         self._executor.add_node(self.node)
         self.sim_time_s = 0.0
         self.reached_count = 0
-        self.odom_seen = False
         self._goal_pub = self.node.create_publisher(
             PointStamped, topics.GOAL_POINT.name, profile_for(topics.GOAL_POINT.qos))
         self.node.create_subscription(
             PointStamped, topics.GOAL_REACHED.name, self._on_reached,
             profile_for(topics.GOAL_REACHED.qos))
         self.node.create_subscription(
-            Odometry, topics.GROUND_TRUTH.name, self._on_truth, profile_for(topics.GROUND_TRUTH.qos))
-        self.node.create_subscription(
-            Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
-            profile_for(topics.OBSERVER_ODOM.qos))
+            DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics,
+            profile_for(topics.DIAGNOSTICS.qos))
 
     def _on_reached(self, msg: PointStamped) -> None:
         self.reached_count += 1
+        self.sim_time_s = max(self.sim_time_s, stamp_to_s(msg.header.stamp))
 
-    def _on_truth(self, msg: Odometry) -> None:
-        self.sim_time_s = stamp_to_s(msg.header.stamp)
-
-    def _on_odom(self, msg: Odometry) -> None:
-        self.odom_seen = True
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == "plant":
+                for kv in status.values:
+                    if kv.key == "sim_time_s":
+                        self.sim_time_s = max(self.sim_time_s, float(kv.value))
 
     def spin_once(self, timeout_s: float) -> None:
         """Process pending callbacks for up to ``timeout_s``."""
@@ -70,8 +70,8 @@ class RunMonitor:
     def wait_for_graph(self, processes: _Processes, timeout_s: float) -> None:
         """Block until the plant, the observer, the controller and the recorder are up.
 
-        Up means: ground truth and observer odometry arrive, and two subscribers (the
-        controller and the recorder) listen on /goal_point.
+        Up means: the plant reports sim time, the observer publishes /observer/odom, and
+        two subscribers (the controller and the recorder) listen on /goal_point.
 
         Raises:
             RuntimeError: on timeout or when a node exits meanwhile.
@@ -85,14 +85,16 @@ class RunMonitor:
             if dead:
                 raise RunError(f"node(s) exited while starting: {dead}")
             goal_listeners = self.node.count_subscribers(topics.GOAL_POINT.name)
-            if self.sim_time_s > 0.0 and self.odom_seen and goal_listeners >= 2:
-                # Discovery is per endpoint: also wait until our goal publisher has matched.
-                if self._goal_pub.get_subscription_count() >= 2:
-                    return
+            observer_up = self.node.count_publishers(topics.OBSERVER_ODOM.name) >= 1
+            # Discovery is per endpoint: also wait until our goal publisher has matched.
+            matched = self._goal_pub.get_subscription_count() >= 2
+            if self.sim_time_s > 0.0 and observer_up and goal_listeners >= 2 and matched:
+                return
         raise RunError(
-            f"the graph did not come up within {timeout_s:g} s (ground truth: "
-            f"{self.sim_time_s > 0.0}, observer: {self.odom_seen}, /goal_point listeners: "
-            f"{self.node.count_subscribers(topics.GOAL_POINT.name)})")
+            f"the graph did not come up within {timeout_s:g} s (plant sim time: "
+            f"{self.sim_time_s > 0.0}, observer publishing: "
+            f"{self.node.count_publishers(topics.OBSERVER_ODOM.name) >= 1}, /goal_point "
+            f"listeners: {self.node.count_subscribers(topics.GOAL_POINT.name)})")
 
     def send_goals(self, goals: Sequence[tuple[float, float]]) -> None:
         """Publish each goal on /goal_point (appends to the controller's queue)."""

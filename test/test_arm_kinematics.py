@@ -207,3 +207,18 @@ def test_arm_step_rejects_bad_inputs() -> None:
 def test_arm_geometry_is_the_configured_one() -> None:
     assert isinstance(ARM, ArmGeometry)
     assert LENGTHS == (0.25, 0.22, 0.10)
+
+
+def test_joint_step_towards_is_rate_limited_and_arrives() -> None:
+    from omni_humanoid_control.arm_kinematics import joint_step_towards
+
+    theta = np.zeros(3)
+    goal = np.array([0.8, -0.4, 0.2])
+    steps = 0
+    while not np.allclose(theta, goal):
+        nxt = joint_step_towards(theta, goal, 0.05)
+        assert np.max(np.abs(nxt - theta)) <= 0.05 + 1e-12
+        theta, steps = nxt, steps + 1
+    assert steps == 16  # 0.8 rad at 0.05 rad per step
+    with pytest.raises(ValueError, match="max_step_rad"):
+        joint_step_towards(theta, goal, 0.0)
