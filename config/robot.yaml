@@ -33,7 +33,7 @@ base:
   # Odometry calibration (x, y, yaw): the plant's realised body motion over the geometric
   # model's, measured by `python -m omni_humanoid_sim.calibrate`; test_calibration.py
   # re-measures it. The lateral gain is lowest: rollers off the bottom tilt their axes.
-  body_axis_gains: [0.9927, 0.9714, 0.9830]
+  body_axis_gains: [0.9962, 0.9746, 0.9830]
 trunk:
   height_m: 0.45
   radius_m: 0.09

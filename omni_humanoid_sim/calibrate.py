@@ -24,10 +24,11 @@ from omni_humanoid_control.kinematics import BaseKinematics, KinematicsMode
 from omni_humanoid_control.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
 
-#: Calibration moves: (body twist at cruise, acceleration) per axis; 0.3 m/s, 1 rad/s.
+#: Calibration moves: (body twist at cruise, acceleration) per axis, at the default
+#: velocity limits of the controllers (0.4 m/s per axis) and 1 rad/s.
 MOVES: dict[str, tuple[tuple[float, float, float], float]] = {
-    "x": ((0.3, 0.0, 0.0), 0.8),
-    "y": ((0.0, 0.3, 0.0), 0.8),
+    "x": ((0.4, 0.0, 0.0), 0.8),
+    "y": ((0.0, 0.4, 0.0), 0.8),
     "yaw": ((0.0, 0.0, 1.0), 2.0),
 }
 CRUISE_S = 2.0
