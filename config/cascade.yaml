@@ -25,7 +25,7 @@ velocity_loop:
     horizon_s: 0.15                        # tau_velocity of Table 1 feedback 2
 acceleration_loop:
   ros__parameters:
-    accel_gain: 0.3                        # relaxation of eq 44 (1 = literal)
+    accel_gain: 0.05                       # relaxation of eq 44 (1 = literal)
 pid_baseline:
   ros__parameters:
     rate_hz: 50.0

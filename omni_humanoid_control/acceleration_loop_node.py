@@ -23,9 +23,10 @@ from omni_humanoid_control.node_params import ParamSpec
 from omni_humanoid_control.qos_profiles import profile_for
 
 PARAMS = (
-    ParamSpec("accel_gain", 0.3,
-              "Relaxation of step 3's successive approximation (eq 44); 1 is literal.",
-              0.01, 1.0),
+    ParamSpec("accel_gain", 0.05,
+              "Relaxation of step 3's successive approximation (eq 44); 1 is literal. "
+              "Low, because the accelerometer feedback carries the rollers' vibration.",
+              0.001, 1.0),
 )
 
 

@@ -1,5 +1,8 @@
 """position_loop: Prop. 5, the slowest loop. Holds the goal queue (goal_interface.py).
 
+With no goal (at start, or after an empty /goal_path cancels the queue) it keeps station
+at the pose it had then; after the last goal it holds that goal.
+
 Subscribes /observer/odom (fused pose) and /encoders (wheel angles Phi_hat); publishes
 /cascade/wheel_rate_ref (JointState: position = wheel-angle goal Phi_{t+1} of step 1,
 velocity = wheel-rate reference dPhi_{t+1}/dt of feedback 1) for the velocity loop, and
@@ -50,6 +53,8 @@ class PositionLoopNode(LoopNode):
             None if self.params["hold_initial_heading"] else self.params["heading_ref_rad"])
         self.pose: np.ndarray | None = None
         self.wheel_angles: np.ndarray | None = None
+        #: Where the robot is held while it has no goal (start, or a cancel): (x, y).
+        self.station: np.ndarray | None = None
         self.pub = self.create_publisher(
             JointState, topics.WHEEL_RATE_REF.name, profile_for(topics.WHEEL_RATE_REF.qos))
         self.create_subscription(Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
@@ -81,12 +86,16 @@ class PositionLoopNode(LoopNode):
         self.goals.check_reached(self.pose[:2])
         target = self.goals.target()
         if target is None:
-            self.converged = True
-            self._publish(self.wheel_angles, np.zeros(4))
-            return
-        goal = np.array([target.x, target.y, self.heading_ref])
+            # No goal (at start, or after a cancel): keep station where the robot is.
+            if self.station is None:
+                self.station = self.pose[:2].copy()
+            xy = self.station
+        else:
+            self.station = None
+            xy = np.array([target.x, target.y])
+        goal = np.array([xy[0], xy[1], self.heading_ref])
         out = self.loop.update(goal, self.pose, self.wheel_angles, dt_s)
-        self.converged = self.goals.queue.current is None
+        self.converged = target is None or self.goals.queue.current is None
         if abs(wrap_angle(float(out.error_world[2]))) > math.radians(5.0):
             self.get_logger().warning(
                 f"heading error {math.degrees(out.error_world[2]):.1f} deg",

@@ -233,7 +233,8 @@ def run_scenario(
     domain = fresh_domain_id()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
-    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    # The harness's own node: localhost discovery too (read at rclpy.init).
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     overrides = node_overrides(scenario, bag_dir, rtf)
     group = ProcessGroup(env, log_dir)
     nodes = node_set(scenario.controller)
@@ -242,7 +243,7 @@ def run_scenario(
     wall0 = time.monotonic()
     from omni_humanoid_tools.run_monitor import RunMonitor
 
-    monitor = RunMonitor()
+    monitor = RunMonitor(domain)
     reached = 0
     sim_time = 0.0
     previous_handler = signal.signal(signal.SIGTERM, _raise_interrupt)

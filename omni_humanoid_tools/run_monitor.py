@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from omni_humanoid_control import topics
 from omni_humanoid_control.conversions import stamp_to_s
@@ -29,9 +30,12 @@ class _Processes(Protocol):
 class RunMonitor:
     """A private rclpy context and node for one run."""
 
-    def __init__(self) -> None:
+    def __init__(self, domain_id: int) -> None:
         self._context = rclpy.Context()
-        rclpy.init(context=self._context)
+        # No rclpy signal handlers: Ctrl-C must reach the harness as KeyboardInterrupt so
+        # that it stops every node before it exits.
+        rclpy.init(context=self._context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("omni_humanoid_run", context=self._context)
         self._executor = EventsExecutor(context=self._context)
         self._executor.add_node(self.node)
