@@ -50,12 +50,17 @@ UNKNOWN_VARIANCE = 1e6
 PARAMS = (
     ParamSpec("robot_config", "", "Path of robot.yaml; empty for the installed one."),
     ParamSpec("kinematics_mode", "physical", "Base model: 'physical' or 'paper'."),
-    ParamSpec("fusion_mode", "paper",
-              "'paper': equal weights (eqs 26-27); 'variance': inverse-variance weights."),
+    ParamSpec("fusion_mode", "variance",
+              "'variance': inverse-variance weights (default); 'paper': equal weights "
+              "(eqs 26-27 as printed)."),
     ParamSpec("initial_pose", [0.0, 0.0, 0.0], "Start pose in odom: [x m, y m, yaw rad]."),
-    ParamSpec("yaw_encoder_std_rad", 0.01, "Encoder yaw std (rad).", 1e-6, 10.0),
+    ParamSpec("yaw_encoder_std_rad", 0.05,
+              "Encoder yaw std (rad): it drifts with roller slip, so over a run it is "
+              "worth less than the compass.", 1e-6, 10.0),
     ParamSpec("yaw_absolute_std_rad", 0.01, "Absolute-yaw (compass) std (rad).", 1e-6, 10.0),
-    ParamSpec("yaw_gyro_std_rad", 0.01, "Integrated-gyro yaw std (rad).", 1e-6, 10.0),
+    ParamSpec("yaw_gyro_std_rad", 0.05,
+              "Integrated-gyro yaw std (rad): it drifts with the bias left after the "
+              "zero-velocity update.", 1e-6, 10.0),
     ParamSpec("rate_encoder_std", 0.02, "Encoder yaw-rate std (rad/s).", 1e-6, 10.0),
     ParamSpec("rate_absolute_std", 0.5,
               "Std of the absolute yaw's derivative (rad/s).", 1e-6, 100.0),
@@ -65,6 +70,10 @@ PARAMS = (
     ParamSpec("velocity_std_m_s", 0.01, "Reported vx/vy std (m/s).", 1e-6, 10.0),
     ParamSpec("stale_timeout_s", 0.2, "A sensor silent this long (sim time) is stale.",
               0.01, 5.0),
+    ParamSpec("gyro_bias_time_constant_s", 1.0,
+              "Zero-velocity update of the gyro bias while the encoders show the base at "
+              "rest (time constant, s); 0 integrates the raw gyro as the paper does.",
+              0.0, 100.0),
 )
 
 
@@ -92,7 +101,8 @@ class FusionObserverNode(Node):
                 raise ValueError(f"initial_pose must be [x, y, yaw], got {initial}")
             self.observer = FusionObserver(
                 kinematics.forward_matrix, variances, mode=mode,
-                initial_pose=(initial[0], initial[1], initial[2]))
+                initial_pose=(initial[0], initial[1], initial[2]),
+                gyro_bias_time_constant_s=p["gyro_bias_time_constant_s"])
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.params = p
@@ -167,6 +177,7 @@ class FusionObserverNode(Node):
                 KeyValue(key="stale_sensors", value=",".join(stale)),
                 KeyValue(key="dropped_encoder_samples", value=str(self.dropped[Sensor.ENCODERS])),
                 KeyValue(key="dropped_imu_samples", value=str(self.dropped[Sensor.IMU])),
+                KeyValue(key="gyro_bias_rad_s", value=f"{self.observer.gyro_bias_rad_s:.6f}"),
             ])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()

@@ -408,10 +408,19 @@ class FusionObserver:
         mode: PAPER (equal weights, eqs 26-27) or VARIANCE (inverse-variance weights).
         initial_pose: ``(x m, y m, yaw rad)`` in ``odom``; if None, ``(0, 0)`` and the
             first absolute yaw.
+        gyro_bias_time_constant_s: zero-velocity update of the gyro bias. While the
+            encoders say the base stands still (body speed below ``REST_SPEED_M_S`` and
+            yaw rate below ``REST_RATE_RAD_S``), the gyro reading is the bias, which is
+            tracked with this time constant and subtracted before Def. 3's integral.
+            0 turns it off (the paper integrates the raw rate, which drifts by the bias).
 
     Raises:
         ValueError: for a bad forward matrix or non-finite initial pose.
     """
+
+    #: Encoder body speed (m/s) and yaw rate (rad/s) below which the base is at rest.
+    REST_SPEED_M_S = 0.01
+    REST_RATE_RAD_S = 0.01
 
     def __init__(
         self,
@@ -420,7 +429,13 @@ class FusionObserver:
         *,
         mode: FusionMode = FusionMode.PAPER,
         initial_pose: tuple[float, float, float] | None = None,
+        gyro_bias_time_constant_s: float = 0.0,
     ) -> None:
+        if not (math.isfinite(gyro_bias_time_constant_s) and gyro_bias_time_constant_s >= 0.0):
+            raise ValueError("gyro_bias_time_constant_s must be >= 0, got "
+                             f"{gyro_bias_time_constant_s}")
+        self._bias_tau = gyro_bias_time_constant_s
+        self.gyro_bias_rad_s = 0.0
         self._forward = _forward(forward_matrix)
         self._variances = variances
         self._mode = mode
@@ -442,6 +457,15 @@ class FusionObserver:
         self._absolute_yaw: float | None = None  # unwrapped, continuous
         self._absolute_yaw_rate: float | None = None
         self._accel_body = np.zeros(2)
+        self._gyro_stamp: float | None = None
+
+    def _at_rest(self) -> bool:
+        """True when two or more encoder samples show the base standing still."""
+        return (
+            self._encoder_rate is not None
+            and abs(self._encoder_rate) < self.REST_RATE_RAD_S
+            and float(np.hypot(*self._v_body)) < self.REST_SPEED_M_S
+        )
 
     def _accept(self, sensor: Sensor, t: float, *fields: npt.ArrayLike) -> bool:
         values = [np.asarray(f, dtype=np.float64) for f in (t, *fields)]
@@ -519,8 +543,15 @@ class FusionObserver:
             self._absolute_yaw += wrap_angle(absolute_yaw_rad - self._absolute_yaw)
         rate = self._absolute_rate.update(t, self._absolute_yaw)  # d(theta_l)/dt of eq. (27)
         self._absolute_yaw_rate = None if rate is None else float(rate)
-        self._gyro_yaw = self._gyro.update(t, gyro_z_rad_s)  # Def. 3, eq. (25)
-        self._gyro_rate = float(gyro_z_rad_s)
+        previous_t = self._gyro_stamp
+        self._gyro_stamp = t
+        if self._bias_tau > 0.0 and previous_t is not None and self._at_rest():
+            # Zero-velocity update: at rest the gyro reads its bias (first-order tracking).
+            weight = min(1.0, (t - previous_t) / self._bias_tau)
+            self.gyro_bias_rad_s += weight * (float(gyro_z_rad_s) - self.gyro_bias_rad_s)
+        corrected = float(gyro_z_rad_s) - self.gyro_bias_rad_s
+        self._gyro_yaw = self._gyro.update(t, corrected)  # Def. 3, eq. (25)
+        self._gyro_rate = corrected
         self._accel_body = accel
         return True
 

@@ -337,3 +337,25 @@ def test_accelerometer_is_rotated_into_odom() -> None:
     assert estimate is not None
     assert_allclose([estimate.ax, estimate.ay], [0.0, 1.0], atol=1e-12)
     assert estimate.wz == 0.0 and estimate.wz_var == pytest.approx(1e-4)  # gyro only
+
+
+@pytest.mark.parametrize("tau", [0.0, 1.0])
+def test_gyro_bias_zero_velocity_update(tau: float) -> None:
+    # 10 s at rest with a 0.005 rad/s gyro bias: the raw integral (paper, Def. 3) drifts
+    # by 0.05 rad; with the zero-velocity update the bias is learnt and the drift stops.
+    bias = 0.005
+    obs = FusionObserver(FORWARD, VARIANCES, initial_pose=(0.0, 0.0, 0.0),
+                         gyro_bias_time_constant_s=tau)
+    dt = 0.004
+    for k in range(2500):
+        t = k * dt
+        obs.update_encoders(t, np.zeros(4))
+        obs.update_imu(t + dt / 2, bias, 0.0, np.zeros(2))
+    gyro_yaw = obs._gyro_yaw  # the integrated-gyro source of eq. (26)
+    assert gyro_yaw is not None
+    if tau == 0.0:
+        assert gyro_yaw == pytest.approx(bias * 10.0, rel=0.01)
+        assert obs.gyro_bias_rad_s == 0.0
+    else:
+        assert obs.gyro_bias_rad_s == pytest.approx(bias, rel=1e-3)
+        assert abs(gyro_yaw) < 0.1 * bias * 10.0  # under a tenth of the raw drift
