@@ -356,12 +356,21 @@ def load_run(bag_dir: str | Path) -> RunData:
     def to_stamp_clock(log_s: float) -> float:
         return float(np.interp(log_s, log_axis, stamp_axis))
 
+    def sent_time(log_s: float, header: Any) -> float:
+        # A goal stamped with sim time (the harness does) is taken at its stamp; a hand-
+        # made goal (zero or wall-clock stamp) at its log time mapped to the stamp clock.
+        stamp = _stamp_s(header)
+        if truth.t_s.size and truth.t_s.min() <= stamp <= truth.t_s.max():
+            return stamp
+        return to_stamp_clock(log_s)
+
     events: list[GoalEvent] = []
     for log_s, msg in by_topic[GOAL_POINT.name]:
-        events.append(GoalEvent(to_stamp_clock(log_s), "point", ((msg.point.x, msg.point.y),)))
+        events.append(GoalEvent(sent_time(log_s, msg.header), "point",
+                                ((msg.point.x, msg.point.y),)))
     for log_s, msg in by_topic[GOAL_PATH.name]:
         points = tuple((p.pose.position.x, p.pose.position.y) for p in msg.poses)
-        events.append(GoalEvent(to_stamp_clock(log_s), "path", points))
+        events.append(GoalEvent(sent_time(log_s, msg.header), "path", points))
     for log_s, msg in by_topic[GOAL_REACHED.name]:
         events.append(GoalEvent(to_stamp_clock(log_s), "reached", ((msg.point.x, msg.point.y),),
                                 stamp_s=_stamp_s(msg.header)))

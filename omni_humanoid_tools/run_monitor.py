@@ -1,8 +1,7 @@
 """The harness's own ROS node: waits for the graph, sends goals, counts /goal_reached.
 
-It runs on wall time (``use_sim_time`` false) and reads sim time from the plant's
-/diagnostics (``sim_time_s``, once per wall second) and the /goal_reached stamps, so it
-subscribes to no high-rate topic: on two cores every callback counts.
+It runs on sim time (/clock, through the C++ events executor, so it costs little) and
+stamps the goals it sends with it, so the analysis knows when each goal was sent.
 """
 
 from __future__ import annotations
@@ -12,14 +11,13 @@ from collections.abc import Sequence
 from typing import Protocol
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from omni_humanoid_control import topics
-from omni_humanoid_control.conversions import stamp_to_s
 from omni_humanoid_control.qos_profiles import profile_for
 
 
@@ -36,30 +34,24 @@ class RunMonitor:
         # that it stops every node before it exits.
         rclpy.init(context=self._context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node("omni_humanoid_run", context=self._context)
+        self.node = Node("omni_humanoid_run", context=self._context,
+                         parameter_overrides=[Parameter("use_sim_time", value=True)])
         self._executor = EventsExecutor(context=self._context)
         self._executor.add_node(self.node)
-        self.sim_time_s = 0.0
         self.reached_count = 0
         self._goal_pub = self.node.create_publisher(
             PointStamped, topics.GOAL_POINT.name, profile_for(topics.GOAL_POINT.qos))
         self.node.create_subscription(
             PointStamped, topics.GOAL_REACHED.name, self._on_reached,
             profile_for(topics.GOAL_REACHED.qos))
-        self.node.create_subscription(
-            DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics,
-            profile_for(topics.DIAGNOSTICS.qos))
+
+    @property
+    def sim_time_s(self) -> float:
+        """The latest /clock, s (0 before the plant publishes)."""
+        return float(self.node.get_clock().now().nanoseconds) * 1e-9
 
     def _on_reached(self, msg: PointStamped) -> None:
         self.reached_count += 1
-        self.sim_time_s = max(self.sim_time_s, stamp_to_s(msg.header.stamp))
-
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if status.name == "plant":
-                for kv in status.values:
-                    if kv.key == "sim_time_s":
-                        self.sim_time_s = max(self.sim_time_s, float(kv.value))
 
     def spin_once(self, timeout_s: float) -> None:
         """Process pending callbacks for up to ``timeout_s``."""

@@ -38,7 +38,9 @@ from omni_humanoid_tools.recorder_node import message_class
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 GARBAGE = bytes(range(0xA0, 0xB3))  # 19 stale bytes past the CDR end
 TOPICS_BY_TYPE = {t.type: t for t in ALL_TOPICS}
-ROS_TEXT = st.text(st.characters(blacklist_characters="\x00"), max_size=9)  # C strings: no NUL
+# C strings: no NUL; UTF-8: no lone surrogates (category Cs cannot be encoded).
+ROS_TEXT = st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)),
+                   max_size=9)
 
 
 def _msg(type_name: str) -> str:
