@@ -15,3 +15,4 @@ fusion_observer:
     velocity_std_m_s: 0.01
     stale_timeout_s: 0.2
     gyro_bias_time_constant_s: 1.0         # zero-velocity gyro-bias update; 0 = off
+    encoder_rate_stride: 3                 # eq 19 on samples 12 ms apart

@@ -74,6 +74,10 @@ PARAMS = (
               "Zero-velocity update of the gyro bias while the encoders show the base at "
               "rest (time constant, s); 0 integrates the raw gyro as the paper does.",
               0.0, 100.0),
+    ParamSpec("encoder_rate_stride", 3,
+              "Samples between the three points of eq 19 for the published velocity "
+              "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",
+              1, 50),
 )
 
 
@@ -102,7 +106,8 @@ class FusionObserverNode(Node):
             self.observer = FusionObserver(
                 kinematics.forward_matrix, variances, mode=mode,
                 initial_pose=(initial[0], initial[1], initial[2]),
-                gyro_bias_time_constant_s=p["gyro_bias_time_constant_s"])
+                gyro_bias_time_constant_s=p["gyro_bias_time_constant_s"],
+                encoder_rate_stride=p["encoder_rate_stride"])
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.params = p

@@ -24,6 +24,7 @@ Errata followed here (see ``docs/equations.md``):
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from enum import Enum
 from typing import overload
@@ -413,6 +414,10 @@ class FusionObserver:
             yaw rate below ``REST_RATE_RAD_S``), the gyro reading is the bias, which is
             tracked with this time constant and subtracted before Def. 3's integral.
             0 turns it off (the paper integrates the raw rate, which drifts by the bias).
+        encoder_rate_stride: the three points of eq (19) are this many encoder samples
+            apart (1: consecutive samples). At 250 Hz one 2048-pulse count is 0.77 rad/s of
+            rate; a stride of 5 spreads it over 20 ms, for five times less quantisation
+            noise and about 20 ms more lag.
 
     Raises:
         ValueError: for a bad forward matrix or non-finite initial pose.
@@ -430,7 +435,13 @@ class FusionObserver:
         mode: FusionMode = FusionMode.PAPER,
         initial_pose: tuple[float, float, float] | None = None,
         gyro_bias_time_constant_s: float = 0.0,
+        encoder_rate_stride: int = 1,
     ) -> None:
+        if encoder_rate_stride < 1:
+            raise ValueError(f"encoder_rate_stride must be >= 1, got {encoder_rate_stride}")
+        self._stride = int(encoder_rate_stride)
+        self._encoder_history: deque[tuple[float, FloatArray]] = deque(
+            maxlen=2 * self._stride + 1)
         if not (math.isfinite(gyro_bias_time_constant_s) and gyro_bias_time_constant_s >= 0.0):
             raise ValueError("gyro_bias_time_constant_s must be >= 0, got "
                              f"{gyro_bias_time_constant_s}")
@@ -500,11 +511,21 @@ class FusionObserver:
         phi_dot = self._wheel_rates.update(t, phi)  # eq. (19), corrected: PAPER_NOTES 3
         if phi_dot is None:
             return True
+        self._encoder_history.append((t, phi))
+        smooth = phi_dot
+        if self._stride > 1 and len(self._encoder_history) == self._encoder_history.maxlen:
+            (t0, p0), (t1, p1), (t2, p2) = (self._encoder_history[i]
+                                            for i in (0, self._stride, -1))
+            # eq. (19), corrected, on samples `stride` apart: the published velocity
+            smooth = three_point_backward_derivative((t0, t1, t2), np.stack((p0, p1, p2)))
         first_velocity = self._encoder_rate is None
-        twist = encoder_body_twist(self._forward, phi_dot)  # Prop. 3, eqs. (21)-(22), (24)
+        fine = encoder_body_twist(self._forward, phi_dot)  # Prop. 3, eqs. (21)-(22), (24)
+        twist = encoder_body_twist(self._forward, smooth)
         self._v_body = twist[:2]
         self._encoder_rate = float(twist[2])
-        v_world = rotation(self._fused_yaw()[0]) @ self._v_body
+        # The position integrates the consecutive-sample rate, which follows the angles
+        # closely; the strided rate is what the loops see as velocity.
+        v_world = rotation(self._fused_yaw()[0]) @ fine[:2]
         if first_velocity and previous_t is not None:
             self._position.update(previous_t, v_world)  # the two-point rate holds since then
         self._position.update(t, v_world)  # eq. (25), PAPER_NOTES 6

@@ -359,3 +359,28 @@ def test_gyro_bias_zero_velocity_update(tau: float) -> None:
     else:
         assert obs.gyro_bias_rad_s == pytest.approx(bias, rel=1e-3)
         assert abs(gyro_yaw) < 0.1 * bias * 10.0  # under a tenth of the raw drift
+
+
+def test_strided_encoder_rate_has_less_quantisation_noise() -> None:
+    # 2048-pulse encoders at 250 Hz while the base drives at 0.2 m/s: the published
+    # body speed's scatter drops with the stride (one pulse in 4 ms is 0.77 rad/s).
+    twist = np.array([0.2, 0.0, 0.0])
+    rates = np.linalg.pinv(FORWARD) @ twist
+    scatter = {}
+    for stride in (1, 5):
+        obs = FusionObserver(FORWARD, VARIANCES, initial_pose=(0.0, 0.0, 0.0),
+                             encoder_rate_stride=stride)
+        speeds = []
+        for k in range(500):
+            t = k * 0.004
+            pulses = np.floor(rates * t * 2048 / (2 * math.pi))
+            obs.update_encoders(t, pulses * 2 * math.pi / 2048)
+            obs.update_imu(t + 0.002, 0.0, 0.0, np.zeros(2))
+            estimate = obs.estimate()
+            if k > 20 and estimate is not None:
+                speeds.append(estimate.vx_body)
+        scatter[stride] = float(np.std(speeds))
+        assert float(np.mean(speeds)) == pytest.approx(0.2, abs=2e-3)
+    assert scatter[5] < scatter[1] / 3.0
+    with pytest.raises(ValueError, match="stride"):
+        FusionObserver(FORWARD, VARIANCES, encoder_rate_stride=0)
