@@ -49,27 +49,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from omni_humanoid_control.kinematics import (
     BaseKinematics,
+    finite_vector,
     rotate_body_to_world,
     rotate_world_to_body,
+    wrap_angle,
 )
 
 FloatArray = NDArray[np.float64]
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    wrapped = math.remainder(angle_rad, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
-
-
-def finite_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
-    """``value`` as a float (size,) array; raises ValueError if the shape or a value is bad."""
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr}")
-    return arr
 
 
 def check_dt(dt: float) -> float:

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
+from typing import overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -47,6 +48,38 @@ class KinematicsMode(Enum):
 
     PAPER = "paper"
     PHYSICAL = "physical"
+
+
+@overload
+def wrap_angle(angle_rad: float) -> float: ...
+
+
+@overload
+def wrap_angle(angle_rad: FloatArray) -> FloatArray: ...
+
+
+def wrap_angle(angle_rad: float | FloatArray) -> float | FloatArray:
+    """Wrap an angle (or array of angles) in rad to (-pi, pi]; the package's one version.
+
+    Example:
+        >>> wrap_angle(-math.pi)
+        3.141592653589793
+    """
+    wrapped = math.pi - np.mod(math.pi - np.asarray(angle_rad, dtype=np.float64), 2.0 * math.pi)
+    wrapped = np.where(wrapped <= -math.pi, math.pi, wrapped)  # rounding at the boundary
+    if isinstance(angle_rad, np.ndarray):
+        return np.asarray(wrapped, dtype=np.float64)
+    return float(wrapped)
+
+
+def finite_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
+    """``value`` as a float (size,) array; ValueError naming ``name`` for a bad shape or value."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr}")
+    return arr
 
 
 def drive_directions(wheel_angles_rad: ArrayLike) -> FloatArray:
@@ -216,17 +249,9 @@ class BaseKinematics:
         eq. (10) / (31): the same map takes body displacements (m, m, rad) to wheel-angle
         increments (rad) and body accelerations to wheel accelerations (eqs 16-17).
         """
-        return self.inverse_matrix @ _as_vector(twist_body, 3, "twist_body")
+        return self.inverse_matrix @ finite_vector(twist_body, 3, "twist_body")
 
     def forward(self, phi_dot: ArrayLike) -> FloatArray:
         """Body twist (3,) from wheel rates (4,) rad/s: eq. (9)/(15), least squares."""
-        return self.forward_matrix @ _as_vector(phi_dot, 4, "phi_dot")
+        return self.forward_matrix @ finite_vector(phi_dot, 4, "phi_dot")
 
-
-def _as_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr}")
-    return arr

@@ -27,12 +27,11 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import Enum
-from typing import overload
 
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.kinematics import rotation
+from omni_humanoid_control.kinematics import rotation, wrap_angle
 from omni_humanoid_control.numerics import (
     BackwardDerivative,
     TrapezoidIntegrator,
@@ -197,28 +196,6 @@ class GyroYawIntegrator:
             ValueError: for a non-finite input or ``t`` not after the previous sample.
         """
         return float(self._integral.update(t, rate_rad_s))  # Def. 3, eq. (25), PAPER_NOTES 6
-
-
-@overload
-def wrap_angle(angle_rad: float) -> float: ...
-
-
-@overload
-def wrap_angle(angle_rad: FloatArray) -> FloatArray: ...
-
-
-def wrap_angle(angle_rad: float | FloatArray) -> float | FloatArray:
-    """Wrap an angle (or array of angles) in rad to (-pi, pi].
-
-    Example:
-        >>> wrap_angle(-math.pi)
-        3.141592653589793
-    """
-    wrapped = math.pi - np.mod(math.pi - np.asarray(angle_rad, dtype=np.float64), 2.0 * math.pi)
-    wrapped = np.where(wrapped <= -math.pi, math.pi, wrapped)  # rounding at the boundary
-    if isinstance(angle_rad, np.ndarray):
-        return np.asarray(wrapped, dtype=np.float64)
-    return float(wrapped)
 
 
 def fusion_weights(variances: npt.ArrayLike, mode: FusionMode) -> FloatArray:

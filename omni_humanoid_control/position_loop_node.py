@@ -18,9 +18,10 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from omni_humanoid_control import topics
-from omni_humanoid_control.cascade import PositionLoop, wrap_angle
+from omni_humanoid_control.cascade import PositionLoop
 from omni_humanoid_control.conversions import joint_values, odometry_pose
 from omni_humanoid_control.goal_interface import GOAL_PARAMS, GoalInterface
+from omni_humanoid_control.kinematics import wrap_angle
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_control.node_main import run_node
 from omni_humanoid_control.node_params import ParamSpec

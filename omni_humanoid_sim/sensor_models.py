@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from omni_humanoid_control.kinematics import wrap_angle
+
 FloatArray = NDArray[np.float64]
 
 #: Independent random streams of one ``seed`` (``default_rng([seed, stream])``).
@@ -42,16 +44,6 @@ def _probability(name: str, value: float) -> None:
 def _non_negative(name: str, value: float) -> None:
     if not (math.isfinite(value) and value >= 0.0):
         raise ValueError(f"{name} must be finite and >= 0, got {value}")
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """``angle_rad`` wrapped to [-pi, pi).
-
-    Example:
-        >>> round(wrap_angle(3 * math.pi / 2), 12) == round(-math.pi / 2, 12)
-        True
-    """
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)

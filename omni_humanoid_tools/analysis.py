@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from omni_humanoid_control.kinematics import wrap_angle
 from omni_humanoid_control.topics import (
     ACCEL_REF,
     DIAGNOSTICS,
@@ -58,16 +59,6 @@ _STAMP_BE = struct.Struct(">iI")
 
 
 # --------------------------------------------------------------------------- pure helpers
-
-
-def wrap_angle(angle: FloatArray | float) -> Any:
-    """Angles wrapped into [-pi, pi) (rad).
-
-    Example:
-        >>> round(float(wrap_angle(3 * math.pi / 2)), 6)
-        -1.570796
-    """
-    return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
 
 
 def yaw_from_quaternion(x: Any, y: Any, z: Any, w: Any) -> Any:
@@ -360,7 +351,7 @@ def load_run(bag_dir: str | Path) -> RunData:
         # A goal stamped with sim time (the harness does) is taken at its stamp; a hand-
         # made goal (zero or wall-clock stamp) at its log time mapped to the stamp clock.
         stamp = _stamp_s(header)
-        if truth.t_s.size and truth.t_s.min() <= stamp <= truth.t_s.max():
+        if stamp > 0.0 and truth.t_s.size and truth.t_s.min() <= stamp <= truth.t_s.max():
             return stamp
         return to_stamp_clock(log_s)
 

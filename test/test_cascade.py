@@ -18,9 +18,8 @@ from omni_humanoid_control.cascade import (
     PositionLoop,
     VelocityLoop,
     scale_to_limits,
-    wrap_angle,
 )
-from omni_humanoid_control.kinematics import BaseKinematics, rotate_body_to_world
+from omni_humanoid_control.kinematics import BaseKinematics, rotate_body_to_world, wrap_angle
 
 KIN = BaseKinematics.from_parameters(
     wheel_angles_rad=np.radians([45.0, 135.0, 225.0, 315.0]), wheel_radius_m=0.05,

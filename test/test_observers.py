@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.kinematics import BaseKinematics
+from omni_humanoid_control.kinematics import BaseKinematics, wrap_angle
 from omni_humanoid_control.observers import (
     FusionMode,
     FusionObserver,
@@ -25,7 +25,6 @@ from omni_humanoid_control.observers import (
     fusion_weights,
     pulses_to_angle,
     wheel_rates_from_pulses,
-    wrap_angle,
 )
 
 RADIUS_M = 0.05

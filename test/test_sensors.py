@@ -13,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from omni_humanoid_control.kinematics import wrap_angle
 from omni_humanoid_control.node_params import ParamSpec
 from omni_humanoid_sim import encoders_node, imu_node
 from omni_humanoid_sim.sensor_models import (
@@ -23,7 +24,6 @@ from omni_humanoid_sim.sensor_models import (
     SampleDecimator,
     make_rng,
     rotation_from_quaternion,
-    wrap_angle,
 )
 
 SENSORS_YAML = Path(__file__).resolve().parents[1] / "config" / "sensors.yaml"
