@@ -15,6 +15,7 @@ position_loop:
   ros__parameters:
     horizon_s: 0.8                         # tau_position of Table 1 feedback 1
     decel_fraction: 0.7
+    cross_track_horizon_s: 0.3             # back onto the segment faster (0 = off)
     goal_tolerance_m: 0.01
     convergence_eps_rel: 0.0
     reach_fraction: 0.5                    # announce reached within 0.5 x tolerance

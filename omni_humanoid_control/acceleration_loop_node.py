@@ -16,7 +16,12 @@ from sensor_msgs.msg import JointState
 
 from omni_humanoid_control import topics
 from omni_humanoid_control.cascade import AccelerationLoop
-from omni_humanoid_control.conversions import odometry_pose, odometry_world_velocity
+from omni_humanoid_control.conversions import (
+    accel_stamped,
+    accel_vector,
+    odometry_pose,
+    odometry_world_velocity,
+)
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_control.node_main import run_node
 from omni_humanoid_control.node_params import ParamSpec
@@ -28,12 +33,6 @@ PARAMS = (
               "Low, because the accelerometer feedback carries the rollers' vibration.",
               0.001, 1.0),
 )
-
-
-def accel_vector(msg: AccelStamped) -> np.ndarray:
-    """(ax, ay, alpha_z) of an AccelStamped."""
-    a = msg.accel
-    return np.array([a.linear.x, a.linear.y, a.angular.z])
 
 
 class AccelerationLoopNode(LoopNode):
@@ -102,11 +101,7 @@ class AccelerationLoopNode(LoopNode):
         cmd.name = self.wheel_names
         cmd.velocity = [float(v) for v in wheel_cmd]
         self.cmd_pub.publish(cmd)
-        accel = AccelStamped()
-        accel.header.stamp, accel.header.frame_id = stamp, "odom"
-        accel.accel.linear.x, accel.accel.linear.y = float(accel_cmd[0]), float(accel_cmd[1])
-        accel.accel.angular.z = float(accel_cmd[2])
-        self.acc_pub.publish(accel)
+        self.acc_pub.publish(accel_stamped(stamp, "odom", accel_cmd))
 
 
 def main(args: list[str] | None = None) -> int:

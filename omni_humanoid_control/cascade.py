@@ -144,25 +144,37 @@ class PositionLoop:
         horizon_s: tau_position, the time over which feedback 1 asks to close the error.
         decel_fraction: the share of ``max_acceleration`` the approach profile plans
             to brake with, so the inner loops keep headroom.
+        cross_track_horizon_s: with a segment start given, the part of the error across
+            the straight segment is closed over this shorter time, so a disturbance does
+            not bend the path (the robot returns to the segment rather than heading for
+            the goal from wherever it was pushed). None: the paper's plain goal error.
     """
 
     kinematics: BaseKinematics
     limits: AxisLimits
     horizon_s: float
     decel_fraction: float = 0.7
+    cross_track_horizon_s: float | None = None
 
     def __post_init__(self) -> None:
         if not self.horizon_s > 0.0:
             raise ValueError(f"horizon_s must be positive, got {self.horizon_s}")
+        if self.cross_track_horizon_s is not None and not (
+                0.0 < self.cross_track_horizon_s <= self.horizon_s):
+            raise ValueError("cross_track_horizon_s must be in (0, horizon_s], got "
+                             f"{self.cross_track_horizon_s}")
         if not 0.0 < self.decel_fraction <= 1.0:
             raise ValueError(f"decel_fraction must be in (0, 1], got {self.decel_fraction}")
 
     def update(
-        self, goal: ArrayLike, pose_hat: ArrayLike, wheel_angles_hat: ArrayLike, dt: float
+        self, goal: ArrayLike, pose_hat: ArrayLike, wheel_angles_hat: ArrayLike, dt: float,
+        segment_start: ArrayLike | None = None,
     ) -> PositionOutput:
         """One tick: goal (3,) and estimated pose (3,) in odom, measured wheel angles (4,).
 
         ``dt`` is this loop's period, used by step 6's one-period prediction.
+        ``segment_start`` (2,): where the straight segment to the goal began (the previous
+        goal, or the start), for the cross-track term.
         """
         goal_v = finite_vector(goal, 3, "goal")
         pose = finite_vector(pose_hat, 3, "pose_hat")
@@ -178,7 +190,18 @@ class PositionLoop:
         # observed angle to the goal over the horizon tau_position.
         rate_unlimited = (wheel_angle_goal - phi_hat) / self.horizon_s
         velocity_world = rotate_body_to_world(self.kinematics.forward(rate_unlimited), yaw)
-        velocity_world = scale_to_limits(velocity_world, self._approach_limit(error))
+        budget = self._approach_limit(error)
+        cross = np.zeros(3)
+        if segment_start is not None and self.cross_track_horizon_s is not None:
+            across = self._across_segment(
+                finite_vector(segment_start, 2, "segment_start"), goal_v[:2], pose[:2])
+            # The across-segment part is closed over the shorter horizon and gets up to
+            # half of each velocity limit first; the rest goes along the segment.
+            velocity_world[:2] -= across / self.horizon_s
+            cross[:2] = across / self.cross_track_horizon_s
+            cross = scale_to_limits(cross, 0.5 * np.asarray(self.limits.max_velocity))
+            budget = np.maximum(budget - np.abs(cross), 1e-9)
+        velocity_world = scale_to_limits(velocity_world, budget) + cross
         wheel_rate_ref = inverse @ rotate_world_to_body(velocity_world, yaw)
         # Table 1 feedback 4 (5 -> 6), eq. (25): Phi_{t+1} - Phi_hat_t = integral of the
         # rate over one period; eq. (34), Prop. 5, step 6: u_{t+1} = u_t + r K (...)
@@ -191,6 +214,19 @@ class PositionLoop:
             predicted_pose=predicted,
             error_world=error,
         )
+
+    @staticmethod
+    def _across_segment(start: FloatArray, goal: FloatArray, position: FloatArray
+                        ) -> FloatArray:
+        """The part of ``goal - position`` perpendicular to the segment start -> goal (2,)."""
+        direction = goal - start
+        length = float(np.linalg.norm(direction))
+        if length < 1e-9:
+            return np.zeros(2)
+        unit = direction / length
+        error = goal - position
+        across: FloatArray = error - unit * float(unit @ error)
+        return across
 
     def _approach_limit(self, error: FloatArray) -> FloatArray:
         """Per-axis speed bound: the velocity limit, and the speed from which the axis can

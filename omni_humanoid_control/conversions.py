@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Quaternion
+from geometry_msgs.msg import AccelStamped, Quaternion, TwistStamped
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
@@ -76,3 +76,27 @@ def joint_values(
     if not np.all(np.isfinite(out)):
         raise ValueError(f"JointState {field_name} has non-finite values: {out}")
     return out
+
+
+def twist_stamped(stamp: Time, frame_id: str, vector: FloatArray) -> TwistStamped:
+    """A TwistStamped of (vx, vy, wz)."""
+    msg = TwistStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.twist.linear.x, msg.twist.linear.y = float(vector[0]), float(vector[1])
+    msg.twist.angular.z = float(vector[2])
+    return msg
+
+
+def accel_stamped(stamp: Time, frame_id: str, vector: FloatArray) -> AccelStamped:
+    """An AccelStamped of (ax, ay, alpha_z)."""
+    msg = AccelStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.accel.linear.x, msg.accel.linear.y = float(vector[0]), float(vector[1])
+    msg.accel.angular.z = float(vector[2])
+    return msg
+
+
+def accel_vector(msg: AccelStamped) -> FloatArray:
+    """(ax, ay, alpha_z) of an AccelStamped."""
+    a = msg.accel
+    return np.array([a.linear.x, a.linear.y, a.angular.z])

@@ -25,6 +25,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from omni_humanoid_control import topics
 from omni_humanoid_control.conversions import (
+    accel_stamped,
     joint_values,
     quaternion_from_yaw,
     s_to_stamp,
@@ -166,10 +167,7 @@ class FusionObserverNode(Node):
         odom.pose.covariance = _diagonal(pos_var, pos_var, yaw_var)
         odom.twist.covariance = _diagonal(vel_var, vel_var, wz_var)
         self.odom_pub.publish(odom)
-        accel = AccelStamped()
-        accel.header.stamp, accel.header.frame_id = stamp, "odom"
-        accel.accel.linear.x, accel.accel.linear.y = e.ax, e.ay
-        self.accel_pub.publish(accel)
+        self.accel_pub.publish(accel_stamped(stamp, "odom", np.array([e.ax, e.ay, 0.0])))
 
     def _publish_diagnostics(self) -> None:
         stale = sorted(s.value for s in self.stale)

@@ -21,6 +21,7 @@ from omni_humanoid_control import topics
 from omni_humanoid_control.cascade import PositionLoop
 from omni_humanoid_control.conversions import joint_values, odometry_pose
 from omni_humanoid_control.goal_interface import GOAL_PARAMS, GoalInterface
+from omni_humanoid_control.goals import Goal
 from omni_humanoid_control.kinematics import wrap_angle
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_control.node_main import run_node
@@ -34,6 +35,9 @@ PARAMS = (
               0.05, 10.0),
     ParamSpec("decel_fraction", 0.7,
               "Share of max_acceleration the approach profile brakes with.", 0.05, 1.0),
+    ParamSpec("cross_track_horizon_s", 0.3,
+              "Close the error across the straight segment over this time (0: off, the "
+              "paper's plain goal error).", 0.0, 10.0),
     ParamSpec("hold_initial_heading", True,
               "Hold the first observed yaw as the heading reference (else heading_ref_rad)."),
     ParamSpec("heading_ref_rad", 0.0, "Heading reference when not holding the initial one.",
@@ -47,7 +51,8 @@ class PositionLoopNode(LoopNode):
     def __init__(self) -> None:
         super().__init__("position_loop", "position_rate_hz", PARAMS, ("odom", "encoders"))
         self.loop = PositionLoop(self.kinematics, self.limits, self.params["horizon_s"],
-                                 self.params["decel_fraction"])
+                                 self.params["decel_fraction"],
+                                 self.params["cross_track_horizon_s"] or None)
         self.goals = GoalInterface(self, self.params)
         self.wheel_names = list(self.robot.base.wheel_names)
         self.heading_ref: float | None = (
@@ -56,6 +61,8 @@ class PositionLoopNode(LoopNode):
         self.wheel_angles: np.ndarray | None = None
         #: Where the robot is held while it has no goal (start, or a cancel): (x, y).
         self.station: np.ndarray | None = None
+        #: The goal driven to and where its straight segment began (previous goal or pose).
+        self.segment: tuple[Goal, np.ndarray] | None = None
         self.pub = self.create_publisher(
             JointState, topics.WHEEL_RATE_REF.name, profile_for(topics.WHEEL_RATE_REF.qos))
         self.create_subscription(Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
@@ -94,8 +101,16 @@ class PositionLoopNode(LoopNode):
         else:
             self.station = None
             xy = np.array([target.x, target.y])
+        start = None
+        if target is not None:
+            if self.segment is None or self.segment[0] is not target:
+                previous = self.segment[0] if self.segment is not None else None
+                begin = (np.array([previous.x, previous.y]) if previous is not None
+                         else self.pose[:2].copy())
+                self.segment = (target, begin)
+            start = self.segment[1]
         goal = np.array([xy[0], xy[1], self.heading_ref])
-        out = self.loop.update(goal, self.pose, self.wheel_angles, dt_s)
+        out = self.loop.update(goal, self.pose, self.wheel_angles, dt_s, start)
         self.converged = target is None or self.goals.queue.current is None
         if abs(wrap_angle(float(out.error_world[2]))) > math.radians(5.0):
             self.get_logger().warning(

@@ -16,9 +16,11 @@ from sensor_msgs.msg import JointState
 from omni_humanoid_control import topics
 from omni_humanoid_control.cascade import VelocityLoop
 from omni_humanoid_control.conversions import (
+    accel_stamped,
     joint_values,
     odometry_pose,
     odometry_world_velocity,
+    twist_stamped,
 )
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_control.node_main import run_node
@@ -80,16 +82,8 @@ class VelocityLoopNode(LoopNode):
 
     def _publish(self, velocity_ref: np.ndarray, accel_ref: np.ndarray) -> None:
         stamp = self.get_clock().now().to_msg()
-        twist = TwistStamped()
-        twist.header.stamp, twist.header.frame_id = stamp, "odom"
-        twist.twist.linear.x, twist.twist.linear.y = float(velocity_ref[0]), float(velocity_ref[1])
-        twist.twist.angular.z = float(velocity_ref[2])
-        self.vel_pub.publish(twist)
-        accel = AccelStamped()
-        accel.header.stamp, accel.header.frame_id = stamp, "odom"
-        accel.accel.linear.x, accel.accel.linear.y = float(accel_ref[0]), float(accel_ref[1])
-        accel.accel.angular.z = float(accel_ref[2])
-        self.acc_pub.publish(accel)
+        self.vel_pub.publish(twist_stamped(stamp, "odom", velocity_ref))
+        self.acc_pub.publish(accel_stamped(stamp, "odom", accel_ref))
 
 
 def main(args: list[str] | None = None) -> int:

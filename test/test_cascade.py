@@ -122,6 +122,23 @@ def test_cascade_respects_velocity_and_acceleration_limits() -> None:
     assert np.linalg.norm(plant.pose[:2] - [2.0, 0.0]) < 2e-3
 
 
+def test_cross_track_term_returns_to_the_segment_after_a_push() -> None:
+    # A 5 cm sideways offset half-way along the segment: the plain goal error heads for
+    # the goal from the offset point (the path bends and meets the segment only at the
+    # goal); the cross-track term brings the robot back onto the segment first.
+    goal = np.array([2.0, 0.0, 0.0])
+    results = {}
+    for horizon in (None, 0.3):
+        loop = PositionLoop(KIN, LIMITS, horizon_s=0.8, cross_track_horizon_s=horizon)
+        pose = np.array([1.0, 0.05, 0.0])
+        for _ in range(8):  # 0.8 s with an ideal velocity servo
+            out = loop.update(goal, pose, np.zeros(4), 0.1, segment_start=(0.0, 0.0))
+            pose = pose + out.velocity_ref_world * 0.1
+        results[horizon] = abs(pose[1])
+    assert results[0.3] < 0.3 * results[None]
+    assert results[None] > 0.02  # without it most of the offset is still there
+
+
 def test_heading_is_held_from_a_rotated_start() -> None:
     # Start at yaw 30 deg with the heading reference at 30 deg: the segment stays straight
     # in odom, which needs the world-to-body rotation in every loop.
