@@ -5,8 +5,9 @@ at the pose it had then; after the last goal it holds that goal.
 
 Subscribes /observer/odom (fused pose) and /encoders (wheel angles Phi_hat); publishes
 /cascade/wheel_rate_ref (JointState: position = wheel-angle goal Phi_{t+1} of step 1,
-velocity = wheel-rate reference dPhi_{t+1}/dt of feedback 1) for the velocity loop, and
-/goal_reached. The math is ``cascade.PositionLoop``.
+velocity = wheel-rate reference dPhi_{t+1}/dt of feedback 1) for the velocity loop,
+/cascade/predicted_pose (step 6, eq 34: the pose one period ahead) and /goal_reached.
+The math is ``cascade.PositionLoop``.
 """
 
 from __future__ import annotations
@@ -14,12 +15,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from omni_humanoid_control import topics
 from omni_humanoid_control.cascade import PositionLoop
-from omni_humanoid_control.conversions import joint_values, odometry_pose
+from omni_humanoid_control.conversions import joint_values, odometry_pose, quaternion_from_yaw
 from omni_humanoid_control.goal_interface import GOAL_PARAMS, GoalInterface
 from omni_humanoid_control.goals import Goal
 from omni_humanoid_control.kinematics import wrap_angle
@@ -65,6 +67,8 @@ class PositionLoopNode(LoopNode):
         self.segment: tuple[Goal, np.ndarray] | None = None
         self.pub = self.create_publisher(
             JointState, topics.WHEEL_RATE_REF.name, profile_for(topics.WHEEL_RATE_REF.qos))
+        self.prediction_pub = self.create_publisher(
+            PoseStamped, topics.PREDICTED_POSE.name, profile_for(topics.PREDICTED_POSE.qos))
         self.create_subscription(Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
                                  profile_for(topics.OBSERVER_ODOM.qos))
         self.create_subscription(JointState, topics.ENCODERS.name, self._on_encoders,
@@ -117,6 +121,12 @@ class PositionLoopNode(LoopNode):
                 f"heading error {math.degrees(out.error_world[2]):.1f} deg",
                 throttle_duration_sec=1.0)
         self._publish(out.wheel_angle_goal, out.wheel_rate_ref)
+        prediction = PoseStamped()
+        prediction.header.stamp = self.get_clock().now().to_msg()
+        prediction.header.frame_id = "odom"
+        prediction.pose.position.x, prediction.pose.position.y = out.predicted_pose[:2]
+        prediction.pose.orientation = quaternion_from_yaw(float(out.predicted_pose[2]))
+        self.prediction_pub.publish(prediction)
 
     def on_stale(self, now_s: float) -> None:
         angles = self.wheel_angles if self.wheel_angles is not None else np.zeros(4)

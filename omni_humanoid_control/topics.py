@@ -40,6 +40,8 @@ OBSERVER_ACCEL = Topic("/observer/accel", "geometry_msgs/msg/AccelStamped", QosK
 # position_loop -> WHEEL_RATE_REF (steps 1, 1->2) -> velocity_loop -> VELOCITY_REF (step 2)
 # and ACCEL_REF (2->3) -> acceleration_loop -> ACCEL_CMD (steps 3-4) and WHEEL_CMD (4->5, 5).
 WHEEL_RATE_REF = Topic("/cascade/wheel_rate_ref", "sensor_msgs/msg/JointState", QosKind.COMMAND)
+PREDICTED_POSE = Topic("/cascade/predicted_pose", "geometry_msgs/msg/PoseStamped",
+                       QosKind.COMMAND)
 VELOCITY_REF = Topic("/cascade/velocity_ref", "geometry_msgs/msg/TwistStamped", QosKind.COMMAND)
 ACCEL_REF = Topic("/cascade/accel_ref", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
 ACCEL_CMD = Topic("/cascade/accel_cmd", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
@@ -54,8 +56,8 @@ DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QosKi
 #: The recorder's default list: every topic above.
 ALL_TOPICS: tuple[Topic, ...] = (
     CLOCK, GROUND_TRUTH, SIM_JOINT_STATES, ENCODERS, IMU, OBSERVER_ODOM, OBSERVER_ACCEL,
-    WHEEL_RATE_REF, VELOCITY_REF, ACCEL_REF, ACCEL_CMD, WHEEL_CMD, ARM_TARGET, ARM_CMD,
-    GOAL_POINT, GOAL_PATH, GOAL_REACHED, DIAGNOSTICS,
+    WHEEL_RATE_REF, PREDICTED_POSE, VELOCITY_REF, ACCEL_REF, ACCEL_CMD, WHEEL_CMD,
+    ARM_TARGET, ARM_CMD, GOAL_POINT, GOAL_PATH, GOAL_REACHED, DIAGNOSTICS,
 )
 
 #: The topic whose header stamps time each loop (for achieved rate and jitter).

@@ -77,6 +77,10 @@ def make_message(topic: Topic, index: int) -> Any:
     elif kind == "PointStamped":
         msg.point.x = value
         msg.point.y = 1.0 - value
+    elif kind == "PoseStamped":
+        msg.pose.position.x = value
+        msg.pose.orientation.z = math.sin(0.01 * index)
+        msg.pose.orientation.w = math.cos(0.01 * index)
     elif kind == "Path":
         pose_cls = message_class("geometry_msgs/msg/PoseStamped")
         for k in range(index % 5 + 1):
