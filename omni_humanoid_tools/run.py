@@ -300,13 +300,15 @@ def run_scenario(
              f"({wall:.1f} s wall)")
     if analyze:
         from omni_humanoid_tools.analysis import analyze as analyze_bag
+        from omni_humanoid_tools.analysis import format_metrics
         from omni_humanoid_tools.errors import BagInputError
 
         try:
-            analyze_bag(bag_dir)
+            metrics = analyze_bag(bag_dir)
         except BagInputError as exc:  # e.g. interrupted before the plant published
             progress(f"no analysis: {exc}")
         else:
+            progress(format_metrics(metrics))
             progress(f"bag, metrics.json and figures/ in {bag_dir}")
     return result
 
