@@ -21,6 +21,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from omni_humanoid_control.kinematics import finite_vector
 from omni_humanoid_control.robot_config import ArmGeometry
 
 FloatArray = npt.NDArray[np.float64]
@@ -44,17 +45,8 @@ class UnreachableTargetError(ValueError):
         self.max_reach_m = max_reach_m
 
 
-def _vector(value: npt.ArrayLike, size: int, name: str) -> FloatArray:
-    array = np.asarray(value, dtype=np.float64)
-    if array.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array!r}")
-    return array
-
-
 def _lengths(link_lengths_m: npt.ArrayLike) -> FloatArray:
-    lengths = _vector(link_lengths_m, 3, "link_lengths_m")
+    lengths = finite_vector(link_lengths_m, 3, "link_lengths_m")
     if np.any(lengths <= 0.0):
         raise ValueError(f"link_lengths_m must be positive, got {lengths.tolist()}")
     return lengths
@@ -79,7 +71,7 @@ def joint_from_motor(phi: npt.ArrayLike, gear_ratios: npt.ArrayLike) -> FloatArr
         ValueError: for wrong shapes or non-finite inputs.
     """
     # eqs. (3)-(5), Def. 1: theta0 = phi0, theta1 = (n6/n8) phi6, theta2 = (n1/n5) phi1
-    theta: FloatArray = _vector(gear_ratios, 3, "gear_ratios") * _vector(phi, 3, "phi")
+    theta: FloatArray = finite_vector(gear_ratios, 3, "gear_ratios") * finite_vector(phi, 3, "phi")
     return theta
 
 
@@ -89,10 +81,10 @@ def motor_from_joint(theta: npt.ArrayLike, gear_ratios: npt.ArrayLike) -> FloatA
     Raises:
         ValueError: for wrong shapes, non-finite inputs or a zero gear ratio.
     """
-    gears = _vector(gear_ratios, 3, "gear_ratios")
+    gears = finite_vector(gear_ratios, 3, "gear_ratios")
     if np.any(gears == 0.0):
         raise ValueError(f"gear_ratios must be non-zero, got {gears.tolist()}")
-    phi: FloatArray = _vector(theta, 3, "theta") / gears  # eqs. (3)-(5) inverted
+    phi: FloatArray = finite_vector(theta, 3, "theta") / gears  # eqs. (3)-(5) inverted
     return phi
 
 
@@ -114,7 +106,7 @@ def forward_kinematics(theta: npt.ArrayLike, link_lengths_m: npt.ArrayLike) -> F
         ValueError: for wrong shapes, non-finite inputs or non-positive lengths.
     """
     lengths = _lengths(link_lengths_m)
-    q = np.cumsum(_vector(theta, 3, "theta"))  # q_i = theta_0 + ... + theta_i
+    q = np.cumsum(finite_vector(theta, 3, "theta"))  # q_i = theta_0 + ... + theta_i
     return np.array([lengths @ np.cos(q), lengths @ np.sin(q)])  # eqs. (1)-(2)
 
 
@@ -143,7 +135,7 @@ def jacobian(theta: npt.ArrayLike, link_lengths_m: npt.ArrayLike) -> FloatArray:
         ValueError: as :func:`forward_kinematics`.
     """
     lengths = _lengths(link_lengths_m)
-    q = np.cumsum(_vector(theta, 3, "theta"))
+    q = np.cumsum(finite_vector(theta, 3, "theta"))
     # eq. (7), corrected: PAPER_NOTES 7; column j = sum_{i>=j} l_i (-sin q_i, cos q_i)
     return _suffix_sums(lengths * np.array([-np.sin(q), np.cos(q)]))
 
@@ -156,7 +148,7 @@ def motor_jacobian(
     Raises:
         ValueError: as :func:`jacobian` and :func:`joint_from_motor`.
     """
-    gears = _vector(gear_ratios, 3, "gear_ratios")
+    gears = finite_vector(gear_ratios, 3, "gear_ratios")
     # eq. (6), corrected: PAPER_NOTES 7 (derived from eqs 1-2 with the gears of eqs 3-5)
     return jacobian(joint_from_motor(phi, gears), link_lengths_m) * gears
 
@@ -180,8 +172,8 @@ def jacobian_dot(
         ValueError: for wrong shapes, non-finite inputs or non-positive lengths.
     """
     lengths = _lengths(link_lengths_m)
-    q = np.cumsum(_vector(theta, 3, "theta"))
-    q_dot = np.cumsum(_vector(theta_dot, 3, "theta_dot"))
+    q = np.cumsum(finite_vector(theta, 3, "theta"))
+    q_dot = np.cumsum(finite_vector(theta_dot, 3, "theta_dot"))
     # eq. (8): d/dt of l_i (-sin q_i, cos q_i) is l_i q_dot_i (-cos q_i, -sin q_i)
     return _suffix_sums(lengths * q_dot * np.array([-np.cos(q), -np.sin(q)]))
 
@@ -207,7 +199,7 @@ def check_reachable(target: npt.ArrayLike, link_lengths_m: npt.ArrayLike) -> Non
         ValueError: for a wrong shape or non-finite target.
     """
     inner, outer = reach_radii(link_lengths_m)
-    distance = float(np.hypot(*_vector(target, 2, "target")))
+    distance = float(np.hypot(*finite_vector(target, 2, "target")))
     if not inner <= distance <= outer:
         raise UnreachableTargetError(
             f"target at {distance:.4f} m from the shoulder is outside the reach "
@@ -229,7 +221,7 @@ def closest_reachable_point(target: npt.ArrayLike, link_lengths_m: npt.ArrayLike
         ValueError: for a wrong shape or non-finite target.
     """
     inner, outer = reach_radii(link_lengths_m)
-    point = _vector(target, 2, "target")
+    point = finite_vector(target, 2, "target")
     distance = float(np.hypot(*point))
     direction = point / distance if distance > 0.0 else np.array([1.0, 0.0])
     return direction * min(max(distance, inner), outer)
@@ -347,7 +339,7 @@ def solve_arm_target(
             "need max_step_rad > 0, tolerance_m > 0 and max_iterations >= 1, got "
             f"{max_step_rad}, {tolerance_m}, {max_iterations}"
         )
-    goal = _vector(target, 2, "target")
+    goal = finite_vector(target, 2, "target")
     check_reachable(goal, arm.link_lengths_m)
     low, high = _limits(arm)
     start = joint_from_motor(phi_start, arm.gear_ratios)
@@ -408,8 +400,8 @@ def arm_step(
     if not math.isfinite(dt) or dt <= 0.0:
         raise ValueError(f"dt must be positive and finite, got {dt}")
     low, high = _limits(arm)
-    theta = np.clip(_vector(theta_measured, 3, "theta_measured"), low, high)
-    goal = _vector(target, 2, "target")
+    theta = np.clip(finite_vector(theta_measured, 3, "theta_measured"), low, high)
+    goal = finite_vector(target, 2, "target")
     step, _ = _prop1_increment(
         theta, goal, arm, gain, damping_m, arm.max_joint_speed_rad_s * dt
     )
@@ -433,8 +425,8 @@ def joint_step_towards(
     """
     if not (math.isfinite(max_step_rad) and max_step_rad > 0.0):
         raise ValueError(f"max_step_rad must be positive and finite, got {max_step_rad}")
-    theta = _vector(theta_measured, 3, "theta_measured")
-    step = _vector(theta_goal, 3, "theta_goal") - theta
+    theta = finite_vector(theta_measured, 3, "theta_measured")
+    step = finite_vector(theta_goal, 3, "theta_goal") - theta
     largest = float(np.max(np.abs(step)))
     if largest > max_step_rad:
         step *= max_step_rad / largest
