@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -48,10 +49,18 @@ def workspace_from(values: Sequence[float]) -> Workspace:
 
 
 class GoalInterface:
-    """Subscriptions, queue and /goal_reached for one node."""
+    """Subscriptions, queue and /goal_reached for one node, and the pose it drives.
 
-    def __init__(self, node: Node, params: dict[str, object]) -> None:
+    Args:
+        heading_ref: the heading to hold (rad); None holds the first observed yaw.
+    """
+
+    def __init__(self, node: Node, params: dict[str, object],
+                 heading_ref: float | None = None) -> None:
         self._node = node
+        #: The latest finite estimated pose (x, y, yaw) in odom, from :meth:`observe_pose`.
+        self.pose: np.ndarray | None = None
+        self.heading_ref = heading_ref
         self.queue = GoalQueue(workspace_from(params["workspace"]))  # type: ignore[arg-type]
         self.criterion = ConvergenceCriterion(
             eps_rel=float(params["convergence_eps_rel"]),  # type: ignore[arg-type]
@@ -66,6 +75,20 @@ class GoalInterface:
                                  profile_for(topics.GOAL_POINT.qos))
         node.create_subscription(Path, topics.GOAL_PATH.name, self._on_path,
                                  profile_for(topics.GOAL_PATH.qos))
+
+    def observe_pose(self, pose: np.ndarray) -> bool:
+        """Take a new estimated pose (x, y, yaw); False (ignored) if not finite.
+
+        The first one fixes the heading reference unless one was given.
+        """
+        if not np.all(np.isfinite(pose)):
+            return False
+        self.pose = pose
+        if self.heading_ref is None:
+            self.heading_ref = float(pose[2])
+            self._node.get_logger().info(
+                f"holding heading {math.degrees(self.heading_ref):.2f} deg")
+        return True
 
     def target(self) -> Goal | None:
         """The goal to drive to: the current one, else the held last goal."""

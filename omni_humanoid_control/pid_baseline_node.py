@@ -7,8 +7,6 @@ per-axis limits and inverse kinematics. The math is ``pid.PidPositionController`
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
@@ -45,28 +43,21 @@ class PidBaselineNode(LoopNode):
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.pid = PidPositionController(gains, self.limits)
-        self.goals = GoalInterface(self, self.params)
+        self.goals = GoalInterface(self, self.params)  # holds the first observed heading
         self.wheel_names = list(self.robot.base.wheel_names)
-        self.pose: np.ndarray | None = None
-        self.heading_ref: float | None = None
         self.pub = self.create_publisher(
             JointState, topics.WHEEL_CMD.name, profile_for(topics.WHEEL_CMD.qos))
         self.create_subscription(Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
                                  profile_for(topics.OBSERVER_ODOM.qos))
 
     def _on_odom(self, msg: Odometry) -> None:
-        pose = odometry_pose(msg)
-        if not np.all(np.isfinite(pose)):
-            return
-        self.pose = pose
-        if self.heading_ref is None:
-            self.heading_ref = float(pose[2])
-            self.get_logger().info(f"holding heading {math.degrees(self.heading_ref):.2f} deg")
-        self.mark_input("odom")
+        if self.goals.observe_pose(odometry_pose(msg)):
+            self.mark_input("odom")
 
     def step(self, now_s: float, dt_s: float) -> None:
-        assert self.pose is not None and self.heading_ref is not None
-        self.goals.check_reached(self.pose[:2])
+        pose, heading_ref = self.goals.pose, self.goals.heading_ref
+        assert pose is not None and heading_ref is not None
+        self.goals.check_reached(pose[:2])
         target = self.goals.target()
         if target is None:
             self.converged = True
@@ -74,8 +65,8 @@ class PidBaselineNode(LoopNode):
             self._publish(np.zeros(4))
             return
         self.converged = self.goals.queue.current is None
-        velocity = self.pid.update((target.x, target.y, self.heading_ref), self.pose, dt_s)
-        body = rotate_world_to_body(velocity, float(self.pose[2]))
+        velocity = self.pid.update((target.x, target.y, heading_ref), pose, dt_s)
+        body = rotate_world_to_body(velocity, float(pose[2]))
         self._publish(self.kinematics.inverse(body))
 
     def on_stale(self, now_s: float) -> None:

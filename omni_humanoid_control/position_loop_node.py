@@ -55,11 +55,10 @@ class PositionLoopNode(LoopNode):
         self.loop = PositionLoop(self.kinematics, self.limits, self.params["horizon_s"],
                                  self.params["decel_fraction"],
                                  self.params["cross_track_horizon_s"] or None)
-        self.goals = GoalInterface(self, self.params)
-        self.wheel_names = list(self.robot.base.wheel_names)
-        self.heading_ref: float | None = (
+        self.goals = GoalInterface(
+            self, self.params,
             None if self.params["hold_initial_heading"] else self.params["heading_ref_rad"])
-        self.pose: np.ndarray | None = None
+        self.wheel_names = list(self.robot.base.wheel_names)
         self.wheel_angles: np.ndarray | None = None
         #: Where the robot is held while it has no goal (start, or a cancel): (x, y).
         self.station: np.ndarray | None = None
@@ -75,14 +74,8 @@ class PositionLoopNode(LoopNode):
                                  profile_for(topics.ENCODERS.qos))
 
     def _on_odom(self, msg: Odometry) -> None:
-        pose = odometry_pose(msg)
-        if not np.all(np.isfinite(pose)):
-            return
-        self.pose = pose
-        if self.heading_ref is None:
-            self.heading_ref = float(pose[2])
-            self.get_logger().info(f"holding heading {math.degrees(self.heading_ref):.2f} deg")
-        self.mark_input("odom")
+        if self.goals.observe_pose(odometry_pose(msg)):
+            self.mark_input("odom")
 
     def _on_encoders(self, msg: JointState) -> None:
         try:
@@ -93,14 +86,14 @@ class PositionLoopNode(LoopNode):
         self.mark_input("encoders")
 
     def step(self, now_s: float, dt_s: float) -> None:
-        assert self.pose is not None and self.wheel_angles is not None
-        assert self.heading_ref is not None
-        self.goals.check_reached(self.pose[:2])
+        pose, heading_ref = self.goals.pose, self.goals.heading_ref
+        assert pose is not None and heading_ref is not None and self.wheel_angles is not None
+        self.goals.check_reached(pose[:2])
         target = self.goals.target()
         if target is None:
             # No goal (at start, or after a cancel): keep station where the robot is.
             if self.station is None:
-                self.station = self.pose[:2].copy()
+                self.station = pose[:2].copy()
             xy = self.station
         else:
             self.station = None
@@ -110,11 +103,11 @@ class PositionLoopNode(LoopNode):
             if self.segment is None or self.segment[0] is not target:
                 previous = self.segment[0] if self.segment is not None else None
                 begin = (np.array([previous.x, previous.y]) if previous is not None
-                         else self.pose[:2].copy())
+                         else pose[:2].copy())
                 self.segment = (target, begin)
             start = self.segment[1]
-        goal = np.array([xy[0], xy[1], self.heading_ref])
-        out = self.loop.update(goal, self.pose, self.wheel_angles, dt_s, start)
+        goal = np.array([xy[0], xy[1], heading_ref])
+        out = self.loop.update(goal, pose, self.wheel_angles, dt_s, start)
         self.converged = target is None or self.goals.queue.current is None
         if abs(wrap_angle(float(out.error_world[2]))) > math.radians(5.0):
             self.get_logger().warning(
