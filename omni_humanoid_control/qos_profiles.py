@@ -10,6 +10,8 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
+from omni_humanoid_control.topics import QosKind
+
 #: Sensor streams (/encoders, /imu, /sim/joint_states): best effort, keep last 5.
 SENSOR_QOS: QoSProfile = qos_profile_sensor_data
 
@@ -47,14 +49,15 @@ CLOCK_QOS = QoSProfile(
 )
 
 
-def profile_for(kind: object) -> QoSProfile:
-    """The QoS profile for a :class:`omni_humanoid_control.topics.QosKind`."""
-    from omni_humanoid_control.topics import QosKind
+_PROFILES: dict[QosKind, QoSProfile] = {
+    QosKind.SENSOR: SENSOR_QOS,
+    QosKind.COMMAND: COMMAND_QOS,
+    QosKind.GOAL: GOAL_QOS,
+    QosKind.PATH: PATH_QOS,
+    QosKind.CLOCK: CLOCK_QOS,
+}
 
-    return {
-        QosKind.SENSOR: SENSOR_QOS,
-        QosKind.COMMAND: COMMAND_QOS,
-        QosKind.GOAL: GOAL_QOS,
-        QosKind.PATH: PATH_QOS,
-        QosKind.CLOCK: CLOCK_QOS,
-    }[kind]  # type: ignore[index]
+
+def profile_for(kind: QosKind) -> QoSProfile:
+    """The QoS profile for a topic's :class:`omni_humanoid_control.topics.QosKind`."""
+    return _PROFILES[kind]
