@@ -178,6 +178,10 @@ def jacobian_dot(
     return _suffix_sums(lengths * q_dot * np.array([-np.cos(q), -np.sin(q)]))
 
 
+#: Distance (m) within which a target counts as on the workspace boundary.
+REACH_SLACK_M = 1e-9
+
+
 def reach_radii(link_lengths_m: npt.ArrayLike) -> tuple[float, float]:
     """Inner and outer radius (m) of the workspace annulus, ignoring joint limits.
 
@@ -200,7 +204,8 @@ def check_reachable(target: npt.ArrayLike, link_lengths_m: npt.ArrayLike) -> Non
     """
     inner, outer = reach_radii(link_lengths_m)
     distance = float(np.hypot(*finite_vector(target, 2, "target")))
-    if not inner <= distance <= outer:
+    # The slack absorbs rounding: a fully stretched arm's own FK may land 1e-16 m outside.
+    if not inner - REACH_SLACK_M <= distance <= outer + REACH_SLACK_M:
         raise UnreachableTargetError(
             f"target at {distance:.4f} m from the shoulder is outside the reach "
             f"[{inner:.4f}, {outer:.4f}] m",
@@ -342,6 +347,12 @@ def solve_arm_target(
     goal = finite_vector(target, 2, "target")
     check_reachable(goal, arm.link_lengths_m)
     low, high = _limits(arm)
+    if float(np.hypot(*goal)) >= reach_radii(arm.link_lengths_m)[1] - REACH_SLACK_M:
+        # On the outer boundary the only solution is the straight arm, where J is singular
+        # along the radius and the damped iteration creeps: take it in closed form.
+        straight = np.array([math.atan2(goal[1], goal[0]), 0.0, 0.0])
+        if np.all(straight >= low) and np.all(straight <= high):
+            return motor_from_joint(straight, arm.gear_ratios)
     start = joint_from_motor(phi_start, arm.gear_ratios)
     best_error_m = math.inf
     starts = [start, *_seeds(arm)]

@@ -222,3 +222,14 @@ def test_joint_step_towards_is_rate_limited_and_arrives() -> None:
     assert steps == 16  # 0.8 rad at 0.05 rad per step
     with pytest.raises(ValueError, match="max_step_rad"):
         joint_step_towards(theta, goal, 0.0)
+
+
+def test_target_at_full_stretch_is_the_straight_arm() -> None:
+    # On the outer boundary (here from the FK of a straight arm, which may round to just
+    # past the reach) the solver returns the straight arm, not an error.
+    theta = np.array([0.7, 0.0, 0.0])
+    target = forward_kinematics(theta, LENGTHS)
+    phi = solve_arm_target(target, np.zeros(3), ARM)
+    assert_allclose(joint_from_motor(phi, GEARS), theta, atol=1e-12)
+    with pytest.raises(UnreachableTargetError, match="outside the reach"):
+        solve_arm_target(target * 1.001, np.zeros(3), ARM)
