@@ -15,7 +15,7 @@ base:
   # direction and its drive direction beta_k, so the effective radius is r*sin(angle).
   roller_angle_deg: 45.0
   rollers_per_wheel: 10
-  roller_mass_kg: 0.02
+  roller_mass_kg: 0.04
   # Roller collision shape (plant): one sphere per roller, centred on the roller axis.
   # Large overlapping spheres keep the envelope round (see docs/plant.md).
   roller_radius_m: 0.045
@@ -33,7 +33,7 @@ base:
   # Odometry calibration (x, y, yaw): the plant's realised body motion over the geometric
   # model's, measured by `python -m omni_humanoid_sim.calibrate`; test_calibration.py
   # re-measures it. The lateral gain is lowest: rollers off the bottom tilt their axes.
-  body_axis_gains: [0.9962, 0.9746, 0.9830]
+  body_axis_gains: [0.9974, 0.9771, 0.9890]
 trunk:
   height_m: 0.45
   radius_m: 0.09

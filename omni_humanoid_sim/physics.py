@@ -46,7 +46,7 @@ class PlantSettings:
     """
 
     time_step_s: float = DEFAULT_TIME_STEP_S
-    solver_iterations: int = 20
+    solver_iterations: int = 30
     ground_friction: float = 1.0
     gravity_m_s2: float = 9.81
     initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -118,7 +118,11 @@ class MecanumPlant:
         c, s, base = self._client, self.settings, self.cfg.base
         c.setGravity(0.0, 0.0, -s.gravity_m_s2)
         c.setPhysicsEngineParameter(
-            fixedTimeStep=s.time_step_s, numSolverIterations=s.solver_iterations, numSubSteps=0
+            fixedTimeStep=s.time_step_s, numSolverIterations=s.solver_iterations, numSubSteps=0,
+            # Pyramid (two-direction) friction: the default cone friction converged so
+            # slowly through the light rollers that the body lagged the wheels by 58 ms
+            # (docs/plant.md, "Traction lag").
+            enableConeFriction=0,
         )
         floor = c.createMultiBody(baseMass=0.0,
                                   baseCollisionShapeIndex=c.createCollisionShape(pb.GEOM_PLANE))

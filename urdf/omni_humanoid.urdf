@@ -37,8 +37,8 @@
   <link name="wheel_fl_roller_0_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -59,8 +59,8 @@
   <link name="wheel_fl_roller_1_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -81,8 +81,8 @@
   <link name="wheel_fl_roller_2_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -103,8 +103,8 @@
   <link name="wheel_fl_roller_3_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -125,8 +125,8 @@
   <link name="wheel_fl_roller_4_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -147,8 +147,8 @@
   <link name="wheel_fl_roller_5_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -169,8 +169,8 @@
   <link name="wheel_fl_roller_6_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -191,8 +191,8 @@
   <link name="wheel_fl_roller_7_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -213,8 +213,8 @@
   <link name="wheel_fl_roller_8_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -235,8 +235,8 @@
   <link name="wheel_fl_roller_9_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -275,8 +275,8 @@
   <link name="wheel_rl_roller_0_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -297,8 +297,8 @@
   <link name="wheel_rl_roller_1_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -319,8 +319,8 @@
   <link name="wheel_rl_roller_2_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -341,8 +341,8 @@
   <link name="wheel_rl_roller_3_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -363,8 +363,8 @@
   <link name="wheel_rl_roller_4_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -385,8 +385,8 @@
   <link name="wheel_rl_roller_5_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -407,8 +407,8 @@
   <link name="wheel_rl_roller_6_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -429,8 +429,8 @@
   <link name="wheel_rl_roller_7_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -451,8 +451,8 @@
   <link name="wheel_rl_roller_8_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -473,8 +473,8 @@
   <link name="wheel_rl_roller_9_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -513,8 +513,8 @@
   <link name="wheel_rr_roller_0_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -535,8 +535,8 @@
   <link name="wheel_rr_roller_1_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -557,8 +557,8 @@
   <link name="wheel_rr_roller_2_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -579,8 +579,8 @@
   <link name="wheel_rr_roller_3_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -601,8 +601,8 @@
   <link name="wheel_rr_roller_4_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -623,8 +623,8 @@
   <link name="wheel_rr_roller_5_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -645,8 +645,8 @@
   <link name="wheel_rr_roller_6_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -667,8 +667,8 @@
   <link name="wheel_rr_roller_7_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -689,8 +689,8 @@
   <link name="wheel_rr_roller_8_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -711,8 +711,8 @@
   <link name="wheel_rr_roller_9_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -751,8 +751,8 @@
   <link name="wheel_fr_roller_0_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -773,8 +773,8 @@
   <link name="wheel_fr_roller_1_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -795,8 +795,8 @@
   <link name="wheel_fr_roller_2_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -817,8 +817,8 @@
   <link name="wheel_fr_roller_3_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -839,8 +839,8 @@
   <link name="wheel_fr_roller_4_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -861,8 +861,8 @@
   <link name="wheel_fr_roller_5_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -883,8 +883,8 @@
   <link name="wheel_fr_roller_6_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -905,8 +905,8 @@
   <link name="wheel_fr_roller_7_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -927,8 +927,8 @@
   <link name="wheel_fr_roller_8_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -949,8 +949,8 @@
   <link name="wheel_fr_roller_9_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.02"/>
-      <inertia ixx="1.62e-05" ixy="0" ixz="0" iyy="1.62e-05" iyz="0" izz="1.62e-05"/>
+      <mass value="0.04"/>
+      <inertia ixx="3.24e-05" ixy="0" ixz="0" iyy="3.24e-05" iyz="0" izz="3.24e-05"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
