@@ -34,6 +34,36 @@ base:
   # model's, measured by `python -m omni_humanoid_sim.calibrate`; test_calibration.py
   # re-measures it. The lateral gain is lowest: rollers off the bottom tilt their axes.
   body_axis_gains: [0.9974, 0.9771, 0.9890]
+  # Direction table of the observer's odometry (kinematics.OdometryCorrection): for travel
+  # in a body direction (deg, counter-clockwise from +x), the realised over the gain-
+  # corrected translation as a scale and a rotation (deg), interpolated in between.
+  # Measured by the same command, with the heading held; rows [direction, scale, rotation].
+  # -x goes 0.3 % further than +x, and the diagonals turn by 0.1-0.2 deg.
+  odometry_direction_table_deg:
+    - [  0.0, 1.00011, +0.0013]
+    - [ 15.0, 1.00034, +0.0009]
+    - [ 30.0, 0.99984, +0.0281]
+    - [ 45.0, 0.99999, +0.2055]
+    - [ 60.0, 1.00021, +0.0805]
+    - [ 75.0, 1.00053, +0.0921]
+    - [ 90.0, 1.00005, +0.1030]
+    - [105.0, 1.00110, +0.0590]
+    - [120.0, 1.00157, +0.0522]
+    - [135.0, 1.00187, -0.1057]
+    - [150.0, 1.00214, +0.0426]
+    - [165.0, 1.00291, +0.0353]
+    - [180.0, 1.00292, -0.0024]
+    - [195.0, 1.00290, -0.0360]
+    - [210.0, 1.00210, -0.0445]
+    - [225.0, 1.00186, +0.1156]
+    - [240.0, 1.00156, -0.0543]
+    - [255.0, 1.00109, -0.0589]
+    - [270.0, 1.00004, -0.1021]
+    - [285.0, 1.00044, -0.0920]
+    - [300.0, 1.00018, -0.0786]
+    - [315.0, 1.00003, -0.2035]
+    - [330.0, 0.99981, -0.0259]
+    - [345.0, 1.00034, +0.0014]
 trunk:
   height_m: 0.45
   radius_m: 0.09

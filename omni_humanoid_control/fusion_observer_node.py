@@ -32,7 +32,7 @@ from omni_humanoid_control.conversions import (
     stamp_to_s,
     yaw_from_quaternion,
 )
-from omni_humanoid_control.kinematics import BaseKinematics, KinematicsMode
+from omni_humanoid_control.kinematics import BaseKinematics, KinematicsMode, OdometryCorrection
 from omni_humanoid_control.node_main import run_node
 from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
 from omni_humanoid_control.observers import (
@@ -50,7 +50,9 @@ UNKNOWN_VARIANCE = 1e6
 
 PARAMS = (
     ParamSpec("robot_config", "", "Path of robot.yaml; empty for the installed one."),
-    ParamSpec("kinematics_mode", "physical", "Base model: 'physical' or 'paper'."),
+    ParamSpec("kinematics_mode", "physical",
+              "Base model: 'physical' (with robot.yaml's calibrated axis gains and "
+              "odometry direction table) or 'paper' (eqs 9-10 as printed, uncalibrated)."),
     ParamSpec("fusion_mode", "variance",
               "'variance': inverse-variance weights (default); 'paper': equal weights "
               "(eqs 26-27 as printed)."),
@@ -90,8 +92,10 @@ class FusionObserverNode(Node):
         p = declare_params(self, PARAMS)
         robot = load_robot_config(p["robot_config"] or None)
         try:
-            kinematics = BaseKinematics.from_geometry(
-                robot.base, KinematicsMode(p["kinematics_mode"]))
+            kinematics_mode = KinematicsMode(p["kinematics_mode"])
+            kinematics = BaseKinematics.from_geometry(robot.base, kinematics_mode)
+            correction = (OdometryCorrection.from_geometry(robot.base)
+                          if kinematics_mode is KinematicsMode.PHYSICAL else None)
             mode = FusionMode(p["fusion_mode"])
             variances = SensorVariances(
                 yaw_encoder_rad2=p["yaw_encoder_std_rad"] ** 2,
@@ -108,7 +112,8 @@ class FusionObserverNode(Node):
                 kinematics.forward_matrix, variances, mode=mode,
                 initial_pose=(initial[0], initial[1], initial[2]),
                 gyro_bias_time_constant_s=p["gyro_bias_time_constant_s"],
-                encoder_rate_stride=p["encoder_rate_stride"])
+                encoder_rate_stride=p["encoder_rate_stride"],
+                odometry_correction=correction)
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.params = p
@@ -125,7 +130,10 @@ class FusionObserverNode(Node):
                                  profile_for(topics.ENCODERS.qos))
         self.create_subscription(Imu, topics.IMU.name, self._on_imu, profile_for(topics.IMU.qos))
         self.create_timer(1.0, self._publish_diagnostics)
-        self.get_logger().info(f"fusion_observer: {mode.value} fusion, start pose {initial}")
+        table = "none" if correction is None else f"{correction.directions_rad.size} directions"
+        self.get_logger().info(f"fusion_observer: {mode.value} fusion, {kinematics_mode.value} "
+                               f"kinematics, odometry direction table: {table}, start pose "
+                               f"{initial}")
 
     def _on_encoders(self, msg: JointState) -> None:
         try:

@@ -31,7 +31,7 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.kinematics import rotation, wrap_angle
+from omni_humanoid_control.kinematics import OdometryCorrection, rotation, wrap_angle
 from omni_humanoid_control.numerics import (
     BackwardDerivative,
     TrapezoidIntegrator,
@@ -395,6 +395,9 @@ class FusionObserver:
             apart (1: consecutive samples). At 250 Hz one 2048-pulse count is 0.77 rad/s of
             rate; a stride of 5 spreads it over 20 ms, for five times less quantisation
             noise and about 20 ms more lag.
+        odometry_correction: the calibrated direction dependence of the encoder
+            translation (robot.yaml ``odometry_direction_table_deg``), applied to the
+            body velocity before it is published and integrated; None = identity.
 
     Raises:
         ValueError: for a bad forward matrix or non-finite initial pose.
@@ -413,6 +416,7 @@ class FusionObserver:
         initial_pose: tuple[float, float, float] | None = None,
         gyro_bias_time_constant_s: float = 0.0,
         encoder_rate_stride: int = 1,
+        odometry_correction: OdometryCorrection | None = None,
     ) -> None:
         if encoder_rate_stride < 1:
             raise ValueError(f"encoder_rate_stride must be >= 1, got {encoder_rate_stride}")
@@ -425,6 +429,7 @@ class FusionObserver:
         self._bias_tau = gyro_bias_time_constant_s
         self.gyro_bias_rad_s = 0.0
         self._forward = _forward(forward_matrix)
+        self._correction = odometry_correction or OdometryCorrection.identity()
         self._variances = variances
         self._mode = mode
         start = (0.0, 0.0) if initial_pose is None else initial_pose[:2]
@@ -498,6 +503,9 @@ class FusionObserver:
         first_velocity = self._encoder_rate is None
         fine = encoder_body_twist(self._forward, phi_dot)  # Prop. 3, eqs. (21)-(22), (24)
         twist = encoder_body_twist(self._forward, smooth)
+        # the calibrated direction dependence of the rollers (not in the paper)
+        fine[:2] = self._correction.apply(fine[:2])
+        twist[:2] = self._correction.apply(twist[:2])
         self._v_body = twist[:2]
         self._encoder_rate = float(twist[2])
         # The position integrates the consecutive-sample rate, which follows the angles

@@ -42,6 +42,9 @@ class BaseGeometry:
         body_axis_gains: (x, y, yaw) ratio of the plant's realised body motion to the
             geometric model's, measured by ``python -m omni_humanoid_sim.calibrate``
             (odometry calibration; 1 = the pure geometric model).
+        odometry_direction_table: rows (direction rad, scale, rotation rad) of the
+            observer's direction-dependent odometry correction, relative to the axis
+            gains (``kinematics.OdometryCorrection``); empty = none.
     """
 
     wheel_names: tuple[str, ...]
@@ -64,6 +67,7 @@ class BaseGeometry:
     roller_contact_stiffness_n_m: float
     roller_contact_damping_n_s_m: float
     body_axis_gains: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    odometry_direction_table: tuple[tuple[float, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -165,6 +169,27 @@ def _gains(values: Any) -> tuple[float, float, float]:
     return (gains[0], gains[1], gains[2])
 
 
+def _direction_table(rows: Any) -> tuple[tuple[float, float, float], ...]:
+    where = "base.odometry_direction_table_deg"
+    if not isinstance(rows, list):
+        raise RobotConfigError(f"{where} must be a list of [direction_deg, scale, "
+                               f"rotation_deg] rows, got {rows!r}")
+    table: list[tuple[float, float, float]] = []
+    for row in rows:
+        values = [float(v) for v in row] if isinstance(row, list) else []
+        if len(values) != 3 or not all(map(math.isfinite, values)):
+            raise RobotConfigError(f"{where}: each row must be 3 finite numbers, got {row!r}")
+        direction, scale, rotation = values
+        if not (0.0 <= direction < 360.0 and 0.9 <= scale <= 1.1 and abs(rotation) <= 5.0):
+            raise RobotConfigError(f"{where}: row {row} needs direction in [0, 360), scale "
+                                   "in [0.9, 1.1] and rotation within +-5 deg")
+        if table and math.radians(direction) <= table[-1][0]:
+            raise RobotConfigError(f"{where}: directions must increase, got {row} after "
+                                   f"{math.degrees(table[-1][0]):g}")
+        table.append((math.radians(direction), scale, math.radians(rotation)))
+    return tuple(table)
+
+
 def _section(data: dict[str, Any], key: str) -> dict[str, Any]:
     value = _require(data, key, "robot.yaml")
     if not isinstance(value, dict):
@@ -225,6 +250,7 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         roller_contact_stiffness_n_m=_positive(b, "roller_contact_stiffness_n_m", "base"),
         roller_contact_damping_n_s_m=_positive(b, "roller_contact_damping_n_s_m", "base"),
         body_axis_gains=_gains(b.get("body_axis_gains", [1.0, 1.0, 1.0])),
+        odometry_direction_table=_direction_table(b.get("odometry_direction_table_deg", [])),
     )
     t = _section(data, "trunk")
     trunk = TrunkGeometry(

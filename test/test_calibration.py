@@ -1,13 +1,23 @@
-"""Odometry calibration: robot.yaml's body_axis_gains are what the plant really does."""
+"""Odometry calibration: robot.yaml's body_axis_gains and direction table are what the
+plant really does."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.kinematics import BaseKinematics
+from omni_humanoid_control.kinematics import BaseKinematics, OdometryCorrection
 from omni_humanoid_control.robot_config import load_robot_config
-from omni_humanoid_sim.calibrate import calibrate_body_gains
+from omni_humanoid_sim.calibrate import (
+    TABLE_ACCEL_M_S2,
+    TABLE_SPEED_M_S,
+    calibrate_body_gains,
+    calibrate_direction_table,
+    drive,
+)
 
 
 def test_shipped_gains_match_a_fresh_calibration() -> None:
@@ -31,3 +41,31 @@ def test_gains_scale_the_maps() -> None:
     twist = np.array([0.3, -0.2, 0.5])
     assert_allclose(kin.inverse(twist), geometric.inverse(twist / g), rtol=1e-12)
     assert_allclose(kin.forward(kin.inverse(twist)), twist, atol=1e-12)
+
+
+def test_shipped_direction_table_matches_a_fresh_calibration() -> None:
+    cfg = load_robot_config()
+    shipped = {round(math.degrees(d)): (scale, math.degrees(rot))
+               for d, scale, rot in cfg.base.odometry_direction_table}
+    for direction, scale, rotation_deg in calibrate_direction_table(cfg, (0.0, 135.0, 180.0)):
+        assert scale == pytest.approx(shipped[round(direction)][0], abs=3e-4)
+        assert rotation_deg == pytest.approx(shipped[round(direction)][1], abs=0.02)
+
+
+@pytest.mark.parametrize("direction_deg", [97.5, 172.5])
+def test_direction_table_corrects_an_unmeasured_direction(direction_deg: float) -> None:
+    # Halfway between two table rows: the interpolated correction must still bring the
+    # odometry to the true displacement, where the axis gains alone are off.
+    cfg = load_robot_config()
+    kin = BaseKinematics.from_geometry(cfg.base)
+    heading = math.radians(direction_deg)
+    twist = np.array([math.cos(heading), math.sin(heading), 0.0]) * TABLE_SPEED_M_S
+    move = drive(cfg, kin, twist, TABLE_ACCEL_M_S2, hold_yaw=True)
+    distance = float(np.hypot(*move.true_xy_m))
+    plain = float(np.hypot(*(move.odometry_xy_m - move.true_xy_m))) / distance
+    corrected = OdometryCorrection.from_geometry(cfg.base).apply(move.odometry_xy_m)
+    residual = float(np.hypot(*(corrected - move.true_xy_m))) / distance
+    # measured: 97.5 deg 0.165 % -> 0.056 %, 172.5 deg 0.305 % -> 0.029 % (15-deg rows;
+    # near the diagonals, where the rotation peaks sharply, midpoints keep up to 0.12 %)
+    assert residual < 0.001, (plain, residual)
+    assert residual < plain / 2.0, (plain, residual)

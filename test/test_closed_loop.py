@@ -123,22 +123,22 @@ def test_cascade_wheel_commands_within_limits(runs: dict[str, dict[str, Any]]) -
 
 def test_cascade_final_error_within_1cm(runs: dict[str, dict[str, Any]]) -> None:
     errors = [g["final_error_m"] for g in runs["cascade"]["metrics"]["goals"]]
-    if max(errors) > 0.01:
-        pytest.xfail(
-            "target not met: true final errors " + ", ".join(f"{e * 1000:.1f}" for e in errors)
-            + " mm; the encoder odometry drifts (mecanum roller slip, see README) and only "
-            "the IMU's yaw is absolute")
-    assert max(errors) <= 0.01
+    assert max(errors) <= 0.01, "true final errors (m): " + ", ".join(f"{e:.4f}" for e in errors)
 
 
 def test_noisy_route_reaches_every_goal_within_2cm(runs: dict[str, dict[str, Any]]) -> None:
     m = runs["cascade_noisy"]["metrics"]
     assert m["reached_count"] == m["goal_count"] == 4
     errors = [g["final_error_m"] for g in m["goals"]]
-    if max(errors) > 0.02:
-        pytest.xfail("target not met: true final errors with default sensor noise "
-                     + ", ".join(f"{e * 1000:.1f}" for e in errors) + " mm")
-    assert max(errors) <= 0.02
+    assert max(errors) <= 0.02, "true final errors (m): " + ", ".join(f"{e:.4f}" for e in errors)
+
+
+def test_observer_tracks_ground_truth(runs: dict[str, dict[str, Any]]) -> None:
+    # The estimate the loops run on, against the plant's truth over the whole route.
+    for run in ("cascade", "cascade_noisy"):
+        error = runs[run]["metrics"]["observer"]
+        assert error["position_rms_m"] <= 0.01, (run, error)
+        assert max(error["x_max_m"], error["y_max_m"]) <= 0.02, (run, error)
 
 
 def test_pid_baseline_is_run_recorded_and_compared(runs: dict[str, dict[str, Any]]) -> None:

@@ -13,6 +13,7 @@ from numpy.testing import assert_allclose
 from omni_humanoid_control.kinematics import (
     BaseKinematics,
     KinematicsMode,
+    OdometryCorrection,
     k_matrix,
     k_pseudo_inverse,
     rotate_body_to_world,
@@ -171,3 +172,63 @@ def test_from_robot_yaml() -> None:
     assert kin.wheel_center_distance_m == cfg.base.wheel_center_distance_m
     assert kin.effective_radius_m == pytest.approx(
         cfg.base.wheel_radius_m * math.sin(cfg.base.roller_angle_rad))
+
+
+# --- the odometry direction table -------------------------------------------------------
+
+FINITE = st.floats(-2.0, 2.0, allow_nan=False)
+
+
+@given(FINITE, FINITE)
+def test_identity_correction_changes_nothing(vx: float, vy: float) -> None:
+    assert_allclose(OdometryCorrection.identity().apply([vx, vy]), [vx, vy], atol=0.0)
+    assert_allclose(OdometryCorrection.from_table([], [], []).apply([vx, vy]), [vx, vy])
+
+
+@given(st.floats(0.0, 2.0 * math.pi, exclude_max=True), st.floats(0.01, 2.0))
+def test_uniform_table_scales_and_rotates_every_direction(heading: float, speed: float) -> None:
+    table = OdometryCorrection.from_table(np.radians([0.0, 120.0, 240.0]), [1.01] * 3,
+                                          [math.radians(0.5)] * 3)
+    v = speed * np.array([math.cos(heading), math.sin(heading)])
+    out = table.apply(v)
+    assert float(np.hypot(*out)) == pytest.approx(1.01 * speed, rel=1e-12)
+    turned = math.atan2(v[0] * out[1] - v[1] * out[0], float(v @ out))
+    assert turned == pytest.approx(math.radians(0.5), abs=1e-12)
+
+
+def test_correction_interpolates_between_rows_and_across_zero() -> None:
+    table = OdometryCorrection.from_table(np.radians([10.0, 90.0, 180.0, 270.0]),
+                                          [1.02, 1.0, 0.98, 1.0], [0.0, 0.0, 0.0, 0.0])
+    assert table.gain(math.radians(135.0)) == pytest.approx(0.99)  # halfway 90 -> 180
+    # 270 deg -> 370 deg (= 10 deg) is the wrap-around interval, both ways of naming it
+    assert table.gain(math.radians(320.0)) == pytest.approx(1.01)
+    assert table.gain(math.radians(-40.0)) == pytest.approx(1.01)
+    assert table.gain(math.radians(10.0)) == pytest.approx(1.02)
+    assert_allclose(table.apply([0.0, 0.0]), [0.0, 0.0])  # at rest nothing to correct
+    assert_allclose(table.apply([-0.5, 0.0]), [-0.49, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("directions", "scales", "rotations", "match"),
+    [
+        ([0.0, 1.0], [1.0], [0.0, 0.0], "length"),
+        ([1.0, 0.5], [1.0, 1.0], [0.0, 0.0], "increase"),
+        ([0.0, 7.0], [1.0, 1.0], [0.0, 0.0], "increase"),
+        ([0.0], [0.0], [0.0], "positive"),
+        ([0.0], [math.nan], [0.0], "finite"),
+    ],
+)
+def test_correction_rejects_bad_tables(directions: list[float], scales: list[float],
+                                       rotations: list[float], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        OdometryCorrection.from_table(directions, scales, rotations)
+    with pytest.raises(ValueError, match="finite"):
+        OdometryCorrection.identity().apply([math.inf, 0.0])
+
+
+def test_shipped_direction_table_is_loaded() -> None:
+    base = load_robot_config().base
+    table = OdometryCorrection.from_geometry(base)
+    assert table.directions_rad.size == len(base.odometry_direction_table) >= 8
+    # robot.yaml's -x row: the plant drives further backwards than the +x gain says
+    assert abs(table.gain(math.pi)) > abs(table.gain(0.0))

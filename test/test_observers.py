@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.kinematics import BaseKinematics, wrap_angle
+from omni_humanoid_control.kinematics import BaseKinematics, OdometryCorrection, wrap_angle
 from omni_humanoid_control.observers import (
     FusionMode,
     FusionObserver,
@@ -383,3 +383,24 @@ def test_strided_encoder_rate_has_less_quantisation_noise() -> None:
     assert scatter[5] < scatter[1] / 3.0
     with pytest.raises(ValueError, match="stride"):
         FusionObserver(FORWARD, VARIANCES, encoder_rate_stride=0)
+
+
+def test_odometry_correction_applies_to_velocity_and_position() -> None:
+    # A table saying -y travel really goes 2 % further and turns 1 deg, +y is exact.
+    table = OdometryCorrection.from_table(np.radians([90.0, 270.0]), [1.0, 1.02],
+                                          np.radians([0.0, 1.0]))
+    observers = [FusionObserver(FORWARD, VARIANCES, initial_pose=(0.0, 0.0, 0.0),
+                                odometry_correction=c) for c in (None, table)]
+    twist = np.array([0.0, -0.3, 0.0])  # body -y at 0.3 m/s, yaw 0
+    for t in np.arange(0.0, 2.0001, 0.004):
+        for observer in observers:
+            observer.update_imu(float(t), 0.0, 0.0, [0.0, 0.0])
+            observer.update_encoders(float(t), INVERSE @ twist * t)
+    plain, corrected = (o.estimate() for o in observers)
+    assert plain is not None and corrected is not None
+    assert_allclose([plain.x, plain.y], [0.0, -0.6], atol=1e-9)
+    turned = math.radians(1.0) - math.pi / 2  # -y turned 1 deg counter-clockwise
+    assert_allclose([corrected.x, corrected.y],
+                    0.612 * np.array([math.cos(turned), math.sin(turned)]), atol=1e-9)
+    assert_allclose([corrected.vx_body, corrected.vy_body],
+                    0.306 * np.array([math.cos(turned), math.sin(turned)]), atol=1e-9)

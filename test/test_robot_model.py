@@ -115,3 +115,24 @@ def test_roller_keys_are_validated() -> None:
     data["base"]["roller_radius_m"] = 0.01
     with pytest.raises(RobotConfigError, match="roller_contact_stiffness_n_m"):
         parse_robot_config(data)
+
+
+@pytest.mark.parametrize(
+    ("rows", "match"),
+    [
+        ("not a list", "list of"),
+        ([[0.0, 1.0]], "3 finite numbers"),
+        ([[0.0, 1.0, math.nan]], "3 finite numbers"),
+        ([[360.0, 1.0, 0.0]], "direction in"),
+        ([[0.0, 1.2, 0.0]], "scale"),
+        ([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]], "increase"),
+    ],
+)
+def test_odometry_direction_table_is_validated(rows: object, match: str) -> None:
+    data = yaml.safe_load(Path(CFG.source).read_text())
+    data["base"]["odometry_direction_table_deg"] = rows
+    with pytest.raises(RobotConfigError, match=match):
+        parse_robot_config(data)
+    data["base"]["odometry_direction_table_deg"] = [[90.0, 1.01, -0.5]]
+    (row,) = parse_robot_config(data).base.odometry_direction_table
+    assert row == pytest.approx((math.pi / 2, 1.01, math.radians(-0.5)))
