@@ -46,6 +46,9 @@ class FusionMode(Enum):
 
     PAPER = "paper"  # eqs (26)-(27): equal weights 1/n
     VARIANCE = "variance"  # inverse-variance weights 1/sigma_i^2, normalised
+    # VARIANCE weights, and the gyro yaw propagated from the previous fused yaw (a
+    # recursive minimum-variance filter; FusionObserver's yaw_process_std_rad_sqrt_s)
+    FILTER = "filter"
 
 
 class Sensor(Enum):
@@ -398,6 +401,10 @@ class FusionObserver:
         odometry_correction: the calibrated direction dependence of the encoder
             translation (robot.yaml ``odometry_direction_table_deg``), applied to the
             body velocity before it is published and integrated; None = identity.
+        yaw_process_std_rad_sqrt_s: FILTER mode only: the growth of the propagated
+            yaw's std, rad per sqrt(s) (gyro noise and the residual bias). With the
+            absolute yaw's 0.01 rad at 250 Hz, 0.005 gives a time constant of about
+            0.13 s.
 
     Raises:
         ValueError: for a bad forward matrix or non-finite initial pose.
@@ -417,7 +424,13 @@ class FusionObserver:
         gyro_bias_time_constant_s: float = 0.0,
         encoder_rate_stride: int = 1,
         odometry_correction: OdometryCorrection | None = None,
+        yaw_process_std_rad_sqrt_s: float = 0.005,
     ) -> None:
+        if not (math.isfinite(yaw_process_std_rad_sqrt_s) and yaw_process_std_rad_sqrt_s > 0.0):
+            raise ValueError("yaw_process_std_rad_sqrt_s must be positive, got "
+                             f"{yaw_process_std_rad_sqrt_s}")
+        self._process_var_per_s = yaw_process_std_rad_sqrt_s**2
+        self._filtered: tuple[float, float, float, float] | None = None  # t, yaw, var, gyro
         if encoder_rate_stride < 1:
             raise ValueError(f"encoder_rate_stride must be >= 1, got {encoder_rate_stride}")
         self._stride = int(encoder_rate_stride)
@@ -558,10 +571,39 @@ class FusionObserver:
         corrected = float(gyro_z_rad_s) - self.gyro_bias_rad_s
         self._gyro_yaw = self._gyro.update(t, corrected)  # Def. 3, eq. (25)
         self._gyro_rate = corrected
+        if self._mode is FusionMode.FILTER:
+            self._filter_yaw(t)
         self._accel_body = accel
         return True
 
+    def _filter_yaw(self, t: float) -> None:
+        """FILTER mode, at each IMU sample: eq (26) with the gyro term made recursive.
+
+        The gyro's yaw is the previous fused yaw plus the gyro integral's increment since
+        then (Def. 3), with the previous fused variance grown by the process variance
+        per second; eq (26) fuses it with the absolute and the encoder yaw by inverse
+        variance. The bias left after the zero-velocity update then cannot accumulate
+        (the paper's free integral drifts by it without bound), and the absolute yaw's
+        noise is averaged over the filter's time constant.
+        """
+        gyro_integral = self._gyro.yaw_rad
+        if self._filtered is None:
+            yaw, var = self._fused_yaw()  # eq (26) over the raw sources, once
+        else:
+            t0, yaw0, var0, integral0 = self._filtered
+            v = self._variances
+            sources = [(yaw0 + gyro_integral - integral0,
+                        var0 + self._process_var_per_s * (t - t0)),
+                       (self._absolute_yaw, v.yaw_absolute_rad2),
+                       (self._encoder_yaw, v.yaw_encoder_rad2)]
+            available = [(a, var) for a, var in sources if a is not None]
+            angles, variances = zip(*available, strict=True)
+            yaw, var = fuse_yaw(angles, variances, mode=self._mode)  # eq. (26), recursive
+        self._filtered = (t, yaw, var, gyro_integral)
+
     def _fused_yaw(self) -> tuple[float, float]:
+        if self._filtered is not None:
+            return self._filtered[1], self._filtered[2]
         v = self._variances
         sources = [
             (self._encoder_yaw, v.yaw_encoder_rad2),

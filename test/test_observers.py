@@ -404,3 +404,47 @@ def test_odometry_correction_applies_to_velocity_and_position() -> None:
                     0.612 * np.array([math.cos(turned), math.sin(turned)]), atol=1e-9)
     assert_allclose([corrected.vx_body, corrected.vy_body],
                     0.306 * np.array([math.cos(turned), math.sin(turned)]), atol=1e-9)
+
+
+def _yaw_errors(mode: FusionMode, seed: int) -> np.ndarray:
+    """Yaw error (rad) after 2 s of a 20 s weave, gyro bias 0.005 rad/s, default noise."""
+    rng = np.random.default_rng(seed)
+    observer = FusionObserver(FORWARD, VARIANCES, mode=mode, initial_pose=(0.0, 0.0, 0.0),
+                              gyro_bias_time_constant_s=1.0)
+    errors = []
+    for t in np.arange(0.0, 20.0, 0.004):
+        yaw = 0.6 - 0.6 * math.cos(0.5 * t)
+        rate = 0.3 * math.sin(0.5 * t)
+        assert observer.update_imu(float(t), rate + 0.005 + rng.normal(0.0, 0.01),
+                                   yaw + rng.normal(0.0, 0.01), [0.0, 0.0])
+        observer.update_encoders(float(t), INVERSE @ np.array([0.2 * t, 0.0, yaw]))
+        estimate = observer.estimate()
+        assert estimate is not None
+        if t > 2.0:
+            errors.append(wrap_angle(estimate.yaw - yaw))
+    return np.array(errors)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_filter_mode_averages_the_compass_noise_and_ignores_the_gyro_bias(seed: int) -> None:
+    filtered, weighted = _yaw_errors(FusionMode.FILTER, seed), _yaw_errors(FusionMode.VARIANCE,
+                                                                          seed)
+    rms = [float(np.sqrt(np.mean(e**2))) for e in (filtered, weighted)]
+    # measured (seed 1): filter mean 0.5 mrad, RMS 1.2 mrad; variance RMS 9.5 mrad
+    assert abs(float(filtered.mean())) < 0.001
+    assert rms[0] < 0.002
+    assert rms[0] < rms[1] / 4.0
+
+
+def test_filter_mode_follows_a_turn_across_pi() -> None:
+    observer = FusionObserver(FORWARD, VARIANCES, mode=FusionMode.FILTER,
+                              initial_pose=(0.0, 0.0, 3.0))
+    for t in np.arange(0.0, 1.0001, 0.004):
+        yaw = 3.0 + 0.5 * t  # passes +pi at t = 0.28 s
+        assert observer.update_imu(float(t), 0.5, float(wrap_angle(yaw)), [0.0, 0.0])
+    estimate = observer.estimate()
+    assert estimate is not None
+    assert wrap_angle(estimate.yaw - 3.5) == pytest.approx(0.0, abs=1e-9)
+    assert 0.0 < estimate.yaw_var < VARIANCES.yaw_absolute_rad2
+    with pytest.raises(ValueError, match="yaw_process_std"):
+        FusionObserver(FORWARD, VARIANCES, yaw_process_std_rad_sqrt_s=0.0)
