@@ -14,6 +14,7 @@ fusion_observer:
     position_std_m: 0.01
     velocity_std_m_s: 0.01
     stale_timeout_s: 0.2
-    gyro_bias_time_constant_s: 1.0         # zero-velocity gyro-bias update; 0 = off
-    yaw_process_std_rad_sqrt_s: 0.005      # filter mode: propagated-yaw std growth
+    gyro_bias_time_constant_s: 1.0         # variance/paper: zero-velocity bias update; 0 = off
+    yaw_process_std_rad_sqrt_s: 0.005      # filter mode: yaw process noise
+    bias_process_std_rad_s_sqrt_s: 0.001   # filter mode: gyro-bias random walk
     encoder_rate_stride: 3                 # eq 19 on samples 12 ms apart

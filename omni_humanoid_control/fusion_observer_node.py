@@ -54,8 +54,8 @@ PARAMS = (
               "Base model: 'physical' (with robot.yaml's calibrated axis gains and "
               "odometry direction table) or 'paper' (eqs 9-10 as printed, uncalibrated)."),
     ParamSpec("fusion_mode", "filter",
-              "'filter' (default): inverse-variance weights with the gyro yaw propagated "
-              "from the previous fused yaw; 'variance': inverse-variance weights; "
+              "'filter' (default): eq 26 made recursive, a Kalman filter of yaw and gyro "
+              "bias on the gyro and the absolute yaw; 'variance': inverse-variance weights; "
               "'paper': equal weights (eqs 26-27 as printed)."),
     ParamSpec("initial_pose", [0.0, 0.0, 0.0], "Start pose in odom: [x m, y m, yaw rad]."),
     ParamSpec("yaw_encoder_std_rad", 0.05,
@@ -76,11 +76,15 @@ PARAMS = (
               0.01, 5.0),
     ParamSpec("gyro_bias_time_constant_s", 1.0,
               "Zero-velocity update of the gyro bias while the encoders show the base at "
-              "rest (time constant, s); 0 integrates the raw gyro as the paper does.",
+              "rest (time constant, s), in fusion modes variance and paper (filter estimates "
+              "the bias itself); 0 integrates the raw gyro as the paper does.",
               0.0, 100.0),
     ParamSpec("yaw_process_std_rad_sqrt_s", 0.005,
-              "fusion_mode 'filter': growth of the propagated yaw's std (rad/sqrt(s)); "
+              "fusion_mode 'filter': the yaw's process noise (gyro noise, rad/sqrt(s)); "
               "smaller trusts the gyro longer.", 1e-5, 1.0),
+    ParamSpec("bias_process_std_rad_s_sqrt_s", 0.001,
+              "fusion_mode 'filter': random walk of the gyro bias (rad/s/sqrt(s)).",
+              1e-6, 1.0),
     ParamSpec("encoder_rate_stride", 3,
               "Samples between the three points of eq 19 for the published velocity "
               "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",
@@ -118,7 +122,8 @@ class FusionObserverNode(Node):
                 gyro_bias_time_constant_s=p["gyro_bias_time_constant_s"],
                 encoder_rate_stride=p["encoder_rate_stride"],
                 odometry_correction=correction,
-                yaw_process_std_rad_sqrt_s=p["yaw_process_std_rad_sqrt_s"])
+                yaw_process_std_rad_sqrt_s=p["yaw_process_std_rad_sqrt_s"],
+                bias_process_std_rad_s_sqrt_s=p["bias_process_std_rad_s_sqrt_s"])
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.params = p

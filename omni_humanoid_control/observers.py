@@ -46,8 +46,7 @@ class FusionMode(Enum):
 
     PAPER = "paper"  # eqs (26)-(27): equal weights 1/n
     VARIANCE = "variance"  # inverse-variance weights 1/sigma_i^2, normalised
-    # VARIANCE weights, and the gyro yaw propagated from the previous fused yaw (a
-    # recursive minimum-variance filter; FusionObserver's yaw_process_std_rad_sqrt_s)
+    # eq (26) made recursive: a Kalman filter of yaw and gyro bias (YawBiasFilter)
     FILTER = "filter"
 
 
@@ -355,6 +354,81 @@ class Estimate:
     wz_var: float
 
 
+class YawBiasFilter:
+    """FILTER mode's yaw: eq (26) made recursive, as a two-state Kalman filter.
+
+    State: yaw (rad, unwrapped) and gyro bias (rad/s). Each IMU sample predicts the yaw
+    with the gyro rate minus the bias, integrated by the trapezoid rule over the interval
+    (Def. 3, eq 25), then fuses the prediction with the absolute yaw by inverse variance:
+    eq (26) for two sources, with the prediction's variance in place of a constant. The
+    absolute yaw also makes the bias observable while the base moves, where the
+    zero-velocity update of the other modes sees nothing. The encoder yaw (eq 23) is left
+    out: its slip error never decays, and a recursive filter would keep a share of it for
+    good (1.5 mrad on four_points, noise-free); its rate still enters eq (27).
+
+    Args:
+        yaw_rad, yaw_var_rad2: the initial yaw and its variance.
+        yaw_process_std_rad_sqrt_s: the yaw's random walk from gyro noise, rad/sqrt(s).
+        bias_process_std_rad_s_sqrt_s: the bias's random walk, rad/s/sqrt(s).
+        bias_std_rad_s: the initial bias's std (the bias starts at 0).
+
+    Raises:
+        ValueError: for non-finite values or non-positive stds.
+    """
+
+    def __init__(self, yaw_rad: float, yaw_var_rad2: float,
+                 yaw_process_std_rad_sqrt_s: float, bias_process_std_rad_s_sqrt_s: float,
+                 bias_std_rad_s: float = 0.02) -> None:
+        for name, value in (("yaw_var_rad2", yaw_var_rad2),
+                            ("yaw_process_std_rad_sqrt_s", yaw_process_std_rad_sqrt_s),
+                            ("bias_process_std_rad_s_sqrt_s", bias_process_std_rad_s_sqrt_s),
+                            ("bias_std_rad_s", bias_std_rad_s)):
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be positive and finite, got {value}")
+        if not math.isfinite(yaw_rad):
+            raise ValueError(f"yaw_rad must be finite, got {yaw_rad}")
+        self._x = np.array([yaw_rad, 0.0])
+        self._p = np.diag([yaw_var_rad2, bias_std_rad_s**2])
+        self._q = np.array([yaw_process_std_rad_sqrt_s, bias_process_std_rad_s_sqrt_s]) ** 2
+        self._last: tuple[float, float] | None = None  # (t, gyro rate)
+
+    @property
+    def yaw_rad(self) -> float:
+        """The filtered yaw, rad, not wrapped."""
+        return float(self._x[0])
+
+    @property
+    def yaw_var_rad2(self) -> float:
+        """Its variance, rad^2."""
+        return float(self._p[0, 0])
+
+    @property
+    def bias_rad_s(self) -> float:
+        """The estimated gyro bias, rad/s."""
+        return float(self._x[1])
+
+    def update(self, t: float, gyro_rad_s: float, absolute_yaw_rad: float,
+               absolute_var_rad2: float) -> float:
+        """Predict to ``t`` with the gyro, correct with the absolute yaw; return the yaw.
+
+        The first call has no interval to predict over: it only corrects.
+        """
+        if self._last is not None:
+            t0, gyro0 = self._last
+            dt = t - t0
+            # Def. 3, eq (25): trapezoid of the bias-corrected rate over the interval
+            self._x[0] += dt * (0.5 * (gyro0 + gyro_rad_s) - self._x[1])
+            f = np.array([[1.0, -dt], [0.0, 1.0]])
+            self._p = f @ self._p @ f.T + np.diag(self._q * dt)
+        self._last = (t, gyro_rad_s)
+        # eq (26) for the prediction and the absolute yaw by inverse variance (Kalman gain)
+        innovation = wrap_angle(absolute_yaw_rad - self._x[0])
+        gain = self._p[:, 0] / (self._p[0, 0] + absolute_var_rad2)
+        self._x += gain * innovation
+        self._p -= np.outer(gain, self._p[0, :])
+        return float(self._x[0])
+
+
 class FusionObserver:
     """Online observer fusing wheel encoders and an IMU (eqs 18-27).
 
@@ -401,10 +475,9 @@ class FusionObserver:
         odometry_correction: the calibrated direction dependence of the encoder
             translation (robot.yaml ``odometry_direction_table_deg``), applied to the
             body velocity before it is published and integrated; None = identity.
-        yaw_process_std_rad_sqrt_s: FILTER mode only: the growth of the propagated
-            yaw's std, rad per sqrt(s) (gyro noise and the residual bias). With the
-            absolute yaw's 0.01 rad at 250 Hz, 0.005 gives a time constant of about
-            0.13 s.
+        yaw_process_std_rad_sqrt_s, bias_process_std_rad_s_sqrt_s: FILTER mode only:
+            :class:`YawBiasFilter`'s process noise of the yaw (gyro noise, rad/sqrt(s))
+            and of the gyro bias (its random walk, rad/s/sqrt(s)).
 
     Raises:
         ValueError: for a bad forward matrix or non-finite initial pose.
@@ -425,12 +498,11 @@ class FusionObserver:
         encoder_rate_stride: int = 1,
         odometry_correction: OdometryCorrection | None = None,
         yaw_process_std_rad_sqrt_s: float = 0.005,
+        bias_process_std_rad_s_sqrt_s: float = 0.001,
     ) -> None:
-        if not (math.isfinite(yaw_process_std_rad_sqrt_s) and yaw_process_std_rad_sqrt_s > 0.0):
-            raise ValueError("yaw_process_std_rad_sqrt_s must be positive, got "
-                             f"{yaw_process_std_rad_sqrt_s}")
-        self._process_var_per_s = yaw_process_std_rad_sqrt_s**2
-        self._filtered: tuple[float, float, float, float] | None = None  # t, yaw, var, gyro
+        self._filter_noise = (yaw_process_std_rad_sqrt_s, bias_process_std_rad_s_sqrt_s)
+        YawBiasFilter(0.0, 1.0, *self._filter_noise)  # validates the two stds
+        self._filter: YawBiasFilter | None = None
         if encoder_rate_stride < 1:
             raise ValueError(f"encoder_rate_stride must be >= 1, got {encoder_rate_stride}")
         self._stride = int(encoder_rate_stride)
@@ -564,46 +636,26 @@ class FusionObserver:
         self._absolute_yaw_rate = None if rate is None else float(rate)
         previous_t = self._gyro_stamp
         self._gyro_stamp = t
-        if self._bias_tau > 0.0 and previous_t is not None and self._at_rest():
+        if self._mode is FusionMode.FILTER:
+            if self._filter is None:
+                self._filter = YawBiasFilter(self._absolute_yaw, self._variances.yaw_absolute_rad2,
+                                             *self._filter_noise)
+            self._filter.update(t, float(gyro_z_rad_s), self._absolute_yaw,
+                                self._variances.yaw_absolute_rad2)
+            self.gyro_bias_rad_s = self._filter.bias_rad_s
+        elif self._bias_tau > 0.0 and previous_t is not None and self._at_rest():
             # Zero-velocity update: at rest the gyro reads its bias (first-order tracking).
             weight = min(1.0, (t - previous_t) / self._bias_tau)
             self.gyro_bias_rad_s += weight * (float(gyro_z_rad_s) - self.gyro_bias_rad_s)
         corrected = float(gyro_z_rad_s) - self.gyro_bias_rad_s
         self._gyro_yaw = self._gyro.update(t, corrected)  # Def. 3, eq. (25)
         self._gyro_rate = corrected
-        if self._mode is FusionMode.FILTER:
-            self._filter_yaw(t)
         self._accel_body = accel
         return True
 
-    def _filter_yaw(self, t: float) -> None:
-        """FILTER mode, at each IMU sample: eq (26) with the gyro term made recursive.
-
-        The gyro's yaw is the previous fused yaw plus the gyro integral's increment since
-        then (Def. 3), with the previous fused variance grown by the process variance
-        per second; eq (26) fuses it with the absolute and the encoder yaw by inverse
-        variance. The bias left after the zero-velocity update then cannot accumulate
-        (the paper's free integral drifts by it without bound), and the absolute yaw's
-        noise is averaged over the filter's time constant.
-        """
-        gyro_integral = self._gyro.yaw_rad
-        if self._filtered is None:
-            yaw, var = self._fused_yaw()  # eq (26) over the raw sources, once
-        else:
-            t0, yaw0, var0, integral0 = self._filtered
-            v = self._variances
-            sources = [(yaw0 + gyro_integral - integral0,
-                        var0 + self._process_var_per_s * (t - t0)),
-                       (self._absolute_yaw, v.yaw_absolute_rad2),
-                       (self._encoder_yaw, v.yaw_encoder_rad2)]
-            available = [(a, var) for a, var in sources if a is not None]
-            angles, variances = zip(*available, strict=True)
-            yaw, var = fuse_yaw(angles, variances, mode=self._mode)  # eq. (26), recursive
-        self._filtered = (t, yaw, var, gyro_integral)
-
     def _fused_yaw(self) -> tuple[float, float]:
-        if self._filtered is not None:
-            return self._filtered[1], self._filtered[2]
+        if self._filter is not None:
+            return wrap_angle(self._filter.yaw_rad), self._filter.yaw_var_rad2
         v = self._variances
         sources = [
             (self._encoder_yaw, v.yaw_encoder_rad2),

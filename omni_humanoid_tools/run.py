@@ -246,13 +246,15 @@ def run_scenario(
     monitor = RunMonitor(domain)
     reached = 0
     sim_time = 0.0
-    previous_handler = signal.signal(signal.SIGTERM, _raise_interrupt)
+    stop = _StopRequest()
+    previous_handlers = {sig: signal.signal(sig, stop.handle)
+                         for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         group.start("recorder", params_files_for("recorder", overrides["recorder"], work),
                     niceness=RECORDER_NICENESS)
         for name in nodes:
             group.start(name, params_files_for(name, overrides.get(name, {}), work))
-        monitor.wait_for_graph(group, GRAPH_TIMEOUT_S)
+        monitor.wait_for_graph(group, GRAPH_TIMEOUT_S, stop.check)
         progress(f"graph up after {time.monotonic() - wall0:.1f} s; sending goals")
         monitor.send_goals(scenario.goals)
         sim_start = monitor.sim_time_s
@@ -260,6 +262,7 @@ def run_scenario(
         last_print = 0.0
         while True:
             monitor.spin_once(0.05)
+            stop.check()
             reached = monitor.reached_count
             sim_time = monitor.sim_time_s - sim_start
             now = time.monotonic()
@@ -285,7 +288,8 @@ def run_scenario(
     except KeyboardInterrupt:
         progress("interrupted: stopping every node")
     finally:
-        signal.signal(signal.SIGTERM, previous_handler)
+        for sig, handler in previous_handlers.items():
+            signal.signal(sig, handler)
         monitor.close()
         outcome = group.stop(nodes)
         outcome.update(group.stop(["recorder"]))
@@ -313,5 +317,21 @@ def run_scenario(
     return result
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+class _StopRequest:
+    """SIGINT or SIGTERM during a run: raised as KeyboardInterrupt, and remembered.
+
+    The handler raises wherever the main thread is. If that is inside an rclpy callback
+    run by the C++ events executor, the exception can be lost there (seen under load: a
+    Ctrl-C that did not stop the run), so the run loops also call :meth:`check`.
+    """
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def handle(self, signum: int, frame: object) -> None:
+        self.signal = signum
+        raise KeyboardInterrupt
+
+    def check(self) -> None:
+        if self.signal is not None:
+            raise KeyboardInterrupt

@@ -7,7 +7,7 @@ stamps the goals it sends with it, so the analysis knows when each goal was sent
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import rclpy
@@ -63,11 +63,14 @@ class RunMonitor:
         while time.monotonic() < end:
             self.spin_once(0.05)
 
-    def wait_for_graph(self, processes: _Processes, timeout_s: float) -> None:
+    def wait_for_graph(self, processes: _Processes, timeout_s: float,
+                       check_stop: Callable[[], None] = lambda: None) -> None:
         """Block until the plant, the observer, the controller and the recorder are up.
 
         Up means: the plant reports sim time, the observer publishes /observer/odom, and
         two subscribers (the controller and the recorder) listen on /goal_point.
+
+        ``check_stop`` is called on every iteration; it raises to abort the wait.
 
         Raises:
             RuntimeError: on timeout or when a node exits meanwhile.
@@ -77,6 +80,7 @@ class RunMonitor:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self.spin_once(0.1)
+            check_stop()
             dead = processes.dead()
             if dead:
                 raise RunError(f"node(s) exited while starting: {dead}")

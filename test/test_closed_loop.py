@@ -162,6 +162,52 @@ def test_rotated_start_still_drives_straight_segments(runs: dict[str, dict[str, 
     assert m["max_heading_deviation_rad"] <= math.radians(2.0)
 
 
+# --- the harness itself (before the live stack, which would load the machine) ----------
+
+
+def test_bad_scenario_exits_2_naming_the_key(tmp_path: Path) -> None:
+    path = write_scenario(tmp_path, "bad", tolerance=-1.0)
+    proc = subprocess.run([*CLI, "run", str(path)], capture_output=True, text=True,
+                          timeout=60, check=False)
+    assert proc.returncode == 2
+    assert "tolerance" in proc.stderr
+
+
+def live_processes_on_domain(dom: str) -> list[int]:
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"ROS_DOMAIN_ID={dom}".encode() in environ:
+            pids.append(int(entry.name))
+    return pids
+
+
+def test_sigint_stops_every_node_and_exits_1(tmp_path: Path) -> None:
+    path = write_scenario(tmp_path, "interrupted", sensor_noise="none")
+    dom = domain(60)
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=dom, PYTHONUNBUFFERED="1")
+    harness = subprocess.Popen([*CLI, "run", str(path), "--out", str(tmp_path / "out")],
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    assert harness.stdout is not None
+    lines = []
+    for line in harness.stdout:
+        lines.append(line)
+        if "sending goals" in line:
+            break
+    assert len(live_processes_on_domain(dom)) >= 9, "".join(lines)
+    harness.send_signal(signal.SIGINT)
+    rest, _ = harness.communicate(timeout=60)
+    assert harness.returncode == 1, "".join(lines) + rest
+    assert live_processes_on_domain(dom) == []
+    assert "stopped:" in rest and "SIGKILL" not in rest
+
+
 # --- a live stack for bad inputs, arms and faults --------------------------------------
 
 
@@ -309,49 +355,3 @@ def test_killing_velocity_loop_brings_the_robot_to_rest(
     stopped_at = probe.truth[-1][0]
     print(f"\nstopped {stopped_at - killed_at:.3f} s of sim time after the kill")
     assert stopped_at - killed_at <= 0.5
-
-
-# --- the harness itself ---------------------------------------------------------------
-
-
-def test_bad_scenario_exits_2_naming_the_key(tmp_path: Path) -> None:
-    path = write_scenario(tmp_path, "bad", tolerance=-1.0)
-    proc = subprocess.run([*CLI, "run", str(path)], capture_output=True, text=True,
-                          timeout=60, check=False)
-    assert proc.returncode == 2
-    assert "tolerance" in proc.stderr
-
-
-def live_processes_on_domain(dom: str) -> list[int]:
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            environ = (entry / "environ").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if f"ROS_DOMAIN_ID={dom}".encode() in environ:
-            pids.append(int(entry.name))
-    return pids
-
-
-def test_sigint_stops_every_node_and_exits_1(tmp_path: Path) -> None:
-    path = write_scenario(tmp_path, "interrupted", sensor_noise="none")
-    dom = domain(60)
-    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=dom, PYTHONUNBUFFERED="1")
-    harness = subprocess.Popen([*CLI, "run", str(path), "--out", str(tmp_path / "out")],
-                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True)
-    assert harness.stdout is not None
-    lines = []
-    for line in harness.stdout:
-        lines.append(line)
-        if "sending goals" in line:
-            break
-    assert len(live_processes_on_domain(dom)) >= 9, "".join(lines)
-    harness.send_signal(signal.SIGINT)
-    rest, _ = harness.communicate(timeout=60)
-    assert harness.returncode == 1, "".join(lines) + rest
-    assert live_processes_on_domain(dom) == []
-    assert "stopped:" in rest and "SIGKILL" not in rest

@@ -17,6 +17,7 @@ from omni_humanoid_control.observers import (
     GyroYawIntegrator,
     Sensor,
     SensorVariances,
+    YawBiasFilter,
     encoder_body_twist,
     encoder_yaw,
     encoder_yaw_rate,
@@ -406,11 +407,15 @@ def test_odometry_correction_applies_to_velocity_and_position() -> None:
                     0.306 * np.array([math.cos(turned), math.sin(turned)]), atol=1e-9)
 
 
+#: fusion_observer's default stds (config/observer.yaml), squared
+NODE_VARIANCES = SensorVariances(0.05**2, 0.01**2, 0.05**2, 0.02**2, 0.5**2, 0.01**2)
+
+
 def _yaw_errors(mode: FusionMode, seed: int) -> np.ndarray:
     """Yaw error (rad) after 2 s of a 20 s weave, gyro bias 0.005 rad/s, default noise."""
     rng = np.random.default_rng(seed)
-    observer = FusionObserver(FORWARD, VARIANCES, mode=mode, initial_pose=(0.0, 0.0, 0.0),
-                              gyro_bias_time_constant_s=1.0)
+    observer = FusionObserver(FORWARD, NODE_VARIANCES, mode=mode,
+                              initial_pose=(0.0, 0.0, 0.0), gyro_bias_time_constant_s=1.0)
     errors = []
     for t in np.arange(0.0, 20.0, 0.004):
         yaw = 0.6 - 0.6 * math.cos(0.5 * t)
@@ -430,7 +435,7 @@ def test_filter_mode_averages_the_compass_noise_and_ignores_the_gyro_bias(seed: 
     filtered, weighted = _yaw_errors(FusionMode.FILTER, seed), _yaw_errors(FusionMode.VARIANCE,
                                                                           seed)
     rms = [float(np.sqrt(np.mean(e**2))) for e in (filtered, weighted)]
-    # measured (seed 1): filter mean 0.5 mrad, RMS 1.2 mrad; variance RMS 9.5 mrad
+    # measured: filter mean -0.1 and 0.4 mrad, RMS 1.3 mrad; variance mean 2 mrad, RMS 9.5
     assert abs(float(filtered.mean())) < 0.001
     assert rms[0] < 0.002
     assert rms[0] < rms[1] / 4.0
@@ -448,3 +453,17 @@ def test_filter_mode_follows_a_turn_across_pi() -> None:
     assert 0.0 < estimate.yaw_var < VARIANCES.yaw_absolute_rad2
     with pytest.raises(ValueError, match="yaw_process_std"):
         FusionObserver(FORWARD, VARIANCES, yaw_process_std_rad_sqrt_s=0.0)
+
+
+def test_yaw_bias_filter_learns_the_gyro_bias_while_turning() -> None:
+    rng = np.random.default_rng(3)
+    kf = YawBiasFilter(0.0, 1e-4, 0.005, 0.001)
+    for t in np.arange(0.0, 20.0, 0.004):
+        yaw = 0.8 * math.sin(0.4 * t)
+        kf.update(float(t), 0.32 * math.cos(0.4 * t) + 0.005 + rng.normal(0.0, 0.01),
+                  yaw + rng.normal(0.0, 0.01), 1e-4)
+    assert kf.bias_rad_s == pytest.approx(0.005, abs=0.0015)
+    assert wrap_angle(kf.yaw_rad - 0.8 * math.sin(0.4 * 20.0)) == pytest.approx(0.0, abs=0.004)
+    assert 0.0 < kf.yaw_var_rad2 < 1e-5  # far below the compass's 1e-4
+    with pytest.raises(ValueError, match="bias_process_std"):
+        YawBiasFilter(0.0, 1e-4, 0.005, 0.0)
