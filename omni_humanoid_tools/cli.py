@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from omni_humanoid_tools.errors import BagInputError
+from omni_humanoid_tools.run import DEFAULT_RTF
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -82,8 +83,9 @@ def _add_run(parser: argparse.ArgumentParser) -> None:
                         help="override the scenario's controller")
     parser.add_argument("--sensor-noise", choices=("default", "none"), default=None,
                         help="override the scenario's sensor noise")
-    parser.add_argument("--rtf", type=float, default=1.0,
-                        help="plant real-time factor; 0 = as fast as possible (default 1)")
+    parser.add_argument("--rtf", type=float, default=DEFAULT_RTF,
+                        help="plant real-time factor; 0 = as fast as possible (default "
+                             f"{DEFAULT_RTF:g}: headroom for the loops on two cores)")
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

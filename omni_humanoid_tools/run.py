@@ -30,6 +30,10 @@ import yaml
 from omni_humanoid_tools.scenario import Scenario
 
 DISTRIBUTION = "omni_humanoid"
+#: Default plant real-time factor of a run. On two cores the whole stack with the
+#: recorder needs about 1.9 cores at real time, and processes then stall for 100-230 ms
+#: of sim time; at 0.8 the stalls stayed within about 110 ms (README, "Timing").
+DEFAULT_RTF = 0.8
 #: Seconds each stop signal is given before the next one (SIGINT -> SIGTERM -> SIGKILL).
 STOP_GRACE_S = 5.0
 GRAPH_TIMEOUT_S = 90.0
@@ -215,7 +219,7 @@ def run_scenario(
     scenario: Scenario,
     out_dir: Path,
     *,
-    rtf: float = 1.0,
+    rtf: float = DEFAULT_RTF,
     progress: Callable[[str], None] = print,
     analyze: bool = True,
 ) -> RunResult:
