@@ -262,7 +262,7 @@ class OdometryCorrection:
     """Direction-dependent correction of the encoders' body translation.
 
     Real mecanum rollers do not realise the linear model equally in every direction: on
-    the plant a drive along -x goes 0.25 % further than one along +x, and on a diagonal
+    the plant a drive along -x goes 0.3 % further than one along +x, and on a diagonal
     two wheels stand still (docs/plant.md, "Odometry calibration"). The axis gains of
     :class:`BaseKinematics` fit +x, +y and yaw only. This table holds, for body
     directions theta_j, the realised over the gain-corrected translation as a complex

@@ -7,7 +7,7 @@ rosbags object) field by field with the rclpy original.
 Run as a script, this module is a publisher node driven by lines on stdin:
 
 * ``wait [TOPIC...]``: block until the topics (default: all) have a matched subscription,
-  then print ``ready``.
+  wait ``DISCOVERY_SETTLE_S`` more, then print ``ready``.
 * ``publish TOPIC START COUNT``: publish messages START..START+COUNT-1, print ``done``.
 * ``quit``: exit.
 
@@ -26,6 +26,8 @@ from typing import Any
 from omni_humanoid_control.topics import ALL_TOPICS, Topic
 from omni_humanoid_tools.recorder_node import message_class
 
+#: Wait after the publisher side has matched, for the subscriber side to match too (s).
+DISCOVERY_SETTLE_S = 1.0
 #: Wheel joint names used in JointState messages.
 WHEELS = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr")
 
@@ -181,6 +183,10 @@ def main() -> int:
                         print("timeout", flush=True)
                         return 1
                     time.sleep(0.02)  # discovery has no event to await from rclpy
+                # Discovery is asymmetric: this side can see the match before the
+                # recorder's reader does, and best-effort samples sent in between are
+                # dropped (seen: all of /clock, /imu, /encoders lost in 1 run of 5).
+                time.sleep(DISCOVERY_SETTLE_S)
                 print("ready", flush=True)
             elif words[0] == "publish":
                 name, start, count = words[1], int(words[2]), int(words[3])

@@ -47,12 +47,13 @@ def ros_env() -> dict[str, str]:
     )
 
 
-def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
-    """Poll ``predicate`` until true; fail after ``timeout_s`` seconds."""
+def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str,
+               state: Callable[[], str] = lambda: "") -> None:
+    """Poll ``predicate`` until true; fail after ``timeout_s`` seconds, with ``state()``."""
     deadline = time.monotonic() + timeout_s
     while not predicate():
         if time.monotonic() > deadline:
-            pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
+            pytest.fail(f"timed out after {timeout_s} s waiting for {what}; {state()}")
         time.sleep(0.05)
 
 
@@ -199,7 +200,8 @@ def test_records_every_type_and_finishes_on_sigint(
         reliable_done = all(counts.get(n, 0) == sent[n] for n in RELIABLE)
         return reliable_done and all(counts.get(t.name, 0) >= 1 for t in ALL_TOPICS)
 
-    wait_until(complete, 60.0, "every message to reach the bag")
+    wait_until(complete, 60.0, "every message to reach the bag",
+               lambda: f"sent {sent}, flushed {flushed_counts(bag_dir)}")
     elapsed = stop(recorder, signal.SIGINT)
     print(f"SIGINT: recorder exited after {elapsed:.2f} s")
     assert recorder.returncode == 0
