@@ -18,7 +18,8 @@ Errata followed here (see ``docs/equations.md``):
 - PAPER_NOTES 11: the paper's "inclinometer" angle theta_l is treated as an absolute
   yaw reference (like a compass or magnetometer) in the world frame, not as a tilt.
 - Prop. 4 (eqs 26-27) averages angles; here the average is taken on the circle (see
-  :func:`fuse_yaw`), and a variance-weighted mode is offered besides equal weights.
+  :func:`fuse_yaw`), and a variance-weighted mode is offered besides equal weights, as
+  is a recursive one (:class:`YawBiasFilter`: eq 26 with the gyro as the prediction).
 """
 
 from __future__ import annotations
