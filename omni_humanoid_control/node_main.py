@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable
 
@@ -9,6 +10,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from omni_humanoid_control.node_params import ParameterError
 from omni_humanoid_control.robot_config import RobotConfigError
@@ -18,6 +20,8 @@ def run_node(
     factory: Callable[[], Node], args: list[str] | None = None, *, events_executor: bool = True
 ) -> int:
     """Create the node with ``factory`` and spin until SIGINT/SIGTERM or shutdown.
+
+    A signal ends the spin loop within its 0.1 s timeout, after the running callback.
 
     ``use_sim_time`` defaults to true (DESIGN.md); a later ``-p use_sim_time:=false``
     on the command line overrides it. A bad parameter or robot config is reported on
@@ -29,7 +33,13 @@ def run_node(
     """
     argv = list(sys.argv if args is None else args)
     argv[1:1] = ["--ros-args", "-p", "use_sim_time:=true", "--"]
-    rclpy.init(args=argv)
+    # SIGINT/SIGTERM only set a flag that the spin loop reads. rclpy's own handlers raise
+    # KeyboardInterrupt wherever the main thread is, and inside a callback run by the C++
+    # events executor that surfaced as a RuntimeError traceback and exit code 1.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, _frame: stop.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     node: Node | None = None
     code = 0
     try:
@@ -40,7 +50,7 @@ def run_node(
         executor = EventsExecutor() if events_executor else SingleThreadedExecutor()
         executor.add_node(node)
         # spin_once in a loop: EventsExecutor.spin() of rclpy 7.1 never fires timers here.
-        while rclpy.ok():
+        while rclpy.ok() and not stop:
             executor.spin_once(timeout_sec=0.1)
     except (ParameterError, RobotConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -51,4 +61,6 @@ def run_node(
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -206,6 +207,13 @@ def test_sigint_stops_every_node_and_exits_1(tmp_path: Path) -> None:
     assert harness.returncode == 1, "".join(lines) + rest
     assert live_processes_on_domain(dom) == []
     assert "stopped:" in rest and "SIGKILL" not in rest
+    # every node ended on the first SIGINT with exit code 0 and logged no traceback
+    outcomes = re.findall(r"(\w+) \((SIG\w+), exit (-?\d+)\)", rest)
+    assert len(outcomes) >= 9 and all(o[1:] == ("SIGINT", "0") for o in outcomes), outcomes
+    logs = list((tmp_path / "out").glob("*/logs/*.log"))
+    assert len(logs) >= 9
+    for log in logs:
+        assert "Traceback" not in log.read_text(errors="replace"), log
 
 
 # --- a live stack for bad inputs, arms and faults --------------------------------------
