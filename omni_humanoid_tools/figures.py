@@ -126,8 +126,10 @@ def velocity_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) 
         ax.plot(truth.t_s - t0, values, label=f"{name} ground truth")
     if run.velocity_ref is not None:
         ref = run.velocity_ref
-        axes[0].plot(ref.t_s - t0, ref.x, linestyle="--", label="vx reference (/cascade/velocity_ref)")
-        axes[1].plot(ref.t_s - t0, ref.y, linestyle="--", label="vy reference (/cascade/velocity_ref)")
+        axes[0].plot(ref.t_s - t0, ref.x, linestyle="--",
+                     label="vx reference (/cascade/velocity_ref)")
+        axes[1].plot(ref.t_s - t0, ref.y, linestyle="--",
+                     label="vy reference (/cascade/velocity_ref)")
     _frontiers(axes, goals, t0)
     for ax, label in zip(axes, ("vx [m/s]", "vy [m/s]"), strict=True):
         ax.set_ylabel(label)
@@ -146,8 +148,10 @@ def acceleration_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Pa
     axes[1].plot(t - t0, ay_values, label="ay ground truth (d/dt vy)")
     if run.accel_ref is not None:
         ref = run.accel_ref
-        axes[0].plot(ref.t_s - t0, ref.x, linestyle="--", label="ax reference (/cascade/accel_ref)")
-        axes[1].plot(ref.t_s - t0, ref.y, linestyle="--", label="ay reference (/cascade/accel_ref)")
+        axes[0].plot(ref.t_s - t0, ref.x, linestyle="--",
+                     label="ax reference (/cascade/accel_ref)")
+        axes[1].plot(ref.t_s - t0, ref.y, linestyle="--",
+                     label="ay reference (/cascade/accel_ref)")
     _frontiers(axes, goals, t0)
     for ax, label in zip(axes, ("ax [m/s²]", "ay [m/s²]"), strict=True):
         ax.set_ylabel(label)
