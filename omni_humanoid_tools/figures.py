@@ -16,8 +16,11 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from omni_humanoid_control.topics import ACCEL_REF, VELOCITY_REF
 from omni_humanoid_tools.analysis import (
+    FloatArray,
     Goal,
+    Reference,
     RunData,
     goal_timeline,
     observer_error_series,
@@ -118,48 +121,44 @@ def displacement_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Pa
     return _save(fig, path)
 
 
-def velocity_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
-    """Fig. 12: vx, vy of ground truth (world frame) and the commanded velocity_ref."""
+def _truth_and_reference_figure(
+    run: RunData, goals: Sequence[Goal], t0: float, path: Path, *,
+    truth: tuple[FloatArray, FloatArray, FloatArray], truth_note: str,
+    reference: Reference | None, topic: str, quantity: str, unit: str, title: str,
+) -> Path:
+    """Two panels (x, y): a ground-truth series (t, x, y) and a cascade reference."""
     fig, axes = _figure(2, height=3.0)
-    truth = run.truth
-    for ax, values, name in ((axes[0], truth.vx_mps, "vx"), (axes[1], truth.vy_mps, "vy")):
-        ax.plot(truth.t_s - t0, values, label=f"{name} ground truth")
-    if run.velocity_ref is not None:
-        ref = run.velocity_ref
-        axes[0].plot(ref.t_s - t0, ref.x, linestyle="--",
-                     label="vx reference (/cascade/velocity_ref)")
-        axes[1].plot(ref.t_s - t0, ref.y, linestyle="--",
-                     label="vy reference (/cascade/velocity_ref)")
+    t, *values = truth
+    for ax, axis, series in zip(axes, "xy", values, strict=True):
+        ax.plot(t - t0, series, label=f"{quantity}{axis} ground truth{truth_note}")
+        if reference is not None:
+            ax.plot(reference.t_s - t0, reference.x if axis == "x" else reference.y,
+                    linestyle="--", label=f"{quantity}{axis} reference ({topic})")
     _frontiers(axes, goals, t0)
-    for ax, label in zip(axes, ("vx [m/s]", "vy [m/s]"), strict=True):
-        ax.set_ylabel(label)
+    for ax, axis in zip(axes, "xy", strict=True):
+        ax.set_ylabel(f"{quantity}{axis} [{unit}]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small")
     axes[-1].set_xlabel("time since first goal [s]")
-    axes[0].set_title(f"Fig. 12 - velocity in odom ({run.name})")
+    axes[0].set_title(f"{title} ({run.name})")
     return _save(fig, path)
+
+
+def velocity_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
+    """Fig. 12: vx, vy of ground truth (world frame) and the commanded velocity_ref."""
+    truth = run.truth
+    return _truth_and_reference_figure(
+        run, goals, t0, path, truth=(truth.t_s, truth.vx_mps, truth.vy_mps), truth_note="",
+        reference=run.velocity_ref, topic=VELOCITY_REF.name, quantity="v", unit="m/s",
+        title="Fig. 12 - velocity in odom")
 
 
 def acceleration_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
     """Fig. 13: ax, ay from the ground-truth velocity derivative and the accel_ref reference."""
-    fig, axes = _figure(2, height=3.0)
-    t, ax_values, ay_values = run.truth.acceleration()
-    axes[0].plot(t - t0, ax_values, label="ax ground truth (d/dt vx)")
-    axes[1].plot(t - t0, ay_values, label="ay ground truth (d/dt vy)")
-    if run.accel_ref is not None:
-        ref = run.accel_ref
-        axes[0].plot(ref.t_s - t0, ref.x, linestyle="--",
-                     label="ax reference (/cascade/accel_ref)")
-        axes[1].plot(ref.t_s - t0, ref.y, linestyle="--",
-                     label="ay reference (/cascade/accel_ref)")
-    _frontiers(axes, goals, t0)
-    for ax, label in zip(axes, ("ax [m/s²]", "ay [m/s²]"), strict=True):
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize="small")
-    axes[-1].set_xlabel("time since first goal [s]")
-    axes[0].set_title(f"Fig. 13 - acceleration in odom ({run.name})")
-    return _save(fig, path)
+    return _truth_and_reference_figure(
+        run, goals, t0, path, truth=run.truth.acceleration(), truth_note=" (d/dt v)",
+        reference=run.accel_ref, topic=ACCEL_REF.name, quantity="a", unit="m/s²",
+        title="Fig. 13 - acceleration in odom")
 
 
 def observer_figure(run: RunData, t0: float, path: Path) -> Path:
