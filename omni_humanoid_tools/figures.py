@@ -112,12 +112,19 @@ def displacement_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Pa
         axes[0].axhline(goal.x_m, color="tab:red", linewidth=0.6, alpha=0.5, label=label)
         axes[1].axhline(goal.y_m, color="tab:red", linewidth=0.6, alpha=0.5, label=label)
     _frontiers(axes, goals, t0)
-    for ax, label in zip(axes, ("x [m]", "y [m]", "distance to goal [m]"), strict=True):
+    return _finish_time_panels(fig, axes, ("x [m]", "y [m]", "distance to goal [m]"),
+                               f"Fig. 11 - displacement ({run.name})", path)
+
+
+def _finish_time_panels(fig: Figure, axes: Sequence[Axes], ylabels: Sequence[str],
+                        title: str, path: Path) -> Path:
+    """Label, grid and legend stacked panels against time since the first goal; save."""
+    for ax, label in zip(axes, ylabels, strict=True):
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small")
     axes[-1].set_xlabel("time since first goal [s]")
-    axes[0].set_title(f"Fig. 11 - displacement ({run.name})")
+    axes[0].set_title(title)
     return _save(fig, path)
 
 
@@ -135,13 +142,8 @@ def _truth_and_reference_figure(
             ax.plot(reference.t_s - t0, reference.x if axis == "x" else reference.y,
                     linestyle="--", label=f"{quantity}{axis} reference ({topic})")
     _frontiers(axes, goals, t0)
-    for ax, axis in zip(axes, "xy", strict=True):
-        ax.set_ylabel(f"{quantity}{axis} [{unit}]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize="small")
-    axes[-1].set_xlabel("time since first goal [s]")
-    axes[0].set_title(f"{title} ({run.name})")
-    return _save(fig, path)
+    return _finish_time_panels(fig, axes, [f"{quantity}{axis} [{unit}]" for axis in "xy"],
+                               f"{title} ({run.name})", path)
 
 
 def velocity_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
@@ -175,12 +177,8 @@ def observer_figure(run: RunData, t0: float, path: Path) -> Path:
     for ax, (values, label) in zip(axes, series, strict=True):
         ax.plot(t - t0, values, label=label.split(" [")[0])
         ax.axhline(0.0, color="0.5", linewidth=0.6)
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize="small")
-    axes[-1].set_xlabel("time since first goal [s]")
-    axes[0].set_title(f"observer - ground truth ({run.name})")
-    return _save(fig, path)
+    return _finish_time_panels(fig, axes, [label for _, label in series],
+                               f"observer - ground truth ({run.name})", path)
 
 
 def loop_timing_figure(run: RunData, loops: dict[str, dict[str, Any]], path: Path) -> Path:
