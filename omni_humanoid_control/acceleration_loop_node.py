@@ -14,18 +14,18 @@ from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.cascade import AccelerationLoop
-from omni_humanoid_control.conversions import (
+from omni_humanoid_control.core.cascade import AccelerationLoop
+from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.conversions import (
     accel_stamped,
     accel_vector,
     odometry_pose,
     odometry_world_velocity,
 )
-from omni_humanoid_control.loop_node import LoopNode
-from omni_humanoid_control.node_main import run_node
-from omni_humanoid_control.node_params import ParamSpec
-from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_ros.node_main import run_node
+from omni_humanoid_ros.params import ParamSpec
+from omni_humanoid_ros.qos import profile_for
 
 PARAMS = (
     ParamSpec("accel_gain", 0.05,

@@ -23,8 +23,7 @@ from rclpy.node import Node
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.arm_kinematics import (
+from omni_humanoid_control.core.arm_kinematics import (
     UnreachableTargetError,
     forward_kinematics,
     joint_from_motor,
@@ -32,11 +31,12 @@ from omni_humanoid_control.arm_kinematics import (
     motor_from_joint,
     solve_arm_target,
 )
-from omni_humanoid_control.conversions import joint_values
-from omni_humanoid_control.node_main import run_node
-from omni_humanoid_control.node_params import ParamSpec, declare_params
-from omni_humanoid_control.qos_profiles import profile_for
-from omni_humanoid_control.robot_config import load_robot_config
+from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.conversions import joint_values
+from omni_humanoid_ros.node_main import run_node
+from omni_humanoid_ros.params import ParamSpec, declare_params
+from omni_humanoid_ros.qos import profile_for
 
 PARAMS = (
     ParamSpec("robot_config", "", "Path of robot.yaml; empty for the installed one."),

@@ -23,8 +23,21 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.conversions import (
+from omni_humanoid_control.core.kinematics import (
+    BaseKinematics,
+    KinematicsMode,
+    OdometryCorrection,
+)
+from omni_humanoid_control.core.observer import (
+    Estimate,
+    FusionMode,
+    FusionObserver,
+    Sensor,
+    SensorVariances,
+)
+from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.conversions import (
     accel_stamped,
     joint_values,
     quaternion_from_yaw,
@@ -32,18 +45,9 @@ from omni_humanoid_control.conversions import (
     stamp_to_s,
     yaw_from_quaternion,
 )
-from omni_humanoid_control.kinematics import BaseKinematics, KinematicsMode, OdometryCorrection
-from omni_humanoid_control.node_main import run_node
-from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
-from omni_humanoid_control.observers import (
-    Estimate,
-    FusionMode,
-    FusionObserver,
-    Sensor,
-    SensorVariances,
-)
-from omni_humanoid_control.qos_profiles import profile_for
-from omni_humanoid_control.robot_config import load_robot_config
+from omni_humanoid_ros.node_main import run_node
+from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.qos import profile_for
 
 #: Variance reported for a quantity whose sensor is stale or that is not modelled.
 UNKNOWN_VARIANCE = 1e6

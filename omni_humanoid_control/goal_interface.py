@@ -17,11 +17,11 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.cascade import ConvergenceCriterion
-from omni_humanoid_control.goals import Goal, GoalQueue, GoalRejectedError, Workspace
-from omni_humanoid_control.node_params import ParameterError, ParamSpec
-from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_control.core.cascade import ConvergenceCriterion
+from omni_humanoid_control.core.goals import Goal, GoalQueue, GoalRejectedError, Workspace
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.params import ParameterError, ParamSpec
+from omni_humanoid_ros.qos import profile_for
 
 GOAL_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("goal_tolerance_m", 0.01,

@@ -22,13 +22,13 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.cascade import AxisLimits
-from omni_humanoid_control.kinematics import BaseKinematics, KinematicsMode
-from omni_humanoid_control.loop_health import InputFreshness, LoopRateMonitor
-from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
-from omni_humanoid_control.qos_profiles import profile_for
-from omni_humanoid_control.robot_config import RobotConfig, load_robot_config
+from omni_humanoid_control.core.cascade import AxisLimits
+from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
+from omni_humanoid_control.core.loop_health import InputFreshness, LoopRateMonitor
+from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.qos import profile_for
 
 MIN_ACCELERATION_RATE_HZ = 200.0
 

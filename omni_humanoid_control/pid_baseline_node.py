@@ -11,15 +11,15 @@ import numpy as np
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.conversions import odometry_pose
+from omni_humanoid_control.core.kinematics import rotate_world_to_body
+from omni_humanoid_control.core.pid import PidGains, PidPositionController
 from omni_humanoid_control.goal_interface import GOAL_PARAMS, GoalInterface
-from omni_humanoid_control.kinematics import rotate_world_to_body
 from omni_humanoid_control.loop_node import LoopNode
-from omni_humanoid_control.node_main import run_node
-from omni_humanoid_control.node_params import ParameterError, ParamSpec
-from omni_humanoid_control.pid import PidGains, PidPositionController
-from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.conversions import odometry_pose
+from omni_humanoid_ros.node_main import run_node
+from omni_humanoid_ros.params import ParameterError, ParamSpec
+from omni_humanoid_ros.qos import profile_for
 
 PARAMS = (
     *GOAL_PARAMS,

@@ -19,16 +19,16 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.cascade import PositionLoop
-from omni_humanoid_control.conversions import joint_values, odometry_pose, quaternion_from_yaw
+from omni_humanoid_control.core.cascade import PositionLoop
+from omni_humanoid_control.core.goals import Goal
+from omni_humanoid_control.core.kinematics import wrap_angle
 from omni_humanoid_control.goal_interface import GOAL_PARAMS, GoalInterface
-from omni_humanoid_control.goals import Goal
-from omni_humanoid_control.kinematics import wrap_angle
 from omni_humanoid_control.loop_node import LoopNode
-from omni_humanoid_control.node_main import run_node
-from omni_humanoid_control.node_params import ParamSpec
-from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.conversions import joint_values, odometry_pose, quaternion_from_yaw
+from omni_humanoid_ros.node_main import run_node
+from omni_humanoid_ros.params import ParamSpec
+from omni_humanoid_ros.qos import profile_for
 
 PARAMS = (
     *GOAL_PARAMS,

@@ -16,12 +16,12 @@ from typing import Any
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.conversions import joint_values, stamp_to_s
-from omni_humanoid_control.node_main import run_node
-from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
-from omni_humanoid_control.qos_profiles import profile_for
-from omni_humanoid_control.robot_config import load_robot_config
+from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.conversions import joint_values, stamp_to_s
+from omni_humanoid_ros.node_main import run_node
+from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_sim.sensor_models import (
     ENCODER_STREAM,
     EncoderModel,

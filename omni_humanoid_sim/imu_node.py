@@ -24,11 +24,11 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.conversions import stamp_to_s
-from omni_humanoid_control.node_main import run_node
-from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
-from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.conversions import stamp_to_s
+from omni_humanoid_ros.node_main import run_node
+from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_sim.sensor_models import (
     IMU_STREAM,
     ImuModel,

@@ -22,7 +22,7 @@ import pybullet as pb
 from numpy.typing import ArrayLike, NDArray
 from pybullet_utils import bullet_client
 
-from omni_humanoid_control.robot_config import RobotConfig
+from omni_humanoid_control.core.robot_config import RobotConfig
 from omni_humanoid_sim import robot_model
 
 FloatArray = NDArray[np.float64]

@@ -36,7 +36,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from numpy.typing import NDArray
 
-from omni_humanoid_control.robot_config import (
+from omni_humanoid_control.core.robot_config import (
     BaseGeometry,
     RobotConfig,
     RobotConfigError,

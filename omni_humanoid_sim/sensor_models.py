@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from omni_humanoid_control.kinematics import wrap_angle
+from omni_humanoid_control.core.kinematics import wrap_angle
 
 FloatArray = NDArray[np.float64]
 

@@ -23,8 +23,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from omni_humanoid_control.topics import ALL_TOPICS, Topic
-from omni_humanoid_tools.recorder_node import message_class
+from omni_humanoid_ros.topics import ALL_TOPICS, Topic
+from omni_humanoid_tools.bag.recorder_node import message_class
 
 #: Wait after the publisher side has matched, for the subscriber side to match too (s).
 DISCOVERY_SETTLE_S = 1.0
@@ -144,7 +144,7 @@ def assert_same(decoded: Any, original: Any, path: str = "msg") -> None:
 def _publisher_qos(topic: Topic) -> Any:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from omni_humanoid_control.qos_profiles import profile_for
+    from omni_humanoid_ros.qos import profile_for
 
     offered = profile_for(topic.qos)
     if offered.reliability != ReliabilityPolicy.RELIABLE:

@@ -26,9 +26,9 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.conversions import s_to_stamp, stamp_to_s
-from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.conversions import s_to_stamp, stamp_to_s
+from omni_humanoid_ros.qos import profile_for
 
 #: Subscription queue depth of the probe's recorders.
 RECORD_DEPTH = 1000

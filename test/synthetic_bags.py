@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import serialize_message
 
-from omni_humanoid_control.qos_profiles import profile_for
-from omni_humanoid_control.topics import ALL_TOPICS
-from omni_humanoid_tools.bag_metadata import qos_profiles_yaml
-from omni_humanoid_tools.bag_writer import BagWriter
-from omni_humanoid_tools.recorder_node import message_class, qos_spec
+from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.topics import ALL_TOPICS
+from omni_humanoid_tools.bag.metadata import qos_profiles_yaml
+from omni_humanoid_tools.bag.recorder_node import message_class, qos_spec
+from omni_humanoid_tools.bag.writer import BagWriter
 
 DT_S = 0.01  # ground truth period
 T_SEG_S = 10.0

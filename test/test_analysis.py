@@ -15,8 +15,10 @@ import pytest
 import synthetic_bags as syn
 from synthetic_bags import Design, kinematics, write_synthetic_bag
 
-from omni_humanoid_tools import cli
-from omni_humanoid_tools.analysis import (
+from omni_humanoid_tools.harness import cli
+from omni_humanoid_tools.analysis.comparison import compare
+from omni_humanoid_tools.analysis.figures import FIGURE_NAMES
+from omni_humanoid_tools.analysis.run_data import (
     GoalEvent,
     analyze,
     compute_metrics,
@@ -25,8 +27,6 @@ from omni_humanoid_tools.analysis import (
     load_run,
     period_statistics,
 )
-from omni_humanoid_tools.comparison import compare
-from omni_humanoid_tools.figures import FIGURE_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -239,9 +239,9 @@ def test_analysis_needs_no_rclpy() -> None:
     """The bag tools run anywhere: importing them loads no ROS client library."""
     code = (
         "import sys\n"
-        "import omni_humanoid_tools.analysis, omni_humanoid_tools.figures\n"
-        "import omni_humanoid_tools.comparison, omni_humanoid_tools.bag_recovery\n"
-        "import omni_humanoid_tools.cli\n"
+        "import omni_humanoid_tools.analysis.run_data, omni_humanoid_tools.analysis.figures\n"
+        "import omni_humanoid_tools.analysis.comparison, omni_humanoid_tools.bag.recovery\n"
+        "import omni_humanoid_tools.harness.cli\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces')))"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.arm_kinematics import (
+from omni_humanoid_control.core.arm_kinematics import (
     UnreachableTargetError,
     arm_step,
     check_reachable,
@@ -27,7 +27,7 @@ from omni_humanoid_control.arm_kinematics import (
     reach_radii,
     solve_arm_target,
 )
-from omni_humanoid_control.robot_config import ArmGeometry, load_robot_config
+from omni_humanoid_control.core.robot_config import ArmGeometry, load_robot_config
 
 ARM = load_robot_config().arms
 LENGTHS = ARM.link_lengths_m
@@ -210,7 +210,7 @@ def test_arm_geometry_is_the_configured_one() -> None:
 
 
 def test_joint_step_towards_is_rate_limited_and_arrives() -> None:
-    from omni_humanoid_control.arm_kinematics import joint_step_towards
+    from omni_humanoid_control.core.arm_kinematics import joint_step_towards
 
     theta = np.zeros(3)
     goal = np.array([0.8, -0.4, 0.2])

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.cascade import (
+from omni_humanoid_control.core.cascade import (
     AccelerationLoop,
     AxisLimits,
     ConvergenceCriterion,
@@ -19,7 +19,7 @@ from omni_humanoid_control.cascade import (
     VelocityLoop,
     scale_to_limits,
 )
-from omni_humanoid_control.kinematics import BaseKinematics, rotate_body_to_world, wrap_angle
+from omni_humanoid_control.core.kinematics import BaseKinematics, rotate_body_to_world, wrap_angle
 
 KIN = BaseKinematics.from_parameters(
     wheel_angles_rad=np.radians([45.0, 135.0, 225.0, 315.0]), wheel_radius_m=0.05,

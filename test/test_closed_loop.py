@@ -31,20 +31,25 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.arm_kinematics import forward_kinematics
-from omni_humanoid_control.conversions import stamp_to_s
-from omni_humanoid_control.kinematics import BaseKinematics
-from omni_humanoid_control.qos_profiles import profile_for
-from omni_humanoid_control.robot_config import load_robot_config
-from omni_humanoid_tools.run import ProcessGroup, node_overrides, node_set, params_files_for
-from omni_humanoid_tools.scenario import load_scenario
+from omni_humanoid_control.core.arm_kinematics import forward_kinematics
+from omni_humanoid_control.core.kinematics import BaseKinematics
+from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.conversions import stamp_to_s
+from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_tools.harness.run import (
+    ProcessGroup,
+    node_overrides,
+    node_set,
+    params_files_for,
+)
+from omni_humanoid_tools.harness.scenario import load_scenario
 
 pytestmark = pytest.mark.integration
 
 REPO = Path(__file__).resolve().parents[1]
 FOUR_POINTS = REPO / "config" / "scenarios" / "four_points.yaml"
-CLI = [sys.executable, "-m", "omni_humanoid_tools.cli"]
+CLI = [sys.executable, "-m", "omni_humanoid_tools.harness.cli"]
 
 
 def domain(offset: int) -> str:

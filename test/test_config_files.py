@@ -20,7 +20,7 @@ from omni_humanoid_control import (
     position_loop_node,
     velocity_loop_node,
 )
-from omni_humanoid_control.node_params import ParamSpec
+from omni_humanoid_ros.params import ParamSpec
 from omni_humanoid_sim import encoders_node, imu_node
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"

@@ -8,15 +8,15 @@ import sys
 import pytest
 
 CORE_MODULES = [
-    "omni_humanoid_control.kinematics",
-    "omni_humanoid_control.arm_kinematics",
-    "omni_humanoid_control.numerics",
-    "omni_humanoid_control.observers",
-    "omni_humanoid_control.cascade",
-    "omni_humanoid_control.pid",
-    "omni_humanoid_control.goals",
-    "omni_humanoid_control.loop_health",
-    "omni_humanoid_control.robot_config",
+    "omni_humanoid_control.core.kinematics",
+    "omni_humanoid_control.core.arm_kinematics",
+    "omni_humanoid_control.core.numerics",
+    "omni_humanoid_control.core.observer",
+    "omni_humanoid_control.core.cascade",
+    "omni_humanoid_control.core.pid",
+    "omni_humanoid_control.core.goals",
+    "omni_humanoid_control.core.loop_health",
+    "omni_humanoid_control.core.robot_config",
 ]
 
 

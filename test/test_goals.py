@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from omni_humanoid_control.goals import Goal, GoalQueue, GoalRejectedError, Workspace
+from omni_humanoid_control.core.goals import Goal, GoalQueue, GoalRejectedError, Workspace
 
 WS = Workspace(-5.0, 5.0, -5.0, 5.0)
 

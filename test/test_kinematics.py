@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.kinematics import (
+from omni_humanoid_control.core.kinematics import (
     BaseKinematics,
     KinematicsMode,
     OdometryCorrection,
@@ -19,7 +19,7 @@ from omni_humanoid_control.kinematics import (
     rotate_body_to_world,
     rotate_world_to_body,
 )
-from omni_humanoid_control.robot_config import load_robot_config
+from omni_humanoid_control.core.robot_config import load_robot_config
 
 ANGLES = np.radians([45.0, 135.0, 225.0, 315.0])
 R, L = 0.05, 0.25

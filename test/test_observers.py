@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.kinematics import BaseKinematics, OdometryCorrection, wrap_angle
-from omni_humanoid_control.observers import (
+from omni_humanoid_control.core.kinematics import BaseKinematics, OdometryCorrection, wrap_angle
+from omni_humanoid_control.core.observer import (
     FusionMode,
     FusionObserver,
     GyroYawIntegrator,

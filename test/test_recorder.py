@@ -22,10 +22,10 @@ from recorder_support import assert_same, index_of, make_message
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
-from omni_humanoid_control.qos_profiles import profile_for
-from omni_humanoid_control.topics import ALL_TOPICS, CLOCK, GOAL_POINT, GROUND_TRUTH, WHEEL_CMD
-from omni_humanoid_tools.bag_metadata import read_metadata
-from omni_humanoid_tools.bag_reader import BagReader, scan_mcap
+from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.topics import ALL_TOPICS, CLOCK, GOAL_POINT, GROUND_TRUTH, WHEEL_CMD
+from omni_humanoid_tools.bag.metadata import read_metadata
+from omni_humanoid_tools.bag.reader import BagReader, scan_mcap
 from omni_humanoid_tools.errors import NotABagError
 
 pytestmark = pytest.mark.integration
@@ -119,7 +119,7 @@ class Recorders:
         """A recorder (use_sim_time false unless ``sim_time``), logging to ``<bag_dir>.log``."""
         log = open(f"{bag_dir}.log", "w")  # noqa: SIM115 (closed once the child has it)
         cmd = [
-            sys.executable, "-m", "omni_humanoid_tools.recorder_node", "--ros-args",
+            sys.executable, "-m", "omni_humanoid_tools.bag.recorder_node", "--ros-args",
             "-p", f"output:={bag_dir}", "-p", "flush_period_s:=0.2", *extra,
         ]
         if not sim_time:
@@ -271,7 +271,7 @@ def test_sigkill_then_recover_loses_at_most_the_last_chunk(
         RosbagsReader(bag_dir).open()
 
     result = subprocess.run(
-        [sys.executable, "-m", "omni_humanoid_tools.cli", "recover", str(bag_dir)],
+        [sys.executable, "-m", "omni_humanoid_tools.harness.cli", "recover", str(bag_dir)],
         capture_output=True, text=True, timeout=60, check=False,
     )
     assert result.returncode == 0, result.stderr

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from sim_graph_support import NodeProcesses, Probe, domain_id
 
-from omni_humanoid_control.conversions import stamp_to_s, yaw_from_quaternion
-from omni_humanoid_control.kinematics import BaseKinematics
-from omni_humanoid_control.robot_config import load_robot_config
+from omni_humanoid_control.core.kinematics import BaseKinematics
+from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_ros.conversions import stamp_to_s, yaw_from_quaternion
 
 pytestmark = pytest.mark.integration
 

@@ -27,7 +27,7 @@ from typing import IO, Any
 
 import yaml
 
-from omni_humanoid_tools.scenario import Scenario
+from omni_humanoid_tools.harness.scenario import Scenario
 
 DISTRIBUTION = "omni_humanoid"
 #: Default plant real-time factor of a run. On two cores the whole stack with the
@@ -72,7 +72,7 @@ def node_module(executable: str) -> str:
 
 def config_dir() -> Path:
     """The directory of the shipped parameter files (robot.yaml's directory)."""
-    from omni_humanoid_control.robot_config import default_robot_config_path
+    from omni_humanoid_control.core.robot_config import default_robot_config_path
 
     return default_robot_config_path().parent
 
@@ -245,7 +245,7 @@ def run_scenario(
     progress(f"run {scenario.name} ({scenario.controller}) on ROS_DOMAIN_ID={domain}: "
              f"{len(scenario.goals)} goals, output {bag_dir}")
     wall0 = time.monotonic()
-    from omni_humanoid_tools.run_monitor import RunMonitor
+    from omni_humanoid_tools.harness.monitor import RunMonitor
 
     monitor = RunMonitor(domain)
     reached = 0
@@ -307,8 +307,8 @@ def run_scenario(
     progress(f"{reached}/{len(scenario.goals)} goals reached in {sim_time:.1f} s sim "
              f"({wall:.1f} s wall)")
     if analyze:
-        from omni_humanoid_tools.analysis import analyze as analyze_bag
-        from omni_humanoid_tools.analysis import format_metrics
+        from omni_humanoid_tools.analysis.run_data import analyze as analyze_bag
+        from omni_humanoid_tools.analysis.run_data import format_metrics
         from omni_humanoid_tools.errors import BagInputError
 
         try:

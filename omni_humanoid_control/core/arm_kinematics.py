@@ -21,8 +21,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.kinematics import finite_vector
-from omni_humanoid_control.robot_config import ArmGeometry
+from omni_humanoid_control.core.kinematics import finite_vector
+from omni_humanoid_control.core.robot_config import ArmGeometry
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -11,7 +11,7 @@ each primitive aligned to its own size (at most 8) relative to the byte after th
 strings and sequences are a ``uint32`` count followed by the bytes/elements.
 
 Example:
-    >>> from omni_humanoid_tools.message_definitions import full_text, parse_full_text
+    >>> from omni_humanoid_tools.bag.message_definitions import full_text, parse_full_text
     >>> types = parse_full_text("std_msgs/msg/String", "string data\\n")
     >>> measurer = CdrMeasurer("std_msgs/msg/String", types)
     >>> measurer.length(bytes.fromhex("00010000 03000000 686900 00 deadbeef"))
@@ -25,8 +25,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
 
+from omni_humanoid_tools.bag.message_definitions import ArrayKind, Field, normalize_type
 from omni_humanoid_tools.errors import CdrError, MessageDefinitionError
-from omni_humanoid_tools.message_definitions import ArrayKind, Field, normalize_type
 
 #: Size in bytes (and alignment) of each fixed-size primitive.
 PRIMITIVE_SIZES: dict[str, int] = {
@@ -64,7 +64,7 @@ class CdrMeasurer:
     Args:
         type_name: the root type, ``pkg/msg/Type``.
         types: every type the root needs, as from
-            :func:`omni_humanoid_tools.message_definitions.parse_full_text`.
+            :func:`omni_humanoid_tools.bag.message_definitions.parse_full_text`.
 
     Raises:
         MessageDefinitionError: a needed type is missing, or uses ``wstring``.

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from omni_humanoid_tools.errors import BagInputError
-from omni_humanoid_tools.run import DEFAULT_RTF
+from omni_humanoid_tools.harness.run import DEFAULT_RTF
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -25,7 +25,7 @@ EXIT_BAD_INPUT = 2
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from omni_humanoid_tools.analysis import analyze, format_metrics
+    from omni_humanoid_tools.analysis.run_data import analyze, format_metrics
 
     metrics = analyze(args.bag_dir)
     print(format_metrics(metrics))
@@ -34,7 +34,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from omni_humanoid_tools.comparison import compare
+    from omni_humanoid_tools.analysis.comparison import compare
 
     table = compare(args.bag_dirs, out=args.out)
     print(table.render())
@@ -44,15 +44,15 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_recover(args: argparse.Namespace) -> int:
-    from omni_humanoid_tools.bag_recovery import recover
+    from omni_humanoid_tools.bag.recovery import recover
 
     print(recover(args.bag_dir).summary())
     return EXIT_OK
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from omni_humanoid_tools.run import RunError, run_scenario
-    from omni_humanoid_tools.scenario import ScenarioError, load_scenario
+    from omni_humanoid_tools.harness.run import RunError, run_scenario
+    from omni_humanoid_tools.harness.scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario)

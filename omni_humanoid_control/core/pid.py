@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from omni_humanoid_control.cascade import AxisLimits, check_dt, scale_to_limits
-from omni_humanoid_control.kinematics import finite_vector, wrap_angle
+from omni_humanoid_control.core.cascade import AxisLimits, check_dt, scale_to_limits
+from omni_humanoid_control.core.kinematics import finite_vector, wrap_angle
 
 FloatArray = NDArray[np.float64]
 

@@ -16,8 +16,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from omni_humanoid_control.topics import ACCEL_REF, VELOCITY_REF
-from omni_humanoid_tools.analysis import (
+from omni_humanoid_ros.topics import ACCEL_REF, VELOCITY_REF
+from omni_humanoid_tools.analysis.run_data import (
     FloatArray,
     Goal,
     Reference,

@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from omni_humanoid_control.kinematics import (
+from omni_humanoid_control.core.kinematics import (
     BaseKinematics,
     finite_vector,
     rotate_body_to_world,

@@ -10,7 +10,7 @@ serialized bag metadata; another one, written when the file is opened, carries
 
 Example:
     >>> import tempfile
-    >>> from omni_humanoid_tools.bag_metadata import QosSpec, qos_profiles_yaml
+    >>> from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
     >>> with tempfile.TemporaryDirectory() as tmp, BagWriter(Path(tmp) / "bag") as bag:
     ...     bag.add_topic("/chatter", "std_msgs/msg/String", qos_profiles_yaml([QosSpec()]))
     ...     bag.write("/chatter", bytes.fromhex("000100000300000068690000"), 1_000, 1_000)
@@ -32,14 +32,15 @@ from typing import IO
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
-from omni_humanoid_tools.bag_metadata import (
+from omni_humanoid_tools.bag.cdr_length import CdrMeasurer
+from omni_humanoid_tools.bag.message_definitions import full_text, parse_full_text, type_hash
+from omni_humanoid_tools.bag.metadata import (
     BagMetadata,
     FileMetadata,
     TopicMetadata,
     serialized_metadata,
     write_metadata,
 )
-from omni_humanoid_tools.cdr_length import CdrMeasurer
 from omni_humanoid_tools.errors import (
     BagError,
     BagExistsError,
@@ -47,7 +48,6 @@ from omni_humanoid_tools.errors import (
     CdrError,
     MessageDefinitionError,
 )
-from omni_humanoid_tools.message_definitions import full_text, parse_full_text, type_hash
 
 _LOG = logging.getLogger(__name__)
 
@@ -60,7 +60,7 @@ COMPRESSIONS: dict[str, CompressionType] = {
 }
 #: Name of the MCAP metadata record rosbag2 uses for the serialized bag metadata.
 ROSBAG2_METADATA_RECORD = "rosbag2"
-LIBRARY = "omni_humanoid_tools.bag_writer"
+LIBRARY = "omni_humanoid_tools.bag.writer"
 
 
 def compression_type(name: str) -> CompressionType:
@@ -158,7 +158,7 @@ class McapBagFile:
             name: topic name, e.g. ``/sim/ground_truth``.
             type_name: ``pkg/msg/Type``.
             offered_qos_profiles: the rosbag2 QoS YAML string
-                (:func:`omni_humanoid_tools.bag_metadata.qos_profiles_yaml`).
+                (:func:`omni_humanoid_tools.bag.metadata.qos_profiles_yaml`).
             schema_text: the ``ros2msg`` full text; by default built from the installed
                 ``.msg`` files.
             type_description_hash: ``RIHS01_...``; by default from the installed ``.json``.
@@ -292,7 +292,7 @@ class BagWriter:
 
     Use it as a context manager, or call :meth:`open` and :meth:`close`. ``metadata.yaml`` is
     written by :meth:`close`; a bag whose writer died before that can be repaired with
-    :func:`omni_humanoid_tools.bag_recovery.recover`.
+    :func:`omni_humanoid_tools.bag.recovery.recover`.
 
     Args:
         bag_dir: the directory to create; it must not exist (bags are never overwritten),

@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from omni_humanoid_control.kinematics import wrap_angle
-from omni_humanoid_control.topics import (
+from omni_humanoid_control.core.kinematics import wrap_angle
+from omni_humanoid_ros.topics import (
     ACCEL_REF,
     DIAGNOSTICS,
     GOAL_PATH,
@@ -41,7 +41,7 @@ from omni_humanoid_control.topics import (
     VELOCITY_REF,
     WHEEL_CMD,
 )
-from omni_humanoid_tools.bag_reader import BagReader
+from omni_humanoid_tools.bag.reader import BagReader
 from omni_humanoid_tools.errors import BagInputError
 
 FloatArray = NDArray[np.float64]
@@ -619,7 +619,7 @@ def analyze(bag_dir: str | Path) -> dict[str, Any]:
         NotABagError: not a readable bag (an unfinished one needs ``recover`` first).
         BagInputError: no ground truth in the bag.
     """
-    from omni_humanoid_tools.figures import write_figures
+    from omni_humanoid_tools.analysis.figures import write_figures
 
     path = Path(bag_dir)
     out_dir = path if path.is_dir() else path.parent

@@ -6,9 +6,16 @@ ROS nor the installed message packages. :func:`scan_mcap` reads the complete rec
 MCAP file whose writer died (no summary, no footer, maybe a torn last record).
 
 Example:
-    >>> with BagReader("bags/four_points_20250101T000000Z") as bag:  # doctest: +SKIP
-    ...     for item in bag.messages(["/sim/ground_truth"]):
-    ...         print(item.log_time_ns, item.message.pose.pose.position.x)
+    >>> import tempfile
+    >>> from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
+    >>> from omni_humanoid_tools.bag.writer import BagWriter
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     with BagWriter(Path(tmp) / "bag") as bag:
+    ...         bag.add_topic("/chatter", "std_msgs/msg/String", qos_profiles_yaml([QosSpec()]))
+    ...         bag.write("/chatter", bytes.fromhex("000100000300000068690000"), 1_000, 1_000)
+    ...     with BagReader(Path(tmp) / "bag") as bag:
+    ...         [(m.topic, m.log_time_ns, m.message.data) for m in bag.messages()]
+    [('/chatter', 1000, 'hi')]
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from omni_humanoid_tools.bag_metadata import (
+from omni_humanoid_tools.bag.metadata import (
     METADATA_FILE,
     BagMetadata,
     FileMetadata,

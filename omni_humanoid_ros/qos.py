@@ -10,7 +10,7 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-from omni_humanoid_control.topics import QosKind
+from omni_humanoid_ros.topics import QosKind
 
 #: Sensor streams (/encoders, /imu, /sim/joint_states): best effort, keep last 5.
 SENSOR_QOS: QoSProfile = qos_profile_sensor_data
@@ -59,5 +59,5 @@ _PROFILES: dict[QosKind, QoSProfile] = {
 
 
 def profile_for(kind: QosKind) -> QoSProfile:
-    """The QoS profile for a topic's :class:`omni_humanoid_control.topics.QosKind`."""
+    """The QoS profile for a topic's :class:`omni_humanoid_ros.topics.QosKind`."""
     return _PROFILES[kind]

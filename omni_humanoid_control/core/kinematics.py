@@ -35,7 +35,7 @@ from typing import overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from omni_humanoid_control.robot_config import BaseGeometry
+from omni_humanoid_control.core.robot_config import BaseGeometry
 
 FloatArray = NDArray[np.float64]
 
@@ -92,7 +92,7 @@ def drive_directions(wheel_angles_rad: ArrayLike) -> FloatArray:
         (4,) beta_k in rad.
 
     Example:
-        >>> drive_directions([math.pi / 4])[0] == -math.pi / 4
+        >>> float(drive_directions([math.pi / 4])[0]) == -math.pi / 4
         True
     """
     return np.asarray(wheel_angles_rad, dtype=np.float64) - math.pi / 2.0
@@ -102,7 +102,11 @@ def k_matrix(wheel_angles_rad: ArrayLike) -> FloatArray:
     """The paper's 2x4 kinematic matrix K (Def. 2, eq 14): column k = (cos b_k, sin b_k).
 
     Example:
-        For alpha = 45, 135, 225, 315 deg, ``K @ K.T == 2 I`` (PAPER_NOTES 1).
+        For alpha = 45, 135, 225, 315 deg, ``K @ K.T == 2 I`` (PAPER_NOTES 1):
+
+        >>> k = k_matrix(np.radians([45.0, 135.0, 225.0, 315.0]))
+        >>> np.round(k @ k.T, 12).tolist()
+        [[2.0, 0.0], [0.0, 2.0]]
     """
     beta = drive_directions(wheel_angles_rad)
     # eq. (14), Def. 2: K = [cos(alpha_k - pi/2); sin(alpha_k - pi/2)]

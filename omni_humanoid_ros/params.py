@@ -55,7 +55,7 @@ def declare_params(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
     """Declare ``specs`` on ``node`` (unless already declared) and return checked values.
 
     ``use_sim_time`` is declared by rclpy itself and defaults to true through
-    :func:`omni_humanoid_control.node_main.run_node`. Raises ParameterError naming the
+    :func:`omni_humanoid_ros.node_main.run_node`. Raises ParameterError naming the
     parameter for out-of-range values, wrong types, or non-finite floats.
     """
     values: dict[str, Any] = {}

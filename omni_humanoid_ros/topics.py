@@ -11,7 +11,7 @@ from enum import Enum
 
 
 class QosKind(Enum):
-    """Which named profile of :mod:`omni_humanoid_control.qos_profiles` a topic uses."""
+    """Which named profile of :mod:`omni_humanoid_ros.qos` a topic uses."""
 
     SENSOR = "sensor"    # best effort, keep last 5
     COMMAND = "command"  # reliable, keep last 10

@@ -1,9 +1,9 @@
 """The ``recorder`` node: records topics of the topic table into a rosbag2 MCAP bag.
 
 Each topic gets a serialized (``raw=True``) subscription, so messages are stored as the CDR
-bytes received, cut to their exact CDR length (see :mod:`omni_humanoid_tools.cdr_length`).
+bytes received, cut to their exact CDR length (see :mod:`omni_humanoid_tools.bag.cdr_length`).
 Callbacks only stamp the message and put it on a queue; a writer thread owns the
-:class:`~omni_humanoid_tools.bag_writer.BagWriter`, closes a chunk every ``flush_period_s``
+:class:`~omni_humanoid_tools.bag.writer.BagWriter`, closes a chunk every ``flush_period_s``
 (so a SIGKILL loses at most that much), and on SIGINT/SIGTERM finishes the bag (summary,
 footer, metadata.yaml).
 
@@ -18,7 +18,7 @@ Times:
       ns), as rosbag2 Jazzy records it; the log time when the middleware gives none.
 
 QoS: the subscription uses each topic kind's reliability and durability
-(:func:`omni_humanoid_control.qos_profiles.profile_for`), with history ``KEEP_ALL`` for reliable
+(:func:`omni_humanoid_ros.qos.profile_for`), with history ``KEEP_ALL`` for reliable
 topics and ``KEEP_LAST(queue_depth)`` for best-effort ones, so a busy executor loses nothing it
 could have received. The offered profile recorded in the bag is the kind's profile, which
 every publisher of the package uses.
@@ -40,12 +40,12 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
-from omni_humanoid_control.node_main import run_node
-from omni_humanoid_control.node_params import ParameterError, ParamSpec, declare_params
-from omni_humanoid_control.qos_profiles import profile_for
-from omni_humanoid_control.topics import ALL_TOPICS, Topic
-from omni_humanoid_tools.bag_metadata import QosSpec, qos_profiles_yaml
-from omni_humanoid_tools.bag_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
+from omni_humanoid_ros.node_main import run_node
+from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.topics import ALL_TOPICS, Topic
+from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
+from omni_humanoid_tools.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
 from omni_humanoid_tools.errors import BagError, BagInputError
 
 PARAMS = (

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omni_humanoid_tools.analysis import RunData, compute_metrics, load_run
+from omni_humanoid_tools.analysis.run_data import RunData, compute_metrics, load_run
 from omni_humanoid_tools.errors import BagInputError
 
 
@@ -101,7 +101,7 @@ def compare(bag_dirs: Sequence[str | Path], *, out: Path | None = None) -> Compa
     metrics = [compute_metrics(run) for run in runs]
     labels = _labels(runs)
     if out is not None:
-        from omni_humanoid_tools.figures import overlay_figure
+        from omni_humanoid_tools.analysis.figures import overlay_figure
 
         overlay_figure(list(zip(labels, runs, strict=True)), Path(out))
     return ComparisonTable(labels, comparison_rows(metrics), metrics)

@@ -17,8 +17,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from omni_humanoid_control import topics
-from omni_humanoid_control.qos_profiles import profile_for
+from omni_humanoid_ros import topics
+from omni_humanoid_ros.qos import profile_for
 
 
 class _Processes(Protocol):
@@ -75,7 +75,7 @@ class RunMonitor:
         Raises:
             RuntimeError: on timeout or when a node exits meanwhile.
         """
-        from omni_humanoid_tools.run import RunError
+        from omni_humanoid_tools.harness.run import RunError
 
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:

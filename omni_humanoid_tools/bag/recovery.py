@@ -18,9 +18,9 @@ from pathlib import Path
 
 import yaml
 
-from omni_humanoid_tools.bag_metadata import METADATA_FILE, BagMetadata, write_metadata
-from omni_humanoid_tools.bag_reader import BagReader, McapScan, locate_bag, scan_mcap
-from omni_humanoid_tools.bag_writer import ROSBAG2_METADATA_RECORD, McapBagFile
+from omni_humanoid_tools.bag.metadata import METADATA_FILE, BagMetadata, write_metadata
+from omni_humanoid_tools.bag.reader import BagReader, McapScan, locate_bag, scan_mcap
+from omni_humanoid_tools.bag.writer import ROSBAG2_METADATA_RECORD, McapBagFile
 from omni_humanoid_tools.errors import NotABagError
 
 DAMAGED_SUFFIX = ".damaged"

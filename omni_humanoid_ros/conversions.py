@@ -16,7 +16,7 @@ from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control.kinematics import rotate_body_to_world
+from omni_humanoid_control.core.kinematics import rotate_body_to_world
 
 FloatArray = NDArray[np.float64]
 

@@ -12,8 +12,8 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from omni_humanoid_control.node_params import ParameterError
-from omni_humanoid_control.robot_config import RobotConfigError
+from omni_humanoid_control.core.robot_config import RobotConfigError
+from omni_humanoid_ros.params import ParameterError
 
 
 def run_node(

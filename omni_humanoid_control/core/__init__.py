@@ -1,0 +1,1 @@
+"""The pure-numpy core: kinematics, numerics, observers, control laws (no rclpy/pybullet)."""

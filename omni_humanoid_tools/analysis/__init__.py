@@ -1,0 +1,1 @@
+"""Analysis of recorded runs: run data, metrics, figures and comparison."""

@@ -1,0 +1,1 @@
+"""Bag I/O: the MCAP/rosbag2 writer, reader, metadata, recovery and the recorder node."""

@@ -1,0 +1,1 @@
+"""The launch-free harness: scenarios, processes, the run monitor and the CLI."""
