@@ -23,19 +23,11 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
-from omni_humanoid_control.core.kinematics import (
-    BaseKinematics,
-    KinematicsMode,
-    OdometryCorrection,
-)
-from omni_humanoid_control.core.observer import (
-    Estimate,
-    FusionMode,
-    FusionObserver,
-    Sensor,
-    SensorVariances,
-)
+from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
+from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
+from omni_humanoid_control.core.observer import Estimate, FusionObserver, Sensor
 from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_control.core.yaw_fusion import FusionMode, SensorVariances
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import (
     accel_stamped,

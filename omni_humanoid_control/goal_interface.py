@@ -17,7 +17,7 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 
-from omni_humanoid_control.core.cascade import ConvergenceCriterion
+from omni_humanoid_control.core.convergence import ConvergenceCriterion
 from omni_humanoid_control.core.goals import Goal, GoalQueue, GoalRejectedError, Workspace
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.params import ParameterError, ParamSpec

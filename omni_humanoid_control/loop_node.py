@@ -22,8 +22,8 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
-from omni_humanoid_control.core.cascade import AxisLimits
 from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
+from omni_humanoid_control.core.limits import AxisLimits
 from omni_humanoid_control.core.loop_health import InputFreshness, LoopRateMonitor
 from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_ros import topics

@@ -13,12 +13,10 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import AccelStamped, Quaternion, TwistStamped
 from nav_msgs.msg import Odometry
-from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 
+from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.kinematics import rotate_body_to_world
-
-FloatArray = NDArray[np.float64]
 
 
 def stamp_to_s(stamp: Time) -> float:

@@ -13,7 +13,7 @@ the plant alone (no ROS), each move a trapezoid speed profile from rest to rest:
    with the heading held (a proportional yaw loop on the true yaw, as the cascade holds
    it) and returns, per direction, the true over the odometric translation as a scale
    and a rotation: robot.yaml's ``base.odometry_direction_table_deg``, used by the
-   observer (``kinematics.OdometryCorrection``).
+   observer (``encoder_odometry.OdometryCorrection``).
 
 ``python -m omni_humanoid_sim.calibrate`` measures both (the table relative to the new
 gains) and prints them as robot.yaml lines; the moves run in parallel processes.

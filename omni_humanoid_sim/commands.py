@@ -16,9 +16,8 @@ from collections.abc import Sequence
 from enum import Enum
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from omni_humanoid_control.core.checks import FloatArray
 
 
 class Rejection(Enum):

@@ -19,13 +19,12 @@ from types import TracebackType
 
 import numpy as np
 import pybullet as pb
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from pybullet_utils import bullet_client
 
+from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.robot_config import RobotConfig
 from omni_humanoid_sim import robot_model
-
-FloatArray = NDArray[np.float64]
 
 #: Default physics step (s): 500 Hz. docs/plant.md: accurate to about 3 % against the
 #: kinematics, and about twice as fast as 1 kHz, which missed the real-time target.

@@ -34,16 +34,14 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-from numpy.typing import NDArray
 
+from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.robot_config import (
     BaseGeometry,
     RobotConfig,
     RobotConfigError,
     load_robot_config,
 )
-
-FloatArray = NDArray[np.float64]
 
 ROBOT_NAME = "omni_humanoid"
 BASE_LINK = "base_link"

@@ -20,11 +20,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.kinematics import wrap_angle
-
-FloatArray = NDArray[np.float64]
 
 #: Independent random streams of one ``seed`` (``default_rng([seed, stream])``).
 ENCODER_STREAM = 1

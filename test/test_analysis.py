@@ -15,7 +15,6 @@ import pytest
 import synthetic_bags as syn
 from synthetic_bags import Design, kinematics, write_synthetic_bag
 
-from omni_humanoid_tools.harness import cli
 from omni_humanoid_tools.analysis.comparison import compare
 from omni_humanoid_tools.analysis.figures import FIGURE_NAMES
 from omni_humanoid_tools.analysis.run_data import (
@@ -27,6 +26,7 @@ from omni_humanoid_tools.analysis.run_data import (
     load_run,
     period_statistics,
 )
+from omni_humanoid_tools.harness import cli
 
 
 @pytest.fixture(scope="module")

@@ -1,23 +1,28 @@
-"""The core imports neither rclpy nor pybullet (DESIGN.md, STYLE.md habit 1)."""
+"""The core imports neither rclpy nor pybullet (DESIGN.md, STYLE.md habit 1).
+
+Every module of ``omni_humanoid_control.core`` is checked, found by walking the package,
+so a new core module cannot be forgotten here (mypy's strict override names the same
+package: ``omni_humanoid_control.core.*``).
+"""
 
 from __future__ import annotations
 
+import pkgutil
 import subprocess
 import sys
 
 import pytest
 
-CORE_MODULES = [
-    "omni_humanoid_control.core.kinematics",
-    "omni_humanoid_control.core.arm_kinematics",
-    "omni_humanoid_control.core.numerics",
-    "omni_humanoid_control.core.observer",
-    "omni_humanoid_control.core.cascade",
-    "omni_humanoid_control.core.pid",
-    "omni_humanoid_control.core.goals",
-    "omni_humanoid_control.core.loop_health",
-    "omni_humanoid_control.core.robot_config",
-]
+import omni_humanoid_control.core
+
+CORE_MODULES = sorted(
+    m.name for m in pkgutil.walk_packages(omni_humanoid_control.core.__path__,
+                                          "omni_humanoid_control.core.")
+)
+
+
+def test_the_core_is_found() -> None:
+    assert len(CORE_MODULES) >= 12
 
 
 @pytest.mark.parametrize("module", CORE_MODULES)
@@ -26,7 +31,7 @@ def test_core_module_imports_no_ros_or_physics(module: str) -> None:
     code = (
         f"import sys, {module}\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-        "('rclpy', 'pybullet', 'pybullet_utils', 'rosidl_parser'))\n"
+        "('rclpy', 'pybullet', 'pybullet_utils', 'rosidl_parser', 'omni_humanoid_ros'))\n"
         "print(','.join(bad))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

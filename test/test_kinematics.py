@@ -10,10 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
 from omni_humanoid_control.core.kinematics import (
     BaseKinematics,
     KinematicsMode,
-    OdometryCorrection,
     k_matrix,
     k_pseudo_inverse,
     rotate_body_to_world,

@@ -10,22 +10,24 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.kinematics import BaseKinematics, OdometryCorrection, wrap_angle
-from omni_humanoid_control.core.observer import (
-    FusionMode,
-    FusionObserver,
-    GyroYawIntegrator,
-    Sensor,
-    SensorVariances,
-    YawBiasFilter,
+from omni_humanoid_control.core.encoder_odometry import (
+    OdometryCorrection,
     encoder_body_twist,
     encoder_yaw,
     encoder_yaw_rate,
+    pulses_to_angle,
+    wheel_rates_from_pulses,
+)
+from omni_humanoid_control.core.kinematics import BaseKinematics, wrap_angle
+from omni_humanoid_control.core.observer import FusionObserver, Sensor
+from omni_humanoid_control.core.yaw_filter import YawBiasFilter
+from omni_humanoid_control.core.yaw_fusion import (
+    FusionMode,
+    GyroYawIntegrator,
+    SensorVariances,
     fuse_rate,
     fuse_yaw,
     fusion_weights,
-    pulses_to_angle,
-    wheel_rates_from_pulses,
 )
 
 RADIUS_M = 0.05
@@ -351,7 +353,7 @@ def test_gyro_bias_zero_velocity_update(tau: float) -> None:
         t = k * dt
         obs.update_encoders(t, np.zeros(4))
         obs.update_imu(t + dt / 2, bias, 0.0, np.zeros(2))
-    gyro_yaw = obs._gyro_yaw  # the integrated-gyro source of eq. (26)
+    gyro_yaw = obs.sources.gyro_yaw_rad  # the integrated-gyro source of eq. (26)
     assert gyro_yaw is not None
     if tau == 0.0:
         assert gyro_yaw == pytest.approx(bias * 10.0, rel=0.01)

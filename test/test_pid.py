@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.cascade import AxisLimits
+from omni_humanoid_control.core.limits import AxisLimits
 from omni_humanoid_control.core.pid import PidGains, PidPositionController
 
 LIMITS = AxisLimits(max_velocity=(0.4, 0.4, 1.0), max_acceleration=(0.8, 0.8, 2.0))

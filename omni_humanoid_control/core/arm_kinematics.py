@@ -21,10 +21,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.core.kinematics import finite_vector
+from omni_humanoid_control.core.checks import FloatArray, finite_vector
 from omni_humanoid_control.core.robot_config import ArmGeometry
-
-FloatArray = npt.NDArray[np.float64]
 
 
 class UnreachableTargetError(ValueError):

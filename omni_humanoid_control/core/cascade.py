@@ -45,74 +45,16 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from omni_humanoid_control.core.checks import FloatArray, check_dt, finite_vector
 from omni_humanoid_control.core.kinematics import (
     BaseKinematics,
-    finite_vector,
     rotate_body_to_world,
     rotate_world_to_body,
     wrap_angle,
 )
-
-FloatArray = NDArray[np.float64]
-
-
-def check_dt(dt: float) -> float:
-    """Raise ValueError unless ``dt`` is a positive finite step in seconds."""
-    if not math.isfinite(dt) or dt <= 0.0:
-        raise ValueError(f"dt must be positive and finite, got {dt}")
-    return dt
-
-
-@dataclass(frozen=True)
-class AxisLimits:
-    """Per-axis limits on (x, y, yaw): velocity (m/s, m/s, rad/s), acceleration (/s)."""
-
-    max_velocity: tuple[float, float, float]
-    max_acceleration: tuple[float, float, float]
-
-    def __post_init__(self) -> None:
-        for name in ("max_velocity", "max_acceleration"):
-            values = getattr(self, name)
-            if len(values) != 3 or not all(math.isfinite(v) and v > 0.0 for v in values):
-                raise ValueError(f"{name} must be three positive finite limits, got {values}")
-
-
-def scale_to_limits(vector: ArrayLike, max_abs: ArrayLike) -> FloatArray:
-    """Scale ``vector`` uniformly so that every ``|vector_i| <= max_abs_i``.
-
-    A uniform scale keeps the direction, so a limited velocity still points along the
-    straight segment to the goal (per-axis clipping would bend the path).
-    """
-    v = np.asarray(vector, dtype=np.float64)
-    limits = np.asarray(max_abs, dtype=np.float64)
-    ratios = np.abs(v) / limits
-    worst = float(np.max(ratios)) if ratios.size else 0.0
-    return v / worst if worst > 1.0 else v.copy()
-
-
-@dataclass(frozen=True)
-class ConvergenceCriterion:
-    """Def. 4, eq (46), with an absolute floor (PAPER_NOTES 9).
-
-    ``||ref - est|| < eps_abs + eps_rel * ||ref||``. The paper's relative form alone,
-    ``||(ref - est) / ref|| < eps``, divides by zero for a zero reference.
-    """
-
-    eps_rel: float
-    eps_abs: float
-
-    def __post_init__(self) -> None:
-        if not (self.eps_rel >= 0.0 and self.eps_abs > 0.0):
-            raise ValueError("eps_rel must be >= 0 and eps_abs > 0")
-
-    def converged(self, reference: ArrayLike, estimate: ArrayLike) -> bool:
-        """True when the error meets eq (46) with the floor."""
-        ref = np.asarray(reference, dtype=np.float64)
-        err = ref - np.asarray(estimate, dtype=np.float64)
-        # eq. (46), Def. 4, with an absolute floor: ||e|| < eps_abs + eps_rel ||ref||
-        return bool(np.linalg.norm(err) < self.eps_abs + self.eps_rel * np.linalg.norm(ref))
+from omni_humanoid_control.core.limits import AxisLimits, scale_to_limits
 
 
 @dataclass(frozen=True)

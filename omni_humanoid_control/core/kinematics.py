@@ -33,11 +33,10 @@ from enum import Enum
 from typing import overload
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from omni_humanoid_control.core.checks import FloatArray, finite_vector
 from omni_humanoid_control.core.robot_config import BaseGeometry
-
-FloatArray = NDArray[np.float64]
 
 #: Smallest singular value of K K^T accepted before the geometry is called singular.
 _SINGULAR_TOL = 1e-9
@@ -70,16 +69,6 @@ def wrap_angle(angle_rad: float | FloatArray) -> float | FloatArray:
     if isinstance(angle_rad, np.ndarray):
         return np.asarray(wrapped, dtype=np.float64)
     return float(wrapped)
-
-
-def finite_vector(value: ArrayLike, size: int, name: str) -> FloatArray:
-    """``value`` as a float (size,) array; ValueError naming ``name`` for a bad shape or value."""
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr}")
-    return arr
 
 
 def drive_directions(wheel_angles_rad: ArrayLike) -> FloatArray:
@@ -258,77 +247,3 @@ class BaseKinematics:
     def forward(self, phi_dot: ArrayLike) -> FloatArray:
         """Body twist (3,) from wheel rates (4,) rad/s: eq. (9)/(15), least squares."""
         return self.forward_matrix @ finite_vector(phi_dot, 4, "phi_dot")
-
-
-
-@dataclass(frozen=True)
-class OdometryCorrection:
-    """Direction-dependent correction of the encoders' body translation.
-
-    Real mecanum rollers do not realise the linear model equally in every direction: on
-    the plant a drive along -x goes 0.3 % further than one along +x, and on a diagonal
-    two wheels stand still (docs/plant.md, "Odometry calibration"). The axis gains of
-    :class:`BaseKinematics` fit +x, +y and yaw only. This table holds, for body
-    directions theta_j, the realised over the gain-corrected translation as a complex
-    gain ``c_j = scale_j exp(i rotation_j)``; a translation ``v`` in direction theta
-    becomes ``c(theta) v`` (complex product), with ``c`` interpolated linearly and
-    periodically between the table's directions. The identity table is ``c = 1``.
-
-    Attributes:
-        directions_rad: (n,) strictly increasing directions in [0, 2 pi).
-        gains: (n,) complex gains.
-    """
-
-    directions_rad: FloatArray
-    gains: NDArray[np.complex128]
-
-    @classmethod
-    def identity(cls) -> OdometryCorrection:
-        """The table that changes nothing."""
-        return cls(np.zeros(1), np.ones(1, dtype=np.complex128))
-
-    @classmethod
-    def from_table(
-        cls, directions_rad: ArrayLike, scales: ArrayLike, rotations_rad: ArrayLike
-    ) -> OdometryCorrection:
-        """Build from measured rows (an empty table is the identity).
-
-        Raises:
-            ValueError: for unequal lengths, non-finite values, directions outside
-                [0, 2 pi) or not strictly increasing, or a non-positive scale.
-        """
-        theta, scale, rot = (np.asarray(a, dtype=np.float64).ravel()
-                             for a in (directions_rad, scales, rotations_rad))
-        if not theta.size == scale.size == rot.size:
-            raise ValueError(f"odometry table columns differ in length: {theta.size}, "
-                             f"{scale.size}, {rot.size}")
-        if theta.size == 0:
-            return cls.identity()
-        if not all(np.all(np.isfinite(a)) for a in (theta, scale, rot)):
-            raise ValueError("odometry table values must be finite")
-        if theta[0] < 0.0 or theta[-1] >= 2.0 * math.pi or np.any(np.diff(theta) <= 0.0):
-            raise ValueError("odometry table directions must increase strictly within "
-                             f"[0, 2 pi), got {theta}")
-        if np.any(scale <= 0.0):
-            raise ValueError(f"odometry table scales must be positive, got {scale}")
-        return cls(theta, scale * np.exp(1j * rot))
-
-    @classmethod
-    def from_geometry(cls, geometry: BaseGeometry) -> OdometryCorrection:
-        """robot.yaml's ``base.odometry_direction_table`` (identity when absent)."""
-        rows = np.asarray(geometry.odometry_direction_table, dtype=np.float64).reshape(-1, 3)
-        return cls.from_table(rows[:, 0], rows[:, 1], rows[:, 2])
-
-    def gain(self, direction_rad: float) -> complex:
-        """The interpolated complex gain for travel in ``direction_rad``."""
-        theta = np.append(self.directions_rad, self.directions_rad[0] + 2.0 * math.pi)
-        gains = np.append(self.gains, self.gains[0])
-        # periodic: a direction below the first entry is taken one turn up
-        x = (direction_rad - self.directions_rad[0]) % (2.0 * math.pi) + self.directions_rad[0]
-        return complex(np.interp(x, theta, gains.real), np.interp(x, theta, gains.imag))
-
-    def apply(self, translation_xy: ArrayLike) -> FloatArray:
-        """The corrected (2,) body translation (or velocity) of a measured one."""
-        v = finite_vector(translation_xy, 2, "translation_xy")
-        corrected = self.gain(math.atan2(v[1], v[0])) * complex(v[0], v[1])
-        return np.array([corrected.real, corrected.imag])

@@ -18,14 +18,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
-
-
-def _finite(value: npt.ArrayLike, name: str) -> FloatArray:
-    array = np.asarray(value, dtype=np.float64)
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} must be finite, got {array!r}")
-    return array
+from omni_humanoid_control.core.checks import FloatArray, finite_array
 
 
 def three_point_backward_derivative(
@@ -56,8 +49,8 @@ def three_point_backward_derivative(
         ValueError: if the shapes are wrong, an input is not finite, or the times are
             not strictly increasing.
     """
-    t = _finite(times, "times")
-    f = _finite(values, "values")
+    t = finite_array(times, "times")
+    f = finite_array(values, "values")
     if t.shape != (3,) or f.ndim < 1 or f.shape[0] != 3:
         raise ValueError(f"need shapes times (3,), values (3, ...); got {t.shape}, {f.shape}")
     h1 = t[1] - t[0]
@@ -108,8 +101,8 @@ class BackwardDerivative:
                 previous sample, or the shape of ``value`` changed. The state is then
                 unchanged.
         """
-        t_s = float(_finite(t, "t"))
-        f = _finite(value, "value")
+        t_s = float(finite_array(t, "t"))
+        f = finite_array(value, "value")
         if self._times:
             if t_s <= self._times[-1]:
                 raise ValueError(f"t must increase: {t_s} after {self._times[-1]}")
@@ -140,7 +133,7 @@ class TrapezoidIntegrator:
     """
 
     def __init__(self, initial: npt.ArrayLike = 0.0) -> None:
-        self._value = _finite(initial, "initial").copy()
+        self._value = finite_array(initial, "initial").copy()
         self._last: tuple[float, FloatArray] | None = None
 
     @property
@@ -156,7 +149,7 @@ class TrapezoidIntegrator:
         Raises:
             ValueError: if ``value`` is not finite.
         """
-        self._value = _finite(value, "value").copy()
+        self._value = finite_array(value, "value").copy()
         self._last = None
 
     def update(self, t: float, f: npt.ArrayLike) -> FloatArray:
@@ -174,8 +167,8 @@ class TrapezoidIntegrator:
                 shape of ``f`` is not the integral's. The state is then
                 unchanged.
         """
-        t_s = float(_finite(t, "t"))
-        f_k = _finite(f, "f")
+        t_s = float(finite_array(t, "t"))
+        f_k = finite_array(f, "f")
         if f_k.shape != self._value.shape:
             raise ValueError(f"f shape {f_k.shape} does not match integral {self._value.shape}")
         if self._last is not None:
@@ -211,9 +204,9 @@ def composite_trapezoid(samples: npt.ArrayLike, t_start: float, t_end: float) ->
         ValueError: if fewer than two samples are given, an input is not finite, or
             ``t_end <= t_start``.
     """
-    f = _finite(samples, "samples")
-    t0 = float(_finite(t_start, "t_start"))
-    t_n = float(_finite(t_end, "t_end"))
+    f = finite_array(samples, "samples")
+    t0 = float(finite_array(t_start, "t_start"))
+    t_n = float(finite_array(t_end, "t_end"))
     if f.ndim < 1 or f.shape[0] < 2:
         raise ValueError(f"need at least two samples, got shape {f.shape}")
     if t_n <= t0:

@@ -14,12 +14,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.cascade import AxisLimits, check_dt, scale_to_limits
-from omni_humanoid_control.core.kinematics import finite_vector, wrap_angle
-
-FloatArray = NDArray[np.float64]
+from omni_humanoid_control.core.checks import FloatArray, check_dt, finite_vector
+from omni_humanoid_control.core.kinematics import wrap_angle
+from omni_humanoid_control.core.limits import AxisLimits, scale_to_limits
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,7 @@ class BaseGeometry:
             (odometry calibration; 1 = the pure geometric model).
         odometry_direction_table: rows (direction rad, scale, rotation rad) of the
             observer's direction-dependent odometry correction, relative to the axis
-            gains (``kinematics.OdometryCorrection``); empty = none.
+            gains (``encoder_odometry.OdometryCorrection``); empty = none.
     """
 
     wheel_names: tuple[str, ...]

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.kinematics import wrap_angle
 from omni_humanoid_ros.topics import (
     ACCEL_REF,
@@ -43,8 +44,6 @@ from omni_humanoid_ros.topics import (
 )
 from omni_humanoid_tools.bag.reader import BagReader
 from omni_humanoid_tools.errors import BagInputError
-
-FloatArray = NDArray[np.float64]
 
 METRICS_FILE = "metrics.json"
 FIGURES_DIR = "figures"
