@@ -1,40 +1,67 @@
-# Parameters of the control nodes (usable with --ros-args --params-file). The `/**`
-# block is shared by position_loop, velocity_loop, acceleration_loop and pid_baseline,
-# so the cascade and the baseline run with the same rates and limits. Every value here
-# equals the node's declared default (test_config_files.py checks it).
+# Parameters of the control nodes. The `/**` block is read by position_loop,
+# velocity_loop, acceleration_loop and pid_baseline (the goal parameters by
+# position_loop and pid_baseline), so the cascade and the baseline run with the
+# same rates, limits and goal rules.
+# Written by `omni-humanoid params` from the nodes' declarations: edit the
+# defaults there, not here (test_config_files.py checks this file is current).
 /**:
   ros__parameters:
+    # Base model: 'physical' (derived from the roller geometry) or 'paper' (eqs 9-10 as
+    # printed).
     kinematics_mode: physical
+    # Position loop (Prop. 5) timer rate. Range [1, 100].
     position_rate_hz: 10.0
+    # Velocity loop (Prop. 6) timer rate. Range [2, 500].
     velocity_rate_hz: 50.0
+    # Acceleration loop (Prop. 7) timer rate; at least 200 Hz. Range [1, 1000].
     acceleration_rate_hz: 250.0
-    max_velocity: [0.4, 0.4, 1.0]          # x m/s, y m/s, yaw rad/s
-    max_acceleration: [0.8, 0.8, 2.0]      # x m/s^2, y m/s^2, yaw rad/s^2
+    # Per-axis velocity limits (x m/s, y m/s, yaw rad/s).
+    max_velocity: [0.4, 0.4, 1.0]
+    # Per-axis acceleration limits (x m/s^2, y m/s^2, yaw rad/s^2).
+    max_acceleration: [0.8, 0.8, 2.0]
+    # An input older than this (sim time) is stale: outputs go to zero. Range [0.01, 5].
     stale_timeout_s: 0.2
+    # A goal is reached when the estimated position is this close (eq 46 floor). Range
+    # [0.0001, 1].
+    goal_tolerance_m: 0.01
+    # Relative term of eq 46: reached when |e| < tol + eps_rel |goal|. Range [0, 0.1].
+    convergence_eps_rel: 0.0
+    # Announce a goal reached when the estimate is within this fraction of goal_tolerance_m,
+    # leaving the rest of the tolerance to the observer's error. Range [0.05, 1].
+    reach_fraction: 0.5
+    # Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m).
+    workspace: [-10.0, 10.0, -10.0, 10.0]
 position_loop:
   ros__parameters:
-    horizon_s: 0.8                         # tau_position of Table 1 feedback 1
+    # tau_position: feedback 1 asks to close the pose error over this time. Range [0.05,
+    # 10].
+    horizon_s: 0.8
+    # Share of max_acceleration the approach profile brakes with. Range [0.05, 1].
     decel_fraction: 0.7
-    cross_track_horizon_s: 0.3             # back onto the segment faster (0 = off)
-    goal_tolerance_m: 0.01
-    convergence_eps_rel: 0.0
-    reach_fraction: 0.5                    # announce reached within 0.5 x tolerance
-    workspace: [-10.0, 10.0, -10.0, 10.0]
+    # Close the error across the straight segment over this time (0: off, the paper's plain
+    # goal error). Range [0, 10].
+    cross_track_horizon_s: 0.3
+    # Hold the first observed yaw as the heading reference (else heading_ref_rad).
     hold_initial_heading: true
 velocity_loop:
   ros__parameters:
-    horizon_s: 0.15                        # tau_velocity of Table 1 feedback 2
+    # tau_velocity: feedback 2 asks to close the velocity error over this time. Range
+    # [0.005, 5].
+    horizon_s: 0.15
 acceleration_loop:
   ros__parameters:
-    accel_gain: 0.05                       # relaxation of eq 44 (1 = literal)
+    # Relaxation of step 3's successive approximation (eq 44); 1 is literal. Low, because
+    # the accelerometer feedback carries the rollers' vibration. Range [0.001, 1].
+    accel_gain: 0.05
 pid_baseline:
   ros__parameters:
+    # PID timer rate. Range [5, 1000].
     rate_hz: 50.0
+    # Proportional gain (1/s). Range [0.01, 50].
     kp: 1.2
+    # Integral gain (1/s^2). Range [0, 50].
     ki: 0.1
+    # Derivative gain on the measurement (dimensionless). Range [0, 10].
     kd: 0.05
+    # Clamp of each axis' error integral (m s). Range [0, 10].
     integral_limit: 0.05
-    goal_tolerance_m: 0.01
-    convergence_eps_rel: 0.0
-    reach_fraction: 0.5
-    workspace: [-10.0, 10.0, -10.0, 10.0]

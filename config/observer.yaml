@@ -1,20 +1,46 @@
-# fusion_observer parameters (usable with --ros-args --params-file). Every value equals
-# the node's declared default (test_config_files.py checks it).
+# Parameters of fusion_observer.
+# Written by `omni-humanoid params` from the nodes' declarations: edit the
+# defaults there, not here (test_config_files.py checks this file is current).
 fusion_observer:
   ros__parameters:
+    # Base model: 'physical' (with robot.yaml's calibrated axis gains and odometry direction
+    # table) or 'paper' (eqs 9-10 as printed, uncalibrated).
     kinematics_mode: physical
-    fusion_mode: filter                    # filter (recursive) | variance (inverse-variance) | paper (eqs 26-27)
-    initial_pose: [0.0, 0.0, 0.0]          # x m, y m, yaw rad
-    yaw_encoder_std_rad: 0.05              # drifts with slip
+    # 'filter' (default): eq 26 made recursive, a Kalman filter of yaw and gyro bias on the
+    # gyro and the absolute yaw; 'variance': inverse-variance weights; 'paper': equal
+    # weights (eqs 26-27 as printed).
+    fusion_mode: filter
+    # Start pose in odom: [x m, y m, yaw rad].
+    initial_pose: [0.0, 0.0, 0.0]
+    # Encoder yaw std (rad): it drifts with roller slip, so over a run it is worth less than
+    # the compass. Range [1e-06, 10].
+    yaw_encoder_std_rad: 0.05
+    # Absolute-yaw (compass) std (rad). Range [1e-06, 10].
     yaw_absolute_std_rad: 0.01
-    yaw_gyro_std_rad: 0.05                 # variance/paper: drifts with the residual bias
+    # Integrated-gyro yaw std (rad): it drifts with the bias left after the zero-velocity
+    # update. Range [1e-06, 10].
+    yaw_gyro_std_rad: 0.05
+    # Encoder yaw-rate std (rad/s). Range [1e-06, 10].
     rate_encoder_std: 0.02
+    # Std of the absolute yaw's derivative (rad/s). Range [1e-06, 100].
     rate_absolute_std: 0.5
+    # Gyro rate std (rad/s). Range [1e-06, 10].
     rate_gyro_std: 0.01
+    # Reported x/y std (m); position variance is not modelled. Range [1e-06, 10].
     position_std_m: 0.01
+    # Reported vx/vy std (m/s). Range [1e-06, 10].
     velocity_std_m_s: 0.01
+    # A sensor silent this long (sim time) is stale. Range [0.01, 5].
     stale_timeout_s: 0.2
-    gyro_bias_time_constant_s: 1.0         # variance/paper: zero-velocity bias update; 0 = off
-    yaw_process_std_rad_sqrt_s: 0.005      # filter mode: yaw process noise
-    bias_process_std_rad_s_sqrt_s: 0.001   # filter mode: gyro-bias random walk
-    encoder_rate_stride: 3                 # eq 19 on samples 12 ms apart
+    # Zero-velocity update of the gyro bias while the encoders show the base at rest (time
+    # constant, s), in fusion modes variance and paper (filter estimates the bias itself); 0
+    # integrates the raw gyro as the paper does. Range [0, 100].
+    gyro_bias_time_constant_s: 1.0
+    # fusion_mode 'filter': the yaw's process noise (gyro noise, rad/sqrt(s)); smaller
+    # trusts the gyro longer. Range [1e-05, 1].
+    yaw_process_std_rad_sqrt_s: 0.005
+    # fusion_mode 'filter': random walk of the gyro bias (rad/s/sqrt(s)). Range [1e-06, 1].
+    bias_process_std_rad_s_sqrt_s: 0.001
+    # Samples between the three points of eq 19 for the published velocity (1 = consecutive;
+    # 3 = 12 ms at 250 Hz, three times less quantisation noise). Range [1, 50].
+    encoder_rate_stride: 3

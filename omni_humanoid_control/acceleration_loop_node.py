@@ -9,13 +9,16 @@ are commanded to zero and the loop state is reset. The math is
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control.core.cascade import AccelerationLoop
-from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_control.core.cascade import ACCELERATION_CONVERGED, AccelerationLoop
+from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_control.loop_node import LoopConfig, LoopNode
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import (
     accel_stamped,
@@ -24,27 +27,38 @@ from omni_humanoid_ros.conversions import (
     odometry_world_velocity,
 )
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParamSpec
+from omni_humanoid_ros.params import param
 from omni_humanoid_ros.qos import profile_for
 
-PARAMS = (
-    ParamSpec("accel_gain", 0.05,
-              "Relaxation of step 3's successive approximation (eq 44); 1 is literal. "
-              "Low, because the accelerometer feedback carries the rollers' vibration.",
-              0.001, 1.0),
-)
+#: Which of (x, y, yaw) /observer/accel measures: the IMU's accelerometer gives no yaw
+#: acceleration, so the loop takes its own previous command there (cascade.AccelerationLoop).
+MEASURED_AXES = (True, True, False)
 
 
-class AccelerationLoopNode(LoopNode):
+@dataclass(frozen=True, kw_only=True)
+class AccelerationLoopConfig(LoopConfig):
+    """acceleration_loop's parameters (its own and the shared loop ones)."""
+
+    accel_gain: float = param(
+        0.05, "Relaxation of step 3's successive approximation (eq 44); 1 is literal. "
+        "Low, because the accelerometer feedback carries the rollers' vibration.",
+        0.001, 1.0)
+
+    @property
+    def loop_rate_hz(self) -> float:
+        """The acceleration loop's rate."""
+        return self.acceleration_rate_hz
+
+
+class AccelerationLoopNode(LoopNode[AccelerationLoopConfig]):
     """Thin wrapper of :class:`cascade.AccelerationLoop`."""
 
     def __init__(self) -> None:
-        super().__init__("acceleration_loop", "acceleration_rate_hz", PARAMS,
+        super().__init__("acceleration_loop", AccelerationLoopConfig,
                          ("accel_ref", "accel", "odom"),
                          producer_rate_params={"accel_ref": "velocity_rate_hz"})
-        # The IMU measures linear acceleration only: yaw acceleration is not observed.
-        self.loop = AccelerationLoop(self.kinematics, self.limits, self.params["accel_gain"],
-                                     measured_axes=(True, True, False))
+        self.loop = AccelerationLoop(self.kinematics, self.limits, self.config.accel_gain,
+                                     measured_axes=MEASURED_AXES)
         self.wheel_names = list(self.robot.base.wheel_names)
         self.accel_ref = np.zeros(3)
         self.accel_hat = np.zeros(3)
@@ -86,7 +100,7 @@ class AccelerationLoopNode(LoopNode):
             self.loop.reset(self.velocity_hat)
             self.was_stale = False
         wheel_cmd, accel_cmd = self.loop.update(self.accel_ref, self.accel_hat, self.yaw_hat, dt_s)
-        self.converged = bool(np.allclose(accel_cmd, self.accel_ref, atol=1e-2))
+        self.converged = ACCELERATION_CONVERGED.converged(self.accel_ref, accel_cmd)
         self._publish(wheel_cmd, accel_cmd)
 
     def on_stale(self, now_s: float) -> None:
@@ -94,7 +108,7 @@ class AccelerationLoopNode(LoopNode):
         self.loop.reset()
         self._publish(np.zeros(4), np.zeros(3))
 
-    def _publish(self, wheel_cmd: np.ndarray, accel_cmd: np.ndarray) -> None:
+    def _publish(self, wheel_cmd: FloatArray, accel_cmd: FloatArray) -> None:
         stamp = self.get_clock().now().to_msg()
         cmd = JointState()
         cmd.header.stamp = stamp

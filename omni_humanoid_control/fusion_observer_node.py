@@ -15,9 +15,10 @@ set to :data:`UNKNOWN_VARIANCE`. The math is ``observers.FusionObserver``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -37,92 +38,101 @@ from omni_humanoid_ros.conversions import (
     stamp_to_s,
     yaw_from_quaternion,
 )
+from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.params import ParameterError, RobotConfigParam, param
 from omni_humanoid_ros.qos import profile_for
 
 #: Variance reported for a quantity whose sensor is stale or that is not modelled.
 UNKNOWN_VARIANCE = 1e6
 
-PARAMS = (
-    ParamSpec("robot_config", "", "Path of robot.yaml; empty for the installed one."),
-    ParamSpec("kinematics_mode", "physical",
-              "Base model: 'physical' (with robot.yaml's calibrated axis gains and "
-              "odometry direction table) or 'paper' (eqs 9-10 as printed, uncalibrated)."),
-    ParamSpec("fusion_mode", "filter",
-              "'filter' (default): eq 26 made recursive, a Kalman filter of yaw and gyro "
-              "bias on the gyro and the absolute yaw; 'variance': inverse-variance weights; "
-              "'paper': equal weights (eqs 26-27 as printed)."),
-    ParamSpec("initial_pose", [0.0, 0.0, 0.0], "Start pose in odom: [x m, y m, yaw rad]."),
-    ParamSpec("yaw_encoder_std_rad", 0.05,
-              "Encoder yaw std (rad): it drifts with roller slip, so over a run it is "
-              "worth less than the compass.", 1e-6, 10.0),
-    ParamSpec("yaw_absolute_std_rad", 0.01, "Absolute-yaw (compass) std (rad).", 1e-6, 10.0),
-    ParamSpec("yaw_gyro_std_rad", 0.05,
-              "Integrated-gyro yaw std (rad): it drifts with the bias left after the "
-              "zero-velocity update.", 1e-6, 10.0),
-    ParamSpec("rate_encoder_std", 0.02, "Encoder yaw-rate std (rad/s).", 1e-6, 10.0),
-    ParamSpec("rate_absolute_std", 0.5,
-              "Std of the absolute yaw's derivative (rad/s).", 1e-6, 100.0),
-    ParamSpec("rate_gyro_std", 0.01, "Gyro rate std (rad/s).", 1e-6, 10.0),
-    ParamSpec("position_std_m", 0.01,
-              "Reported x/y std (m); position variance is not modelled.", 1e-6, 10.0),
-    ParamSpec("velocity_std_m_s", 0.01, "Reported vx/vy std (m/s).", 1e-6, 10.0),
-    ParamSpec("stale_timeout_s", 0.2, "A sensor silent this long (sim time) is stale.",
-              0.01, 5.0),
-    ParamSpec("gyro_bias_time_constant_s", 1.0,
-              "Zero-velocity update of the gyro bias while the encoders show the base at "
-              "rest (time constant, s), in fusion modes variance and paper (filter estimates "
-              "the bias itself); 0 integrates the raw gyro as the paper does.",
-              0.0, 100.0),
-    ParamSpec("yaw_process_std_rad_sqrt_s", 0.005,
-              "fusion_mode 'filter': the yaw's process noise (gyro noise, rad/sqrt(s)); "
-              "smaller trusts the gyro longer.", 1e-5, 1.0),
-    ParamSpec("bias_process_std_rad_s_sqrt_s", 0.001,
-              "fusion_mode 'filter': random walk of the gyro bias (rad/s/sqrt(s)).",
-              1e-6, 1.0),
-    ParamSpec("encoder_rate_stride", 3,
-              "Samples between the three points of eq 19 for the published velocity "
-              "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",
-              1, 50),
-)
+@dataclass(frozen=True, kw_only=True)
+class FusionObserverConfig(RobotConfigParam):
+    """fusion_observer's parameters (config/observer.yaml)."""
+
+    kinematics_mode: str = param(
+        "physical", "Base model: 'physical' (with robot.yaml's calibrated axis gains and "
+        "odometry direction table) or 'paper' (eqs 9-10 as printed, uncalibrated).")
+    fusion_mode: str = param(
+        "filter", "'filter' (default): eq 26 made recursive, a Kalman filter of yaw and gyro "
+        "bias on the gyro and the absolute yaw; 'variance': inverse-variance weights; "
+        "'paper': equal weights (eqs 26-27 as printed).")
+    initial_pose: tuple[float, ...] = param(
+        (0.0, 0.0, 0.0), "Start pose in odom: [x m, y m, yaw rad].")
+    yaw_encoder_std_rad: float = param(
+        0.05, "Encoder yaw std (rad): it drifts with roller slip, so over a run it is "
+        "worth less than the compass.", 1e-6, 10.0)
+    yaw_absolute_std_rad: float = param(0.01, "Absolute-yaw (compass) std (rad).", 1e-6, 10.0)
+    yaw_gyro_std_rad: float = param(
+        0.05, "Integrated-gyro yaw std (rad): it drifts with the bias left after the "
+        "zero-velocity update.", 1e-6, 10.0)
+    rate_encoder_std: float = param(0.02, "Encoder yaw-rate std (rad/s).", 1e-6, 10.0)
+    rate_absolute_std: float = param(
+        0.5, "Std of the absolute yaw's derivative (rad/s).", 1e-6, 100.0)
+    rate_gyro_std: float = param(0.01, "Gyro rate std (rad/s).", 1e-6, 10.0)
+    position_std_m: float = param(
+        0.01, "Reported x/y std (m); position variance is not modelled.", 1e-6, 10.0)
+    velocity_std_m_s: float = param(0.01, "Reported vx/vy std (m/s).", 1e-6, 10.0)
+    stale_timeout_s: float = param(
+        0.2, "A sensor silent this long (sim time) is stale.", 0.01, 5.0)
+    gyro_bias_time_constant_s: float = param(
+        1.0, "Zero-velocity update of the gyro bias while the encoders show the base at "
+        "rest (time constant, s), in fusion modes variance and paper (filter estimates "
+        "the bias itself); 0 integrates the raw gyro as the paper does.", 0.0, 100.0)
+    yaw_process_std_rad_sqrt_s: float = param(
+        0.005, "fusion_mode 'filter': the yaw's process noise (gyro noise, rad/sqrt(s)); "
+        "smaller trusts the gyro longer.", 1e-5, 1.0)
+    bias_process_std_rad_s_sqrt_s: float = param(
+        0.001, "fusion_mode 'filter': random walk of the gyro bias (rad/s/sqrt(s)).",
+        1e-6, 1.0)
+    encoder_rate_stride: int = param(
+        3, "Samples between the three points of eq 19 for the published velocity "
+        "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",
+        1, 50)
+
+    def __post_init__(self) -> None:
+        KinematicsMode(self.kinematics_mode)
+        FusionMode(self.fusion_mode)
+        if len(self.initial_pose) != 3:
+            raise ValueError(f"initial_pose must be [x, y, yaw], got {list(self.initial_pose)}")
+
+    @property
+    def variances(self) -> SensorVariances:
+        """The fusion's source variances, from the stds."""
+        return SensorVariances(
+            yaw_encoder_rad2=self.yaw_encoder_std_rad ** 2,
+            yaw_absolute_rad2=self.yaw_absolute_std_rad ** 2,
+            yaw_gyro_rad2=self.yaw_gyro_std_rad ** 2,
+            rate_encoder=self.rate_encoder_std ** 2,
+            rate_absolute=self.rate_absolute_std ** 2,
+            rate_gyro=self.rate_gyro_std ** 2,
+        )
 
 
 class FusionObserverNode(Node):
-    """Thin wrapper of :class:`observers.FusionObserver`."""
+    """Thin wrapper of :class:`observer.FusionObserver`."""
 
     def __init__(self) -> None:
         super().__init__("fusion_observer")
-        p = declare_params(self, PARAMS)
-        robot = load_robot_config(p["robot_config"] or None)
+        self.config = config = FusionObserverConfig.declare(self)
+        robot = load_robot_config(config.robot_config or None)
+        kinematics_mode = KinematicsMode(config.kinematics_mode)
+        kinematics = BaseKinematics.from_geometry(robot.base, kinematics_mode)
+        correction = (OdometryCorrection.from_geometry(robot.base)
+                      if kinematics_mode is KinematicsMode.PHYSICAL else None)
+        mode = FusionMode(config.fusion_mode)
+        x, y, yaw = (float(v) for v in config.initial_pose)
         try:
-            kinematics_mode = KinematicsMode(p["kinematics_mode"])
-            kinematics = BaseKinematics.from_geometry(robot.base, kinematics_mode)
-            correction = (OdometryCorrection.from_geometry(robot.base)
-                          if kinematics_mode is KinematicsMode.PHYSICAL else None)
-            mode = FusionMode(p["fusion_mode"])
-            variances = SensorVariances(
-                yaw_encoder_rad2=p["yaw_encoder_std_rad"] ** 2,
-                yaw_absolute_rad2=p["yaw_absolute_std_rad"] ** 2,
-                yaw_gyro_rad2=p["yaw_gyro_std_rad"] ** 2,
-                rate_encoder=p["rate_encoder_std"] ** 2,
-                rate_absolute=p["rate_absolute_std"] ** 2,
-                rate_gyro=p["rate_gyro_std"] ** 2,
-            )
-            initial = [float(v) for v in p["initial_pose"]]
-            if len(initial) != 3:
-                raise ValueError(f"initial_pose must be [x, y, yaw], got {initial}")
             self.observer = FusionObserver(
-                kinematics.forward_matrix, variances, mode=mode,
-                initial_pose=(initial[0], initial[1], initial[2]),
-                gyro_bias_time_constant_s=p["gyro_bias_time_constant_s"],
-                encoder_rate_stride=p["encoder_rate_stride"],
+                kinematics.forward_matrix, config.variances, mode=mode,
+                initial_pose=(x, y, yaw),
+                gyro_bias_time_constant_s=config.gyro_bias_time_constant_s,
+                encoder_rate_stride=config.encoder_rate_stride,
                 odometry_correction=correction,
-                yaw_process_std_rad_sqrt_s=p["yaw_process_std_rad_sqrt_s"],
-                bias_process_std_rad_s_sqrt_s=p["bias_process_std_rad_s_sqrt_s"])
+                yaw_process_std_rad_sqrt_s=config.yaw_process_std_rad_sqrt_s,
+                bias_process_std_rad_s_sqrt_s=config.bias_process_std_rad_s_sqrt_s)
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
-        self.params = p
         self.wheel_names = list(robot.base.wheel_names)
         self.dropped = {Sensor.ENCODERS: 0, Sensor.IMU: 0}
         self.stale: frozenset[Sensor] = frozenset()
@@ -139,7 +149,7 @@ class FusionObserverNode(Node):
         table = "none" if correction is None else f"{correction.directions_rad.size} directions"
         self.get_logger().info(f"fusion_observer: {mode.value} fusion, {kinematics_mode.value} "
                                f"kinematics, odometry direction table: {table}, start pose "
-                               f"{initial}")
+                               f"{[x, y, yaw]}")
 
     def _on_encoders(self, msg: JointState) -> None:
         try:
@@ -162,7 +172,7 @@ class FusionObserverNode(Node):
             self.dropped[Sensor.IMU] += 1
 
     def _publish(self, e: Estimate) -> None:
-        self.stale = self.observer.stale_sensors(e.t, self.params["stale_timeout_s"])
+        self.stale = self.observer.stale_sensors(e.t, self.config.stale_timeout_s)
         stamp = s_to_stamp(e.t)
         odom = Odometry()
         odom.header.stamp, odom.header.frame_id = stamp, "odom"
@@ -173,8 +183,8 @@ class FusionObserverNode(Node):
         odom.twist.twist.angular.z = e.wz
         enc_stale = Sensor.ENCODERS in self.stale
         imu_stale = Sensor.IMU in self.stale
-        pos_var = UNKNOWN_VARIANCE if enc_stale else self.params["position_std_m"] ** 2
-        vel_var = UNKNOWN_VARIANCE if enc_stale else self.params["velocity_std_m_s"] ** 2
+        pos_var = UNKNOWN_VARIANCE if enc_stale else self.config.position_std_m ** 2
+        vel_var = UNKNOWN_VARIANCE if enc_stale else self.config.velocity_std_m_s ** 2
         yaw_var = UNKNOWN_VARIANCE if (enc_stale and imu_stale) else e.yaw_var
         wz_var = UNKNOWN_VARIANCE if not math.isfinite(e.wz_var) else e.wz_var
         # 6x6 row-major (x, y, z, roll, pitch, yaw); z, roll and pitch are not estimated.
@@ -185,20 +195,17 @@ class FusionObserverNode(Node):
 
     def _publish_diagnostics(self) -> None:
         stale = sorted(s.value for s in self.stale)
-        status = DiagnosticStatus(
-            name=self.get_name(), hardware_id="omni_humanoid",
-            level=DiagnosticStatus.ERROR if stale else DiagnosticStatus.OK,
-            message=f"stale: {', '.join(stale)}" if stale else "ok",
-            values=[
-                KeyValue(key="fusion_mode", value=self.params["fusion_mode"]),
-                KeyValue(key="stale_sensors", value=",".join(stale)),
-                KeyValue(key="dropped_encoder_samples", value=str(self.dropped[Sensor.ENCODERS])),
-                KeyValue(key="dropped_imu_samples", value=str(self.dropped[Sensor.IMU])),
-                KeyValue(key="gyro_bias_rad_s", value=f"{self.observer.gyro_bias_rad_s:.6f}"),
-            ])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(msg)
+        values = {
+            "fusion_mode": self.config.fusion_mode,
+            "stale_sensors": ",".join(stale),
+            "dropped_encoder_samples": str(self.dropped[Sensor.ENCODERS]),
+            "dropped_imu_samples": str(self.dropped[Sensor.IMU]),
+            "gyro_bias_rad_s": f"{self.observer.gyro_bias_rad_s:.6f}",
+        }
+        self.diag_pub.publish(diagnostic_array(
+            self.get_name(), Level.ERROR if stale else Level.OK,
+            f"stale: {', '.join(stale)}" if stale else "ok", values,
+            self.get_clock().now().to_msg()))
 
 
 def _diagonal(a: float, b: float, yaw: float) -> list[float]:

@@ -5,70 +5,80 @@
 * ``/goal_reached`` (PointStamped) is published once per goal reached.
 * NaN/inf coordinates, a frame other than ``odom`` and points outside the workspace are
   rejected with a logged reason; the queue stays as it was.
+
+The rules are ``core.goals.GoalFollower``'s; this module wires them to the topics.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 
+from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.convergence import ConvergenceCriterion
-from omni_humanoid_control.core.goals import Goal, GoalQueue, GoalRejectedError, Workspace
+from omni_humanoid_control.core.goals import Goal, GoalFollower, GoalRejectedError, Workspace
 from omni_humanoid_ros import topics
-from omni_humanoid_ros.params import ParameterError, ParamSpec
+from omni_humanoid_ros.params import NodeConfig, ParameterError, param
 from omni_humanoid_ros.qos import profile_for
 
-GOAL_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec("goal_tolerance_m", 0.01,
-              "A goal is reached when the estimated position is this close (eq 46 floor).",
-              1e-4, 1.0),
-    ParamSpec("convergence_eps_rel", 0.0,
-              "Relative term of eq 46: reached when |e| < tol + eps_rel |goal|.", 0.0, 0.1),
-    ParamSpec("reach_fraction", 0.5,
-              "Announce a goal reached when the estimate is within this fraction of "
-              "goal_tolerance_m, leaving the rest of the tolerance to the observer's error.",
-              0.05, 1.0),
-    ParamSpec("workspace", [-10.0, 10.0, -10.0, 10.0],
-              "Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m)."),
-)
 
+@dataclass(frozen=True, kw_only=True)
+class GoalConfig(NodeConfig):
+    """The goal parameters of position_loop and pid_baseline."""
 
-def workspace_from(values: Sequence[float]) -> Workspace:
-    """Workspace from the ``workspace`` parameter; ParameterError if malformed."""
-    if len(values) != 4:
-        raise ParameterError(f"workspace must be [x_min, x_max, y_min, y_max], got {values}")
-    try:
-        return Workspace(*(float(v) for v in values))
-    except ValueError as exc:
-        raise ParameterError(f"workspace: {exc}") from exc
+    goal_tolerance_m: float = param(
+        0.01, "A goal is reached when the estimated position is this close (eq 46 floor).",
+        1e-4, 1.0)
+    convergence_eps_rel: float = param(
+        0.0, "Relative term of eq 46: reached when |e| < tol + eps_rel |goal|.", 0.0, 0.1)
+    reach_fraction: float = param(
+        0.5, "Announce a goal reached when the estimate is within this fraction of "
+        "goal_tolerance_m, leaving the rest of the tolerance to the observer's error.",
+        0.05, 1.0)
+    workspace: tuple[float, ...] = param(
+        (-10.0, 10.0, -10.0, 10.0),
+        "Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m).")
+
+    def __post_init__(self) -> None:
+        _ = self.goal_workspace  # validates the bounds at start-up
+
+    @property
+    def goal_workspace(self) -> Workspace:
+        """The accepted goal bounds; ParameterError if malformed."""
+        if len(self.workspace) != 4:
+            raise ParameterError(
+                f"workspace must be [x_min, x_max, y_min, y_max], got {list(self.workspace)}")
+        try:
+            return Workspace(*(float(v) for v in self.workspace))
+        except ValueError as exc:
+            raise ParameterError(f"workspace: {exc}") from exc
+
+    @property
+    def criterion(self) -> ConvergenceCriterion:
+        """Eq (46) with the announced fraction of the tolerance as its floor."""
+        return ConvergenceCriterion(eps_rel=self.convergence_eps_rel,
+                                    eps_abs=self.goal_tolerance_m * self.reach_fraction)
 
 
 class GoalInterface:
-    """Subscriptions, queue and /goal_reached for one node, and the pose it drives.
+    """Subscriptions, the goal follower and /goal_reached for one node, and the pose it drives.
 
     Args:
         heading_ref: the heading to hold (rad); None holds the first observed yaw.
     """
 
-    def __init__(self, node: Node, params: dict[str, object],
-                 heading_ref: float | None = None) -> None:
+    def __init__(self, node: Node, config: GoalConfig, heading_ref: float | None = None
+                 ) -> None:
         self._node = node
         #: The latest finite estimated pose (x, y, yaw) in odom, from :meth:`observe_pose`.
-        self.pose: np.ndarray | None = None
+        self.pose: FloatArray | None = None
         self.heading_ref = heading_ref
-        self.queue = GoalQueue(workspace_from(params["workspace"]))  # type: ignore[arg-type]
-        self.criterion = ConvergenceCriterion(
-            eps_rel=float(params["convergence_eps_rel"]),  # type: ignore[arg-type]
-            eps_abs=float(params["goal_tolerance_m"])  # type: ignore[arg-type]
-            * float(params["reach_fraction"]),  # type: ignore[arg-type]
-        )
-        #: The last goal reached; held (position regulation) until a new goal or a cancel.
-        self.hold: Goal | None = None
+        self.follower = GoalFollower(config.goal_workspace, config.criterion)
         self._reached_pub = node.create_publisher(
             PointStamped, topics.GOAL_REACHED.name, profile_for(topics.GOAL_REACHED.qos))
         node.create_subscription(PointStamped, topics.GOAL_POINT.name, self._on_point,
@@ -76,7 +86,7 @@ class GoalInterface:
         node.create_subscription(Path, topics.GOAL_PATH.name, self._on_path,
                                  profile_for(topics.GOAL_PATH.qos))
 
-    def observe_pose(self, pose: np.ndarray) -> bool:
+    def observe_pose(self, pose: FloatArray) -> bool:
         """Take a new estimated pose (x, y, yaw); False (ignored) if not finite.
 
         The first one fixes the heading reference unless one was given.
@@ -92,32 +102,35 @@ class GoalInterface:
 
     def target(self) -> Goal | None:
         """The goal to drive to: the current one, else the held last goal."""
-        return self.queue.current or self.hold
+        return self.follower.target()
 
-    def check_reached(self, position_xy: np.ndarray) -> Goal | None:
+    @property
+    def active(self) -> bool:
+        """True while a queued goal has not been reached."""
+        return self.follower.queue.current is not None
+
+    def check_reached(self, position_xy: FloatArray) -> Goal | None:
         """Pop and announce the current goal if ``position_xy`` meets the criterion."""
-        goal = self.queue.current
-        if goal is None or not self.criterion.converged((goal.x, goal.y), position_xy):
+        goal = self.follower.check_reached(position_xy)
+        if goal is None:
             return None
-        self.queue.pop_reached()
-        self.hold = goal
         msg = PointStamped()
         msg.header.stamp = self._node.get_clock().now().to_msg()
         msg.header.frame_id = "odom"
         msg.point.x, msg.point.y = goal.x, goal.y
         self._reached_pub.publish(msg)
         self._node.get_logger().info(
-            f"goal ({goal.x:.3f}, {goal.y:.3f}) reached; {len(self.queue)} left")
+            f"goal ({goal.x:.3f}, {goal.y:.3f}) reached; {len(self.follower.queue)} left")
         return goal
 
     def _on_point(self, msg: PointStamped) -> None:
         try:
-            goal = self.queue.append(msg.point.x, msg.point.y, msg.header.frame_id)
+            goal = self.follower.queue.append(msg.point.x, msg.point.y, msg.header.frame_id)
         except GoalRejectedError as exc:
             self._node.get_logger().error(f"/goal_point rejected: {exc}")
             return
         self._node.get_logger().info(
-            f"goal ({goal.x:.3f}, {goal.y:.3f}) queued; {len(self.queue)} in queue")
+            f"goal ({goal.x:.3f}, {goal.y:.3f}) queued; {len(self.follower.queue)} in queue")
 
     def _on_path(self, msg: Path) -> None:
         points = [
@@ -125,12 +138,11 @@ class GoalInterface:
             for p in msg.poses
         ]
         try:
-            goals = self.queue.replace(points)
+            goals = self.follower.replace(points)
         except GoalRejectedError as exc:
             self._node.get_logger().error(f"/goal_path rejected, queue unchanged: {exc}")
             return
         if not goals:
-            self.hold = None
             self._node.get_logger().info("empty /goal_path: goals cancelled, stopping")
         else:
             self._node.get_logger().info(f"/goal_path: queue replaced by {len(goals)} goals")

@@ -7,43 +7,59 @@ per-axis limits and inverse kinematics. The math is ``pid.PidPositionController`
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.kinematics import rotate_world_to_body
 from omni_humanoid_control.core.pid import PidGains, PidPositionController
-from omni_humanoid_control.goal_interface import GOAL_PARAMS, GoalInterface
-from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
+from omni_humanoid_control.loop_node import LoopConfig, LoopNode
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import odometry_pose
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError, ParamSpec
+from omni_humanoid_ros.params import param
 from omni_humanoid_ros.qos import profile_for
 
-PARAMS = (
-    *GOAL_PARAMS,
-    ParamSpec("rate_hz", 50.0, "PID timer rate.", 5.0, 1000.0),
-    ParamSpec("kp", 1.2, "Proportional gain (1/s).", 0.01, 50.0),
-    ParamSpec("ki", 0.1, "Integral gain (1/s^2).", 0.0, 50.0),
-    ParamSpec("kd", 0.05, "Derivative gain on the measurement (dimensionless).", 0.0, 10.0),
-    ParamSpec("integral_limit", 0.05, "Clamp of each axis' error integral (m s).", 0.0, 10.0),
-)
+
+@dataclass(frozen=True, kw_only=True)
+class PidBaselineConfig(GoalConfig, LoopConfig):
+    """pid_baseline's parameters (its own, the goal ones and the shared loop ones)."""
+
+    rate_hz: float = param(50.0, "PID timer rate.", 5.0, 1000.0)
+    kp: float = param(1.2, "Proportional gain (1/s).", 0.01, 50.0)
+    ki: float = param(0.1, "Integral gain (1/s^2).", 0.0, 50.0)
+    kd: float = param(0.05, "Derivative gain on the measurement (dimensionless).", 0.0, 10.0)
+    integral_limit: float = param(
+        0.05, "Clamp of each axis' error integral (m s).", 0.0, 10.0)
+
+    def __post_init__(self) -> None:
+        LoopConfig.__post_init__(self)
+        GoalConfig.__post_init__(self)
+        _ = self.gains  # validates the gains at start-up
+
+    @property
+    def loop_rate_hz(self) -> float:
+        """The PID's own rate."""
+        return self.rate_hz
+
+    @property
+    def gains(self) -> PidGains:
+        """The PID gains."""
+        return PidGains(self.kp, self.ki, self.kd, self.integral_limit)
 
 
-class PidBaselineNode(LoopNode):
+class PidBaselineNode(LoopNode[PidBaselineConfig]):
     """Thin wrapper of :class:`pid.PidPositionController`."""
 
     def __init__(self) -> None:
-        super().__init__("pid_baseline", "rate_hz", PARAMS, ("odom",),
+        super().__init__("pid_baseline", PidBaselineConfig, ("odom",),
                          check_cascade_rates=False)
-        try:
-            gains = PidGains(self.params["kp"], self.params["ki"], self.params["kd"],
-                             self.params["integral_limit"])
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
-        self.pid = PidPositionController(gains, self.limits)
-        self.goals = GoalInterface(self, self.params)  # holds the first observed heading
+        self.pid = PidPositionController(self.config.gains, self.limits)
+        self.goals = GoalInterface(self, self.config)  # holds the first observed heading
         self.wheel_names = list(self.robot.base.wheel_names)
         self.pub = self.create_publisher(
             JointState, topics.WHEEL_CMD.name, profile_for(topics.WHEEL_CMD.qos))
@@ -64,7 +80,7 @@ class PidBaselineNode(LoopNode):
             self.pid.reset()
             self._publish(np.zeros(4))
             return
-        self.converged = self.goals.queue.current is None
+        self.converged = not self.goals.active
         velocity = self.pid.update((target.x, target.y, heading_ref), pose, dt_s)
         body = rotate_world_to_body(velocity, float(pose[2]))
         self._publish(self.kinematics.inverse(body))
@@ -73,7 +89,7 @@ class PidBaselineNode(LoopNode):
         self.pid.reset()
         self._publish(np.zeros(4))
 
-    def _publish(self, wheel_cmd: np.ndarray) -> None:
+    def _publish(self, wheel_cmd: FloatArray) -> None:
         cmd = JointState()
         cmd.header.stamp = self.get_clock().now().to_msg()
         cmd.name = self.wheel_names

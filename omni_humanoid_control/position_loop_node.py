@@ -1,7 +1,7 @@
 """position_loop: Prop. 5, the slowest loop. Holds the goal queue (goal_interface.py).
 
 With no goal (at start, or after an empty /goal_path cancels the queue) it keeps station
-at the pose it had then; after the last goal it holds that goal.
+at the pose it had then; after the last goal it holds that goal (``core.route``).
 
 Subscribes /observer/odom (fused pose) and /encoders (wheel angles Phi_hat); publishes
 /cascade/wheel_rate_ref (JointState: position = wheel-angle goal Phi_{t+1} of step 1,
@@ -13,6 +13,7 @@ The math is ``cascade.PositionLoop``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -20,50 +21,58 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from omni_humanoid_control.core.cascade import PositionLoop
-from omni_humanoid_control.core.goals import Goal
-from omni_humanoid_control.core.kinematics import wrap_angle
-from omni_humanoid_control.goal_interface import GOAL_PARAMS, GoalInterface
-from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_control.core.route import RouteTracker, heading_warning
+from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
+from omni_humanoid_control.loop_node import LoopConfig, LoopNode
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import joint_values, odometry_pose, quaternion_from_yaw
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParamSpec
+from omni_humanoid_ros.params import param
 from omni_humanoid_ros.qos import profile_for
 
-PARAMS = (
-    *GOAL_PARAMS,
-    ParamSpec("horizon_s", 0.8,
-              "tau_position: feedback 1 asks to close the pose error over this time.",
-              0.05, 10.0),
-    ParamSpec("decel_fraction", 0.7,
-              "Share of max_acceleration the approach profile brakes with.", 0.05, 1.0),
-    ParamSpec("cross_track_horizon_s", 0.3,
-              "Close the error across the straight segment over this time (0: off, the "
-              "paper's plain goal error).", 0.0, 10.0),
-    ParamSpec("hold_initial_heading", True,
-              "Hold the first observed yaw as the heading reference (else heading_ref_rad)."),
-    ParamSpec("heading_ref_rad", 0.0, "Heading reference when not holding the initial one.",
-              -math.pi, math.pi),
-)
+
+@dataclass(frozen=True, kw_only=True)
+class PositionLoopConfig(GoalConfig, LoopConfig):
+    """position_loop's parameters (its own, the goal ones and the shared loop ones)."""
+
+    horizon_s: float = param(
+        0.8, "tau_position: feedback 1 asks to close the pose error over this time.",
+        0.05, 10.0)
+    decel_fraction: float = param(
+        0.7, "Share of max_acceleration the approach profile brakes with.", 0.05, 1.0)
+    cross_track_horizon_s: float = param(
+        0.3, "Close the error across the straight segment over this time (0: off, the "
+        "paper's plain goal error).", 0.0, 10.0)
+    hold_initial_heading: bool = param(
+        True, "Hold the first observed yaw as the heading reference (else heading_ref_rad).")
+    heading_ref_rad: float = param(
+        0.0, "Heading reference when not holding the initial one.", -math.pi, math.pi,
+        in_file=False)
+
+    def __post_init__(self) -> None:
+        LoopConfig.__post_init__(self)
+        GoalConfig.__post_init__(self)
+
+    @property
+    def loop_rate_hz(self) -> float:
+        """The position loop's rate."""
+        return self.position_rate_hz
 
 
-class PositionLoopNode(LoopNode):
-    """Thin wrapper of :class:`cascade.PositionLoop`."""
+class PositionLoopNode(LoopNode[PositionLoopConfig]):
+    """Thin wrapper of :class:`cascade.PositionLoop` and :class:`route.RouteTracker`."""
 
     def __init__(self) -> None:
-        super().__init__("position_loop", "position_rate_hz", PARAMS, ("odom", "encoders"))
-        self.loop = PositionLoop(self.kinematics, self.limits, self.params["horizon_s"],
-                                 self.params["decel_fraction"],
-                                 self.params["cross_track_horizon_s"] or None)
+        super().__init__("position_loop", PositionLoopConfig, ("odom", "encoders"))
+        config = self.config
+        self.loop = PositionLoop(self.kinematics, self.limits, config.horizon_s,
+                                 config.decel_fraction, config.cross_track_horizon_s or None)
         self.goals = GoalInterface(
-            self, self.params,
-            None if self.params["hold_initial_heading"] else self.params["heading_ref_rad"])
+            self, config, None if config.hold_initial_heading else config.heading_ref_rad)
+        self.route = RouteTracker()
         self.wheel_names = list(self.robot.base.wheel_names)
-        self.wheel_angles: np.ndarray | None = None
-        #: Where the robot is held while it has no goal (start, or a cancel): (x, y).
-        self.station: np.ndarray | None = None
-        #: The goal driven to and where its straight segment began (previous goal or pose).
-        self.segment: tuple[Goal, np.ndarray] | None = None
+        self.wheel_angles: FloatArray | None = None
         self.pub = self.create_publisher(
             JointState, topics.WHEEL_RATE_REF.name, profile_for(topics.WHEEL_RATE_REF.qos))
         self.prediction_pub = self.create_publisher(
@@ -89,30 +98,13 @@ class PositionLoopNode(LoopNode):
         pose, heading_ref = self.goals.pose, self.goals.heading_ref
         assert pose is not None and heading_ref is not None and self.wheel_angles is not None
         self.goals.check_reached(pose[:2])
-        target = self.goals.target()
-        if target is None:
-            # No goal (at start, or after a cancel): keep station where the robot is.
-            if self.station is None:
-                self.station = pose[:2].copy()
-            xy = self.station
-        else:
-            self.station = None
-            xy = np.array([target.x, target.y])
-        start = None
-        if target is not None:
-            if self.segment is None or self.segment[0] is not target:
-                previous = self.segment[0] if self.segment is not None else None
-                begin = (np.array([previous.x, previous.y]) if previous is not None
-                         else pose[:2].copy())
-                self.segment = (target, begin)
-            start = self.segment[1]
-        goal = np.array([xy[0], xy[1], heading_ref])
-        out = self.loop.update(goal, pose, self.wheel_angles, dt_s, start)
-        self.converged = target is None or self.goals.queue.current is None
-        if abs(wrap_angle(float(out.error_world[2]))) > math.radians(5.0):
-            self.get_logger().warning(
-                f"heading error {math.degrees(out.error_world[2]):.1f} deg",
-                throttle_duration_sec=1.0)
+        drive = self.route.update(self.goals.target(), pose[:2])
+        goal = np.array([drive.goal_xy[0], drive.goal_xy[1], heading_ref])
+        out = self.loop.update(goal, pose, self.wheel_angles, dt_s, drive.segment_start)
+        self.converged = not self.goals.active
+        warning = heading_warning(float(out.error_world[2]))
+        if warning is not None:
+            self.get_logger().warning(warning, throttle_duration_sec=1.0)
         self._publish(out.wheel_angle_goal, out.wheel_rate_ref)
         prediction = PoseStamped()
         prediction.header.stamp = self.get_clock().now().to_msg()
@@ -125,7 +117,7 @@ class PositionLoopNode(LoopNode):
         angles = self.wheel_angles if self.wheel_angles is not None else np.zeros(4)
         self._publish(angles, np.zeros(4))
 
-    def _publish(self, angle_goal: np.ndarray, rate_ref: np.ndarray) -> None:
+    def _publish(self, angle_goal: FloatArray, rate_ref: FloatArray) -> None:
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.name = self.wheel_names

@@ -8,13 +8,16 @@ Subscribes /cascade/wheel_rate_ref (from position_loop) and /observer/odom; publ
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control.core.cascade import VelocityLoop
-from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_control.core.cascade import VELOCITY_CONVERGED, VelocityLoop
+from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_control.loop_node import LoopConfig, LoopNode
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import (
     accel_stamped,
@@ -24,23 +27,31 @@ from omni_humanoid_ros.conversions import (
     twist_stamped,
 )
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParamSpec
+from omni_humanoid_ros.params import param
 from omni_humanoid_ros.qos import profile_for
 
-PARAMS = (
-    ParamSpec("horizon_s", 0.15,
-              "tau_velocity: feedback 2 asks to close the velocity error over this time.",
-              0.005, 5.0),
-)
+
+@dataclass(frozen=True, kw_only=True)
+class VelocityLoopConfig(LoopConfig):
+    """velocity_loop's parameters (its own and the shared loop ones)."""
+
+    horizon_s: float = param(
+        0.15, "tau_velocity: feedback 2 asks to close the velocity error over this time.",
+        0.005, 5.0)
+
+    @property
+    def loop_rate_hz(self) -> float:
+        """The velocity loop's rate."""
+        return self.velocity_rate_hz
 
 
-class VelocityLoopNode(LoopNode):
+class VelocityLoopNode(LoopNode[VelocityLoopConfig]):
     """Thin wrapper of :class:`cascade.VelocityLoop`."""
 
     def __init__(self) -> None:
-        super().__init__("velocity_loop", "velocity_rate_hz", PARAMS, ("wheel_rate_ref", "odom"),
+        super().__init__("velocity_loop", VelocityLoopConfig, ("wheel_rate_ref", "odom"),
                          producer_rate_params={"wheel_rate_ref": "position_rate_hz"})
-        self.loop = VelocityLoop(self.kinematics, self.limits, self.params["horizon_s"])
+        self.loop = VelocityLoop(self.kinematics, self.limits, self.config.horizon_s)
         self.wheel_names = list(self.robot.base.wheel_names)
         self.rate_ref = np.zeros(4)
         self.velocity_hat = np.zeros(3)
@@ -71,7 +82,7 @@ class VelocityLoopNode(LoopNode):
 
     def step(self, now_s: float, dt_s: float) -> None:
         velocity_ref, accel_ref = self.loop.update(self.rate_ref, self.velocity_hat, self.yaw_hat)
-        self.converged = bool(np.allclose(velocity_ref, self.velocity_hat, atol=1e-3))
+        self.converged = VELOCITY_CONVERGED.converged(velocity_ref, self.velocity_hat)
         self._publish(velocity_ref, accel_ref)
 
     def on_stale(self, now_s: float) -> None:
@@ -80,7 +91,7 @@ class VelocityLoopNode(LoopNode):
             self.kinematics.inverse(np.zeros(3)), self.velocity_hat, self.yaw_hat)
         self._publish(np.zeros(3), accel_ref)
 
-    def _publish(self, velocity_ref: np.ndarray, accel_ref: np.ndarray) -> None:
+    def _publish(self, velocity_ref: FloatArray, accel_ref: FloatArray) -> None:
         stamp = self.get_clock().now().to_msg()
         self.vel_pub.publish(twist_stamped(stamp, "odom", velocity_ref))
         self.acc_pub.publish(accel_stamped(stamp, "odom", accel_ref))

@@ -1,20 +1,32 @@
-"""Declaring node parameters once, with descriptions and ranges (rclpy side).
+"""Node parameters, declared once: a frozen config dataclass per node (rclpy side).
 
-Each node lists its parameters as :class:`ParamSpec` entries and calls
-:func:`declare_params`, which declares every one with a ``ParameterDescriptor``
-(description and valid range), reads the values and checks them, so an invalid value
-stops the node at start-up with a clear message rather than a NaN later.
+Each node's parameters are the fields of one ``@dataclass(frozen=True, kw_only=True)``
+subclass of :class:`NodeConfig`. A field made with :func:`param` carries its default,
+description and valid range, so every default is written exactly once, in that field::
+
+    @dataclass(frozen=True, kw_only=True)
+    class VelocityLoopConfig(LoopConfig):
+        horizon_s: float = param(0.15, "tau_velocity of feedback 2 (s).", 0.005, 5.0)
+
+:meth:`NodeConfig.declare` declares every field on the node with a
+``ParameterDescriptor`` (description and range), reads the values, checks them and
+builds the config; an invalid value stops the node at start-up with a message naming
+the parameter, not a NaN later. List parameters are tuples in the config.
+``omni-humanoid params`` writes ``config/*.yaml`` from the same fields.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Self, TypeVar, cast
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+
+T = TypeVar("T")
 
 
 class ParameterError(ValueError):
@@ -25,7 +37,9 @@ class ParameterError(ValueError):
 class ParamSpec:
     """One parameter: name, default, description, and optional inclusive range.
 
-    ``default`` fixes the type (bool, int, float, str, or a list of float/str).
+    ``default`` fixes the type (bool, int, float, str, or a tuple of float/str).
+    ``in_file`` is false for parameters that are left to the command line (paths,
+    per-run values) and so are not written into ``config/*.yaml``.
     """
 
     name: str
@@ -33,6 +47,64 @@ class ParamSpec:
     description: str
     low: float | None = None
     high: float | None = None
+    in_file: bool = True
+
+
+_META = "omni_humanoid_param"
+
+
+def param(default: T, description: str, low: float | None = None, high: float | None = None,
+          *, in_file: bool = True) -> T:
+    """A config field that is also a ROS parameter (module docstring)."""
+    info = {"description": description, "low": low, "high": high, "in_file": in_file}
+    return cast(T, dataclasses.field(default=default, metadata={_META: info}))
+
+
+@dataclass(frozen=True, kw_only=True)
+class NodeConfig:
+    """Base of every node's config; subclasses add :func:`param` fields."""
+
+    @classmethod
+    def specs(cls) -> tuple[ParamSpec, ...]:
+        """Every parameter of the config, in field order."""
+        return tuple(
+            ParamSpec(f.name, f.default, **f.metadata[_META])
+            for f in dataclasses.fields(cls) if _META in f.metadata
+        )
+
+    @classmethod
+    def from_params(cls, values: Mapping[str, Any]) -> Self:
+        """Build from checked parameter values; ParameterError for invalid ones.
+
+        Missing names take their defaults; list values become tuples.
+        """
+        names = {s.name for s in cls.specs()}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ParameterError(f"{cls.__name__} has no parameters {unknown}")
+        kwargs = {k: tuple(v) if isinstance(v, list | tuple) else v for k, v in values.items()}
+        try:
+            return cls(**kwargs)
+        except ParameterError:
+            raise
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+
+    @classmethod
+    def declare(cls, node: Node) -> Self:
+        """Declare every parameter on ``node`` (unless already declared) and build the config.
+
+        ``use_sim_time`` is declared by rclpy itself and defaults to true through
+        :func:`omni_humanoid_ros.node_main.run_node`. Raises ParameterError naming the
+        parameter for out-of-range values, wrong types, or non-finite floats.
+        """
+        values: dict[str, Any] = {}
+        for spec in cls.specs():
+            if not node.has_parameter(spec.name):
+                default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+                node.declare_parameter(spec.name, default, _descriptor(spec))
+            values[spec.name] = check_value(spec, node.get_parameter(spec.name).value)
+        return cls.from_params(values)
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -51,23 +123,8 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return descriptor
 
 
-def declare_params(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
-    """Declare ``specs`` on ``node`` (unless already declared) and return checked values.
-
-    ``use_sim_time`` is declared by rclpy itself and defaults to true through
-    :func:`omni_humanoid_ros.node_main.run_node`. Raises ParameterError naming the
-    parameter for out-of-range values, wrong types, or non-finite floats.
-    """
-    values: dict[str, Any] = {}
-    for spec in specs:
-        if not node.has_parameter(spec.name):
-            node.declare_parameter(spec.name, spec.default, _descriptor(spec))
-        value = node.get_parameter(spec.name).value
-        values[spec.name] = _check(spec, value)
-    return values
-
-
-def _check(spec: ParamSpec, value: Any) -> Any:
+def check_value(spec: ParamSpec, value: Any) -> Any:
+    """``value`` checked against ``spec``'s type and range; ParameterError naming it."""
     if isinstance(spec.default, bool):
         if not isinstance(value, bool):
             raise ParameterError(f"parameter {spec.name!r} must be a bool, got {value!r}")
@@ -85,5 +142,13 @@ def _check(spec: ParamSpec, value: Any) -> Any:
             raise ParameterError(f"parameter {spec.name!r}={value} is above {spec.high}")
         return value
     if isinstance(spec.default, list | tuple):
-        return list(value)
+        return tuple(value)
     return value
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotConfigParam(NodeConfig):
+    """The ``robot_config`` parameter every node that needs the robot's dimensions takes."""
+
+    robot_config: str = param("", "Path of robot.yaml; empty for the installed one.",
+                              in_file=False)

@@ -11,7 +11,6 @@ missed pulses and dropouts off. The model is :class:`sensor_models.EncoderModel`
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -20,7 +19,7 @@ from omni_humanoid_control.core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import joint_values, stamp_to_s
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.params import RobotConfigParam, param
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_sim.sensor_models import (
     ENCODER_STREAM,
@@ -30,42 +29,33 @@ from omni_humanoid_sim.sensor_models import (
     make_rng,
 )
 
-PARAMS = (
-    ParamSpec("robot_config", "", "Path of robot.yaml (wheel names); empty: the installed one."),
-    ParamSpec("pulses_per_rev", 2048, "Encoder pulses per wheel revolution, R (eq 18).",
-              1, 10_000_000),
-    ParamSpec("rate_hz", 250.0, "/encoders rate in sim time (Hz); at most the joint-state rate.",
-              1.0, 10000.0),
-    ParamSpec("missed_pulse_probability", 0.001, "Probability that a pulse is not counted.",
-              0.0, 0.5),
-    ParamSpec("dropout_probability", 0.002, "Probability that a sample is not published.",
-              0.0, 0.5),
-    ParamSpec("seed", 0, "Seed of the noise generator.", 0, 2**31 - 1),
-    ParamSpec("noise_free", False, "True: no missed pulses and no dropouts (quantisation only)."),
-)
 
+@dataclass(frozen=True, kw_only=True)
+class EncodersConfig(RobotConfigParam):
+    """The encoders node's parameters (config/sensors.yaml)."""
 
-@dataclass(frozen=True)
-class EncodersConfig:
-    """The encoders node's checked parameters (units and ranges in :data:`PARAMS`)."""
+    pulses_per_rev: int = param(2048, "Encoder pulses per wheel revolution, R (eq 18).",
+                                1, 10_000_000)
+    rate_hz: float = param(
+        250.0, "/encoders rate in sim time (Hz); at most the joint-state rate.", 1.0, 10000.0)
+    missed_pulse_probability: float = param(
+        0.001, "Probability that a pulse is not counted.", 0.0, 0.5)
+    dropout_probability: float = param(
+        0.002, "Probability that a sample is not published.", 0.0, 0.5)
+    seed: int = param(0, "Seed of the noise generator.", 0, 2**31 - 1)
+    noise_free: bool = param(
+        False, "True: no missed pulses and no dropouts (quantisation only).")
 
-    robot_config: str
-    pulses_per_rev: int
-    rate_hz: float
-    noise: EncoderNoise
-    seed: int
+    def __post_init__(self) -> None:
+        _ = self.noise  # validates the noise at start-up
 
-    @classmethod
-    def from_params(cls, p: dict[str, Any]) -> EncodersConfig:
-        """Build from :func:`declare_params` output; raises ParameterError."""
-        try:
-            noise = EncoderNoise() if p["noise_free"] else EncoderNoise(
-                missed_pulse_probability=p["missed_pulse_probability"],
-                dropout_probability=p["dropout_probability"])
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
-        return cls(robot_config=p["robot_config"], pulses_per_rev=p["pulses_per_rev"],
-                   rate_hz=p["rate_hz"], noise=noise, seed=p["seed"])
+    @property
+    def noise(self) -> EncoderNoise:
+        """The noise model (none if ``noise_free``)."""
+        if self.noise_free:
+            return EncoderNoise()
+        return EncoderNoise(missed_pulse_probability=self.missed_pulse_probability,
+                            dropout_probability=self.dropout_probability)
 
 
 class EncodersNode(Node):
@@ -73,7 +63,7 @@ class EncodersNode(Node):
 
     def __init__(self) -> None:
         super().__init__("encoders")
-        self.config = EncodersConfig.from_params(declare_params(self, PARAMS))
+        self.config = EncodersConfig.declare(self)
         self.wheel_names = list(load_robot_config(self.config.robot_config or None)
                                 .base.wheel_names)
         self.model = EncoderModel(self.config.pulses_per_rev, len(self.wheel_names),

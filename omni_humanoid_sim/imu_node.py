@@ -18,16 +18,16 @@ noise" of config/sensors.yaml; ``noise_free:=true`` zeroes every noise and the b
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
+from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import stamp_to_s
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.params import NodeConfig, param
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_sim.sensor_models import (
     IMU_STREAM,
@@ -43,43 +43,35 @@ UNMEASURED_VARIANCE = 1e6
 #: Smallest reported variance, so a noise-free IMU does not read as "covariance unknown".
 VARIANCE_FLOOR = 1e-12
 
-PARAMS = (
-    ParamSpec("rate_hz", 250.0, "/imu rate in sim time (Hz); at most the ground-truth rate.",
-              1.0, 10000.0),
-    ParamSpec("gyro_bias_rad_s", 0.005, "Constant bias of the yaw-rate gyro (rad/s).", -1.0, 1.0),
-    ParamSpec("gyro_noise_std_rad_s", 0.01, "Gyro white noise std, each axis (rad/s).",
-              0.0, 10.0),
-    ParamSpec("accel_noise_std_m_s2", 0.05, "Accelerometer white noise std, each axis (m/s^2).",
-              0.0, 100.0),
-    ParamSpec("yaw_noise_std_rad", 0.01, "Absolute-yaw white noise std (rad).", 0.0, 3.14),
-    ParamSpec("gravity", 9.81, "Gravity magnitude (m/s^2).", 0.0, 100.0),
-    ParamSpec("seed", 0, "Seed of the noise generator.", 0, 2**31 - 1),
-    ParamSpec("noise_free", False, "True: no bias and no noise on any output."),
-)
+@dataclass(frozen=True, kw_only=True)
+class ImuConfig(NodeConfig):
+    """The imu node's parameters (config/sensors.yaml)."""
 
+    rate_hz: float = param(
+        250.0, "/imu rate in sim time (Hz); at most the ground-truth rate.", 1.0, 10000.0)
+    gyro_bias_rad_s: float = param(0.005, "Constant bias of the yaw-rate gyro (rad/s).",
+                                   -1.0, 1.0)
+    gyro_noise_std_rad_s: float = param(0.01, "Gyro white noise std, each axis (rad/s).",
+                                        0.0, 10.0)
+    accel_noise_std_m_s2: float = param(
+        0.05, "Accelerometer white noise std, each axis (m/s^2).", 0.0, 100.0)
+    yaw_noise_std_rad: float = param(0.01, "Absolute-yaw white noise std (rad).", 0.0, 3.14)
+    gravity: float = param(STANDARD_GRAVITY_M_S2, "Gravity magnitude (m/s^2).", 0.0, 100.0)
+    seed: int = param(0, "Seed of the noise generator.", 0, 2**31 - 1)
+    noise_free: bool = param(False, "True: no bias and no noise on any output.")
 
-@dataclass(frozen=True)
-class ImuConfig:
-    """The imu node's checked parameters (units and ranges in :data:`PARAMS`)."""
+    def __post_init__(self) -> None:
+        _ = self.noise  # validates the noise at start-up
 
-    rate_hz: float
-    noise: ImuNoise
-    gravity_m_s2: float
-    seed: int
-
-    @classmethod
-    def from_params(cls, p: dict[str, Any]) -> ImuConfig:
-        """Build from :func:`declare_params` output; raises ParameterError."""
-        try:
-            noise = ImuNoise() if p["noise_free"] else ImuNoise(
-                gyro_bias_rad_s=p["gyro_bias_rad_s"],
-                gyro_noise_std_rad_s=p["gyro_noise_std_rad_s"],
-                accel_noise_std_m_s2=p["accel_noise_std_m_s2"],
-                yaw_noise_std_rad=p["yaw_noise_std_rad"])
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
-        return cls(rate_hz=p["rate_hz"], noise=noise, gravity_m_s2=p["gravity"],
-                   seed=p["seed"])
+    @property
+    def noise(self) -> ImuNoise:
+        """The noise model (none if ``noise_free``)."""
+        if self.noise_free:
+            return ImuNoise()
+        return ImuNoise(gyro_bias_rad_s=self.gyro_bias_rad_s,
+                        gyro_noise_std_rad_s=self.gyro_noise_std_rad_s,
+                        accel_noise_std_m_s2=self.accel_noise_std_m_s2,
+                        yaw_noise_std_rad=self.yaw_noise_std_rad)
 
 
 class ImuNode(Node):
@@ -87,9 +79,9 @@ class ImuNode(Node):
 
     def __init__(self) -> None:
         super().__init__("imu")
-        self.config = ImuConfig.from_params(declare_params(self, PARAMS))
+        self.config = ImuConfig.declare(self)
         self.model = ImuModel(self.config.noise, make_rng(self.config.seed, IMU_STREAM),
-                              self.config.gravity_m_s2)
+                              self.config.gravity)
         self.decimator = SampleDecimator(self.config.rate_hz)
         n = self.config.noise
         self.variances = (

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from pybullet_utils import bullet_client
 
 from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.robot_config import RobotConfig
+from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2, RobotConfig
 from omni_humanoid_sim import robot_model
 
 #: Default physics step (s): 500 Hz. docs/plant.md: accurate to about 3 % against the
@@ -47,7 +47,7 @@ class PlantSettings:
     time_step_s: float = DEFAULT_TIME_STEP_S
     solver_iterations: int = 30
     ground_friction: float = 1.0
-    gravity_m_s2: float = 9.81
+    gravity_m_s2: float = STANDARD_GRAVITY_M_S2
     initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:

@@ -25,9 +25,8 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -38,8 +37,9 @@ from sensor_msgs.msg import JointState
 from omni_humanoid_control.core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import s_to_stamp, stamp_to_s
+from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.params import ParameterError, RobotConfigParam, param
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_sim.commands import ArmCommandGate, Rejection, WheelCommandGate
 from omni_humanoid_sim.pacing import Pacer, steps_per_sample
@@ -47,69 +47,52 @@ from omni_humanoid_sim.physics import MecanumPlant, PlantSettings, PlantState
 
 _DEFAULTS = PlantSettings()
 
-PARAMS = (
-    ParamSpec("robot_config", "", "Path of robot.yaml; empty for the installed one."),
-    ParamSpec("time_step", _DEFAULTS.time_step_s,
-              "Fixed physics step (s); 1/500 keeps 4x real time (docs/plant.md).", 1e-4, 0.01),
-    ParamSpec("solver_iterations", _DEFAULTS.solver_iterations,
-              "Constraint-solver iterations per step (docs/plant.md).", 1, 200),
-    ParamSpec("rtf", 1.0, "Real-time factor to pace sim time at; 0 = as fast as possible.",
-              0.0, 100.0),
-    ParamSpec("clock_rate_hz", 250.0,
-              "/clock rate in sim time (Hz); the fastest sim-time timer (the 250 Hz "
-              "acceleration loop) cannot fire faster.", 1.0, 10000.0),
-    ParamSpec("joint_state_rate_hz", 250.0, "/sim/joint_states rate in sim time (Hz).",
-              1.0, 10000.0),
-    ParamSpec("ground_truth_rate_hz", 250.0, "/sim/ground_truth rate in sim time (Hz).",
-              1.0, 10000.0),
-    ParamSpec("command_timeout", 0.2,
-              "Sim time (s) without a valid /wheel_cmd before the wheels stop; also the "
-              "accepted stamp window around sim time.", 0.01, 10.0),
-    ParamSpec("initial_pose", [0.0, 0.0, 0.0], "Start pose in odom: [x m, y m, yaw rad]."),
-    ParamSpec("ground_friction", _DEFAULTS.ground_friction, "Floor friction coefficient.",
-              0.01, 10.0),
-    ParamSpec("gravity", _DEFAULTS.gravity_m_s2, "Gravity magnitude (m/s^2).", 0.0, 100.0),
-    ParamSpec("diagnostics_period", 1.0, "Wall time between /diagnostics (s).", 0.1, 60.0),
-)
-
 #: Minimum wall time between two warnings about rejected commands (s).
 WARN_THROTTLE_S = 1.0
 
 
-@dataclass(frozen=True)
-class PlantNodeConfig:
-    """The plant node's checked parameters (see :data:`PARAMS` for units and ranges)."""
+@dataclass(frozen=True, kw_only=True)
+class PlantNodeConfig(RobotConfigParam):
+    """The plant node's parameters (config/plant.yaml); physics defaults are PlantSettings'."""
 
-    robot_config: str
-    settings: PlantSettings
-    rtf: float
-    clock_rate_hz: float
-    joint_state_rate_hz: float
-    ground_truth_rate_hz: float
-    command_timeout_s: float
-    diagnostics_period_s: float
+    time_step: float = param(
+        _DEFAULTS.time_step_s,
+        "Fixed physics step (s); 1/500 keeps 4x real time (docs/plant.md).", 1e-4, 0.01)
+    solver_iterations: int = param(
+        _DEFAULTS.solver_iterations, "Constraint-solver iterations per step (docs/plant.md).",
+        1, 200)
+    rtf: float = param(1.0, "Real-time factor to pace sim time at; 0 = as fast as possible.",
+                       0.0, 100.0)
+    clock_rate_hz: float = param(
+        250.0, "/clock rate in sim time (Hz); the fastest sim-time timer (the 250 Hz "
+        "acceleration loop) cannot fire faster.", 1.0, 10000.0)
+    joint_state_rate_hz: float = param(
+        250.0, "/sim/joint_states rate in sim time (Hz).", 1.0, 10000.0)
+    ground_truth_rate_hz: float = param(
+        250.0, "/sim/ground_truth rate in sim time (Hz).", 1.0, 10000.0)
+    command_timeout: float = param(
+        0.2, "Sim time (s) without a valid /wheel_cmd before the wheels stop; also the "
+        "accepted stamp window around sim time.", 0.01, 10.0)
+    initial_pose: tuple[float, ...] = param(
+        _DEFAULTS.initial_pose, "Start pose in odom: [x m, y m, yaw rad].")
+    ground_friction: float = param(_DEFAULTS.ground_friction, "Floor friction coefficient.",
+                                   0.01, 10.0)
+    gravity: float = param(_DEFAULTS.gravity_m_s2, "Gravity magnitude (m/s^2).", 0.0, 100.0)
+    diagnostics_period: float = param(1.0, "Wall time between /diagnostics (s).", 0.1, 60.0)
 
-    @classmethod
-    def from_params(cls, p: dict[str, Any]) -> PlantNodeConfig:
-        """Build from :func:`declare_params` output; raises ParameterError."""
-        pose = [float(v) for v in p["initial_pose"]]
+    def __post_init__(self) -> None:
+        pose = self.initial_pose
         if len(pose) != 3 or not all(map(math.isfinite, pose)):
-            raise ParameterError(f"initial_pose must be [x, y, yaw], finite, got {pose}")
-        try:
-            settings = PlantSettings(
-                time_step_s=p["time_step"], solver_iterations=p["solver_iterations"],
-                ground_friction=p["ground_friction"], gravity_m_s2=p["gravity"],
-                initial_pose=(pose[0], pose[1], pose[2]),
-            )
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
-        return cls(
-            robot_config=p["robot_config"], settings=settings, rtf=p["rtf"],
-            clock_rate_hz=p["clock_rate_hz"], joint_state_rate_hz=p["joint_state_rate_hz"],
-            ground_truth_rate_hz=p["ground_truth_rate_hz"],
-            command_timeout_s=p["command_timeout"],
-            diagnostics_period_s=p["diagnostics_period"],
-        )
+            raise ParameterError(f"initial_pose must be [x, y, yaw], finite, got {list(pose)}")
+        _ = self.settings  # validates the physics settings at start-up
+
+    @property
+    def settings(self) -> PlantSettings:
+        """The physics settings."""
+        x, y, yaw = (float(v) for v in self.initial_pose)
+        return PlantSettings(time_step_s=self.time_step, solver_iterations=self.solver_iterations,
+                             ground_friction=self.ground_friction, gravity_m_s2=self.gravity,
+                             initial_pose=(x, y, yaw))
 
 
 class PlantNode(Node):
@@ -120,12 +103,12 @@ class PlantNode(Node):
         # The plant owns the clock: its node clock must not wait for its own /clock (and
         # need not receive it). Every stamp it publishes is the physics time.
         self.set_parameters([Parameter("use_sim_time", value=False)])
-        self.config = PlantNodeConfig.from_params(declare_params(self, PARAMS))
+        self.config = PlantNodeConfig.declare(self)
         robot = load_robot_config(self.config.robot_config or None)
         self.plant = MecanumPlant(robot, self.config.settings)
         dt = self.plant.time_step_s
-        self.wheels = WheelCommandGate(self.plant.wheel_names, self.config.command_timeout_s)
-        self.arms = ArmCommandGate(self.plant.arm_joint_names, self.config.command_timeout_s)
+        self.wheels = WheelCommandGate(self.plant.wheel_names, self.config.command_timeout)
+        self.arms = ArmCommandGate(self.plant.arm_joint_names, self.config.command_timeout)
         self.pacer = Pacer(dt, self.config.rtf)
         self.every = {
             "clock": steps_per_sample(self.config.clock_rate_hz, dt),
@@ -148,7 +131,7 @@ class PlantNode(Node):
         self._last_diag = (time.monotonic(), 0)
         self._publish_clock()
         self.create_timer(self.pacer.period_s(), self._tick, clock=steady)
-        self.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics,
+        self.create_timer(self.config.diagnostics_period, self._publish_diagnostics,
                           clock=steady)
         self.get_logger().info(
             f"plant: step {dt * 1e3:.3f} ms, rtf {self.config.rtf}, "
@@ -220,15 +203,10 @@ class PlantNode(Node):
             "rejected_commands": str(sum(rejected.values())),
             **{key: str(n) for key, n in sorted(rejected.items())},
         }
-        status = DiagnosticStatus(
-            name="plant", hardware_id="pybullet",
-            level=DiagnosticStatus.WARN if slow else DiagnosticStatus.OK,
-            message=f"real-time factor {achieved:.2f} below target" if slow else "ok",
-            values=[KeyValue(key=k, value=v) for k, v in values.items()],
-        )
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = s_to_stamp(self.plant.time_s)
-        self.diag_pub.publish(msg)
+        message = f"real-time factor {achieved:.2f} below target" if slow else "ok"
+        self.diag_pub.publish(diagnostic_array(
+            "plant", Level.WARN if slow else Level.OK, message, values,
+            s_to_stamp(self.plant.time_s), hardware_id="pybullet"))
 
     def destroy_node(self) -> None:
         """Close the physics client, then the node."""

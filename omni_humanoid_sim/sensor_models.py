@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 
 from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.kinematics import wrap_angle
+from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2
 
 #: Independent random streams of one ``seed`` (``default_rng([seed, stream])``).
 ENCODER_STREAM = 1
@@ -176,7 +177,7 @@ class ImuModel:
     """
 
     def __init__(self, noise: ImuNoise | None = None, rng: np.random.Generator | None = None,
-                 gravity_m_s2: float = 9.81) -> None:
+                 gravity_m_s2: float = STANDARD_GRAVITY_M_S2) -> None:
         _non_negative("gravity_m_s2", gravity_m_s2)
         self.noise = noise or ImuNoise()
         self._rng = rng or make_rng(0, IMU_STREAM)

@@ -14,7 +14,6 @@ from numpy.testing import assert_allclose
 
 from omni_humanoid_control.core.arm_kinematics import (
     UnreachableTargetError,
-    arm_step,
     check_reachable,
     closest_reachable_point,
     forward_kinematics,
@@ -25,6 +24,11 @@ from omni_humanoid_control.core.arm_kinematics import (
     motor_from_joint,
     motor_jacobian,
     reach_radii,
+)
+from omni_humanoid_control.core.arm_motion import (
+    ArmMotion,
+    ArmTargetRejectedError,
+    arm_step,
     solve_arm_target,
 )
 from omni_humanoid_control.core.robot_config import ArmGeometry, load_robot_config
@@ -210,7 +214,7 @@ def test_arm_geometry_is_the_configured_one() -> None:
 
 
 def test_joint_step_towards_is_rate_limited_and_arrives() -> None:
-    from omni_humanoid_control.core.arm_kinematics import joint_step_towards
+    from omni_humanoid_control.core.arm_motion import joint_step_towards
 
     theta = np.zeros(3)
     goal = np.array([0.8, -0.4, 0.2])
@@ -233,3 +237,40 @@ def test_target_at_full_stretch_is_the_straight_arm() -> None:
     assert_allclose(joint_from_motor(phi, GEARS), theta, atol=1e-12)
     with pytest.raises(UnreachableTargetError, match="outside the reach"):
         solve_arm_target(target * 1.001, np.zeros(3), ARM)
+
+
+def test_arm_motion_rejects_bad_targets_and_keeps_the_previous_goal() -> None:
+    motion = ArmMotion(ARM, gain=0.5, damping_m=0.01, plane_tolerance_m=0.001,
+                       arrived_rad=0.002)
+    goal = motion.set_target("left_arm", (0.3, 0.0, 0.2), None)
+    assert_allclose(forward_kinematics(goal, LENGTHS), [0.3, 0.2], atol=1e-5)
+    for arm, point, reason in [("torso", (0.3, 0.0, 0.2), "unknown arm"),
+                               ("left_arm", (math.nan, 0.0, 0.2), "non-finite"),
+                               ("left_arm", (0.3, 0.01, 0.2), "off the arm's x-z plane"),
+                               ("left_arm", (0.9, 0.0, 0.0), "outside the reach")]:
+        with pytest.raises(ArmTargetRejectedError, match=reason):
+            motion.set_target(arm, point, None)
+    assert list(motion.goals) == ["left_arm"]
+    assert_allclose(motion.goals["left_arm"], goal)
+
+
+def test_arm_motion_steps_at_the_joint_speed_limit_until_it_arrives() -> None:
+    motion = ArmMotion(ARM, gain=0.5, damping_m=0.01, plane_tolerance_m=0.001,
+                       arrived_rad=0.002)
+    goal = motion.set_target("right_arm", (0.2, 0.0, -0.3), None)
+    theta, dt, steps = np.zeros(3), 0.02, 0
+    while motion.moving:
+        command = motion.step({"right_arm": theta}, dt)
+        if command.arrived:
+            ((arm, hand),) = command.arrived
+            assert arm == "right_arm" and command.joint_names == ()
+            assert_allclose(hand, [0.2, -0.3], atol=0.005)
+            break
+        assert command.joint_names == ARM.joint_names("right_arm")
+        nxt = np.array(command.positions_rad)
+        assert np.max(np.abs(nxt - theta)) <= ARM.max_joint_speed_rad_s * dt + 1e-12
+        theta, steps = nxt, steps + 1
+    assert not motion.moving
+    largest = float(np.max(np.abs(goal)))
+    assert steps == math.ceil(largest / (ARM.max_joint_speed_rad_s * dt) - 1e-9)
+    assert motion.step({}, dt).joint_names == ()  # nothing left to move

@@ -1,7 +1,8 @@
-"""config/*.yaml parameter files: every key is a declared parameter, every value its default.
+"""config/*.yaml parameter files are generated from the nodes' declarations and current.
 
-The nodes declare their defaults in code (one ParamSpec list per node); the shipped
-parameter files restate them for `--params-file` users. This test keeps them one truth.
+Every default is written once, in a node's config dataclass; ``omni-humanoid params``
+writes the files from those fields. These tests fail when a file was edited by hand or a
+default changed without regenerating the files.
 """
 
 from __future__ import annotations
@@ -11,53 +12,32 @@ from pathlib import Path
 import pytest
 import yaml
 
-from omni_humanoid_control import (
-    acceleration_loop_node,
-    fusion_observer_node,
-    goal_interface,
-    loop_node,
-    pid_baseline_node,
-    position_loop_node,
-    velocity_loop_node,
-)
-from omni_humanoid_ros.params import ParamSpec
-from omni_humanoid_sim import encoders_node, imu_node
+from omni_humanoid_control.loop_node import LoopConfig
+from omni_humanoid_tools.harness import cli
+from omni_humanoid_tools.harness.param_files import PARAM_FILES, rendered_files
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
-SPECS: dict[str, tuple[ParamSpec, ...]] = {
-    "/**": loop_node.COMMON_PARAMS,
-    "position_loop": (*loop_node.COMMON_PARAMS, *position_loop_node.PARAMS),
-    "velocity_loop": (*loop_node.COMMON_PARAMS, *velocity_loop_node.PARAMS),
-    "acceleration_loop": (*loop_node.COMMON_PARAMS, *acceleration_loop_node.PARAMS),
-    "pid_baseline": (*loop_node.COMMON_PARAMS, *pid_baseline_node.PARAMS),
-    "fusion_observer": fusion_observer_node.PARAMS,
-    "encoders": encoders_node.PARAMS,
-    "imu": imu_node.PARAMS,
-}
 
-ENTRIES = [
-    (path.name, node, key, value)
-    for path in sorted(CONFIG.glob("*.yaml")) if path.name != "robot.yaml"
-    for node, block in (yaml.safe_load(path.read_text()) or {}).items()
-    for key, value in block["ros__parameters"].items()
-]
+@pytest.mark.parametrize("name", sorted(PARAM_FILES))
+def test_committed_file_is_current(name: str) -> None:
+    assert (CONFIG / name).read_text(encoding="utf-8") == rendered_files()[name], (
+        f"config/{name} is not what `omni-humanoid params` writes: run it")
 
 
-def test_there_is_something_to_check() -> None:
-    assert len(ENTRIES) > 40
-    assert goal_interface.GOAL_PARAMS[0].name in {e[2] for e in ENTRIES}
+def test_files_restate_every_default() -> None:
+    cascade = yaml.safe_load((CONFIG / "cascade.yaml").read_text())
+    shared = cascade["/**"]["ros__parameters"]
+    assert shared["acceleration_rate_hz"] == LoopConfig().acceleration_rate_hz == 250.0
+    assert shared["max_velocity"] == [0.4, 0.4, 1.0]
+    assert cascade["acceleration_loop"]["ros__parameters"] == {"accel_gain": 0.05}
+    sensors = yaml.safe_load((CONFIG / "sensors.yaml").read_text())
+    assert sensors["encoders"]["ros__parameters"]["pulses_per_rev"] == 2048
+    assert "robot_config" not in shared  # left to the command line
 
 
-@pytest.mark.parametrize(("file", "node", "key", "value"), ENTRIES,
-                         ids=[f"{e[0]}:{e[1]}.{e[2]}" for e in ENTRIES])
-def test_entry_is_declared_with_this_default(file: str, node: str, key: str,
-                                             value: object) -> None:
-    assert node in SPECS, f"{file}: no known node {node!r}"
-    specs = {s.name: s for s in SPECS[node]}
-    assert key in specs, f"{file}: {node} declares no parameter {key!r}"
-    default = specs[key].default
-    if isinstance(default, float) and isinstance(value, int | float):
-        assert float(value) == pytest.approx(default)
-    else:
-        assert value == default
+def test_params_check_reports_a_stale_file(tmp_path: Path) -> None:
+    assert cli.main(["params", "--out", str(tmp_path)]) == 0
+    assert cli.main(["params", "--out", str(tmp_path), "--check"]) == 0
+    (tmp_path / "plant.yaml").write_text("plant: {ros__parameters: {rtf: 2.0}}\n")
+    assert cli.main(["params", "--out", str(tmp_path), "--check"]) == 1

@@ -6,7 +6,16 @@ import math
 
 import pytest
 
-from omni_humanoid_control.core.goals import Goal, GoalQueue, GoalRejectedError, Workspace
+from omni_humanoid_control.core.convergence import ConvergenceCriterion
+from omni_humanoid_control.core.goals import (
+    Goal,
+    GoalFollower,
+    GoalQueue,
+    GoalRejectedError,
+    GoalSequence,
+    Workspace,
+)
+from omni_humanoid_control.core.route import RouteTracker, heading_warning
 
 WS = Workspace(-5.0, 5.0, -5.0, 5.0)
 
@@ -60,3 +69,44 @@ def test_path_replaces_and_empty_path_cancels() -> None:
 def test_empty_workspace_rejected() -> None:
     with pytest.raises(ValueError, match="empty"):
         Workspace(1.0, 1.0, 0.0, 1.0)
+
+
+def test_goal_sequence_pops_the_goal_at_a_point_else_the_head() -> None:
+    seq = GoalSequence[Goal]()
+    seq.append(Goal(1.0, 0.0))
+    seq.append(Goal(2.0, 0.0))
+    assert seq.pop(near=(2.0, 0.0)) == Goal(2.0, 0.0)
+    seq.append(Goal(3.0, 0.0))
+    assert seq.pop(near=(9.0, 9.0)) == Goal(1.0, 0.0)  # no goal there: the head
+    assert seq.replace([]) == (Goal(3.0, 0.0),)
+    with pytest.raises(IndexError):
+        seq.pop()
+
+
+def test_goal_follower_holds_the_last_goal_until_a_cancel() -> None:
+    follower = GoalFollower(WS, ConvergenceCriterion(eps_rel=0.0, eps_abs=0.005))
+    follower.queue.append(1.0, 0.0, "odom")
+    assert follower.check_reached([0.99, 0.0]) is None  # 10 mm away: not yet
+    assert follower.check_reached([0.996, 0.0]) == Goal(1.0, 0.0)
+    assert follower.queue.current is None and follower.target() == Goal(1.0, 0.0)
+    assert follower.check_reached([1.0, 0.0]) is None  # announced once
+    assert follower.replace([]) == ()
+    assert follower.target() is None
+
+
+def test_route_keeps_station_and_starts_each_segment_at_the_previous_goal() -> None:
+    route = RouteTracker()
+    station = route.update(None, [0.2, 0.1])
+    assert station.segment_start is None and station.goal_xy.tolist() == [0.2, 0.1]
+    assert route.update(None, [0.25, 0.1]).goal_xy.tolist() == [0.2, 0.1]  # held, not chased
+    first, second = Goal(1.0, 0.0), Goal(1.0, 2.0)
+    drive = route.update(first, [0.25, 0.1])
+    assert drive.goal_xy.tolist() == [1.0, 0.0] and drive.segment_start.tolist() == [0.25, 0.1]
+    assert route.update(first, [0.6, 0.0]).segment_start.tolist() == [0.25, 0.1]
+    assert route.update(second, [1.0, 0.0]).segment_start.tolist() == [1.0, 0.0]
+    assert route.update(None, [1.0, 1.9]).goal_xy.tolist() == [1.0, 1.9]  # cancelled here
+
+
+@pytest.mark.parametrize(("error_deg", "warned"), [(4.9, False), (-5.1, True), (365.0, False)])
+def test_heading_warning_beyond_five_degrees(error_deg: float, warned: bool) -> None:
+    assert (heading_warning(math.radians(error_deg)) is not None) is warned

@@ -176,8 +176,8 @@ def test_decimator_restarts_when_time_goes_back() -> None:
     assert decimator.due(0.0)
 
 
-@pytest.mark.parametrize(("node", "specs"), [("encoders", encoders_node.PARAMS),
-                                             ("imu", imu_node.PARAMS)])
+@pytest.mark.parametrize(("node", "specs"), [("encoders", encoders_node.EncodersConfig.specs()),
+                                             ("imu", imu_node.ImuConfig.specs())])
 def test_node_defaults_are_the_default_sensor_noise(
     node: str, specs: Sequence[ParamSpec]
 ) -> None:
@@ -185,4 +185,4 @@ def test_node_defaults_are_the_default_sensor_noise(
     yaml_params = yaml.safe_load(SENSORS_YAML.read_text())[node]["ros__parameters"]
     defaults = {s.name: s.default for s in specs}
     for key, value in yaml_params.items():
-        assert defaults[key] == value, key
+        assert defaults[key] == (tuple(value) if isinstance(value, list) else value), key

@@ -1,10 +1,11 @@
-"""Planar 3-joint arm: forward kinematics, Jacobians and the Prop. 1 law (eqs 1-8).
+"""Planar 3-joint arm: gear trains, forward kinematics, Jacobians and reach (eqs 1-5, 7-8).
 
 Pure numpy. Positions are (x forward, y up) in metres in the arm's sagittal plane,
 from the shoulder axis; angles in rad. ``theta`` (3,) are the joint angles (shoulder,
 elbow, wrist); ``phi`` (3,) the actuating-gear (motor) angles of Def. 1, with
 ``theta = gear_ratios * phi`` element-wise and ``gear_ratios = (1, n6/n8, n1/n5)``
-(``ArmGeometry.gear_ratios``). Joint limits apply to ``theta``.
+(``ArmGeometry.gear_ratios``). Joint limits apply to ``theta``. The Prop. 1 law (eq 6)
+and the motion towards a target are in :mod:`omni_humanoid_control.core.arm_motion`.
 
 Errata followed here (PAPER_NOTES 7, see ``docs/equations.md``): the text calls both
 elbow and wrist theta2 (the elbow is theta1); eq (7)'s last sum must run from i = 0;
@@ -16,13 +17,10 @@ over the wrong links). The Jacobian is derived from eqs (1)-(2) instead: column 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import numpy.typing as npt
 
 from omni_humanoid_control.core.checks import FloatArray, finite_vector
-from omni_humanoid_control.core.robot_config import ArmGeometry
 
 
 class UnreachableTargetError(ValueError):
@@ -90,7 +88,7 @@ def forward_kinematics(theta: npt.ArrayLike, link_lengths_m: npt.ArrayLike) -> F
     """Hand position from the joint angles (eqs 1-2).
 
     Example:
-        >>> forward_kinematics([0.0, math.pi / 2, 0.0], [0.25, 0.22, 0.10]).round(6)
+        >>> forward_kinematics([0.0, np.pi / 2, 0.0], [0.25, 0.22, 0.10]).round(6)
         array([0.25, 0.32])
 
     Args:
@@ -228,215 +226,3 @@ def closest_reachable_point(target: npt.ArrayLike, link_lengths_m: npt.ArrayLike
     distance = float(np.hypot(*point))
     direction = point / distance if distance > 0.0 else np.array([1.0, 0.0])
     return direction * min(max(distance, inner), outer)
-
-
-def _limits(arm: ArmGeometry) -> tuple[FloatArray, FloatArray]:
-    limits = np.asarray(arm.joint_limits_rad, dtype=np.float64)
-    return limits[:, 0], limits[:, 1]
-
-
-def _check_options(gain: float, damping_m: float) -> None:
-    if not 0.0 < gain <= 1.0:
-        raise ValueError(f"gain must be in (0, 1], got {gain}")
-    if not math.isfinite(damping_m) or damping_m <= 0.0:
-        raise ValueError(f"damping_m must be positive and finite, got {damping_m}")
-
-
-def _prop1_increment(
-    theta: FloatArray,
-    target: FloatArray,
-    arm: ArmGeometry,
-    gain: float,
-    damping_m: float,
-    max_step_rad: float,
-) -> tuple[FloatArray, float]:
-    """One Prop. 1 joint increment (rad) and the current position error (m).
-
-    The gear increment is ``gain * J_phi^+ e`` with the damped least-squares inverse.
-    A joint at a limit that the increment would push further is frozen (its Jacobian
-    column removed) and the increment recomputed, so the free joints do its share.
-    The joint increment is then scaled uniformly so that no joint moves more than
-    ``max_step_rad``.
-    """
-    gears = np.asarray(arm.gear_ratios, dtype=np.float64)
-    low, high = _limits(arm)
-    error = target - forward_kinematics(theta, arm.link_lengths_m)
-    j = motor_jacobian(motor_from_joint(theta, gears), arm.link_lengths_m, gears)
-    free = np.ones(3, dtype=bool)
-    for _ in range(3):
-        j_free = j * free
-        # eq. (6), Prop. 1, with the damped least-squares inverse J^T (J J^T + lambda^2 I)^-1
-        phi_step = gain * j_free.T @ np.linalg.solve(
-            j_free @ j_free.T + damping_m**2 * np.eye(2), error
-        )
-        step = gears * phi_step  # eqs. (3)-(5): gear increments to joint increments
-        blocked = ((theta <= low) & (step < 0.0)) | ((theta >= high) & (step > 0.0))
-        if not np.any(blocked & free):
-            break
-        free &= ~blocked
-    largest = float(np.max(np.abs(step)))
-    if largest > max_step_rad:
-        step *= max_step_rad / largest
-    return step, float(np.hypot(*error))
-
-
-def _seeds(arm: ArmGeometry) -> list[FloatArray]:
-    """Restart configurations: 5 shoulder angles x elbow bent both ways, wrist centred."""
-    low, high = _limits(arm)
-    span = high - low
-    return [
-        np.array([shoulder, low[1] + bend * span[1], low[2] + 0.5 * span[2]])
-        for shoulder in np.linspace(low[0], high[0], 7)[1:-1]
-        for bend in (0.3, 0.7)
-    ]
-
-
-def solve_arm_target(
-    target: npt.ArrayLike,
-    phi_start: npt.ArrayLike,
-    arm: ArmGeometry,
-    *,
-    gain: float = 0.5,
-    damping_m: float = 0.01,
-    max_step_rad: float = 0.2,
-    tolerance_m: float = 1e-5,
-    max_iterations: int = 300,
-) -> FloatArray:
-    """Iterate the Prop. 1 law (eq 6) until the hand is at ``target``.
-
-    Each iteration is ``phi += gain * J_phi^+ (target - x(phi))``, where ``J_phi^+`` is
-    the damped least-squares inverse ``J^T (J J^T + damping^2 I)^-1`` of
-    :func:`motor_jacobian` (it stays bounded near the straight-arm singularity). Joints
-    at a limit that the step would push further are frozen for that step, the largest
-    joint increment is capped at ``max_step_rad``, and the joints are clipped to
-    ``arm.joint_limits_rad``.
-
-    The iteration is local: a joint limit can block the way to a solution (for example
-    when the shoulder would have to pass its limit to get behind the arm). If the
-    attempt from ``phi_start`` fails, it is restarted from ten fixed configurations
-    spread over the joint ranges; the first converged one is returned.
-
-    Args:
-        target: (2,) hand position (x forward, y up) in m from the shoulder.
-        phi_start: (3,) current gear angles, rad.
-        arm: link lengths, gear ratios and joint limits.
-        gain: step fraction in (0, 1].
-        damping_m: lambda in m, positive.
-        max_step_rad: largest joint increment per iteration, rad, positive.
-        tolerance_m: position error at which to stop, m, positive.
-        max_iterations: iterations per attempt, at least 1.
-
-    Returns:
-        (3,) gear angles phi in rad that put the hand within ``tolerance_m`` of target,
-        with the joint angles inside their limits.
-
-    Raises:
-        UnreachableTargetError: if the target is outside the annulus of
-            :func:`reach_radii`, or no attempt converges (for example a target near the
-            shoulder that the joint limits keep out of reach).
-        ValueError: for bad shapes, non-finite inputs or bad options.
-    """
-    _check_options(gain, damping_m)
-    if not (max_step_rad > 0.0 and tolerance_m > 0.0 and max_iterations >= 1):
-        raise ValueError(
-            "need max_step_rad > 0, tolerance_m > 0 and max_iterations >= 1, got "
-            f"{max_step_rad}, {tolerance_m}, {max_iterations}"
-        )
-    goal = finite_vector(target, 2, "target")
-    check_reachable(goal, arm.link_lengths_m)
-    low, high = _limits(arm)
-    if float(np.hypot(*goal)) >= reach_radii(arm.link_lengths_m)[1] - REACH_SLACK_M:
-        # On the outer boundary the only solution is the straight arm, where J is singular
-        # along the radius and the damped iteration creeps: take it in closed form.
-        straight = np.array([math.atan2(goal[1], goal[0]), 0.0, 0.0])
-        if np.all(straight >= low) and np.all(straight <= high):
-            return motor_from_joint(straight, arm.gear_ratios)
-    start = joint_from_motor(phi_start, arm.gear_ratios)
-    best_error_m = math.inf
-    starts = [start, *_seeds(arm)]
-    for theta_start in starts:
-        theta = np.clip(theta_start, low, high)
-        for _ in range(max_iterations):
-            step, error_m = _prop1_increment(theta, goal, arm, gain, damping_m, max_step_rad)
-            if error_m <= tolerance_m:
-                return motor_from_joint(theta, arm.gear_ratios)
-            theta = np.clip(theta + step, low, high)
-        best_error_m = min(best_error_m, error_m)
-    inner, outer = reach_radii(arm.link_lengths_m)
-    distance = float(np.hypot(*goal))
-    raise UnreachableTargetError(
-        f"no convergence to the target at {distance:.4f} m from the shoulder (smallest "
-        f"error {best_error_m:.2e} m in {len(starts)} attempts of {max_iterations} iterations; "
-        f"reach [{inner:.4f}, {outer:.4f}] m, and the joint limits apply)",
-        distance_m=distance,
-        min_reach_m=inner,
-        max_reach_m=outer,
-    )
-
-
-def arm_step(
-    theta_measured: npt.ArrayLike,
-    target: npt.ArrayLike,
-    dt: float,
-    arm: ArmGeometry,
-    *,
-    gain: float = 0.5,
-    damping_m: float = 0.01,
-) -> FloatArray:
-    """Next joint position command: one rate-limited Prop. 1 step (for the arm node).
-
-    It takes one iteration of :func:`solve_arm_target` from the measured joints, with
-    the joint increment capped at ``arm.max_joint_speed_rad_s * dt``, and clips the
-    result to the joint limits. It is local and does not check reachability: an
-    unreachable target draws the hand towards the nearest reachable point, and a joint
-    limit may stall it. Check new targets with :func:`solve_arm_target`.
-
-    Args:
-        theta_measured: (3,) measured joint angles, rad.
-        target: (2,) hand target (x forward, y up) in m from the shoulder.
-        dt: time until the next command, s, positive.
-        arm: link lengths, gear ratios, joint limits and joint speed limit.
-        gain: step fraction in (0, 1].
-        damping_m: damped least-squares lambda in m, positive.
-
-    Returns:
-        (3,) joint position command theta in rad.
-
-    Raises:
-        ValueError: for bad shapes, non-finite inputs, ``dt <= 0`` or bad options.
-    """
-    _check_options(gain, damping_m)
-    if not math.isfinite(dt) or dt <= 0.0:
-        raise ValueError(f"dt must be positive and finite, got {dt}")
-    low, high = _limits(arm)
-    theta = np.clip(finite_vector(theta_measured, 3, "theta_measured"), low, high)
-    goal = finite_vector(target, 2, "target")
-    step, _ = _prop1_increment(
-        theta, goal, arm, gain, damping_m, arm.max_joint_speed_rad_s * dt
-    )
-    return np.clip(theta + step, low, high)
-
-
-def joint_step_towards(
-    theta_measured: npt.ArrayLike, theta_goal: npt.ArrayLike, max_step_rad: float
-) -> FloatArray:
-    """Next joint command on the way to ``theta_goal``, no joint moving more than ``max_step``.
-
-    The whole step is scaled uniformly, so the joints arrive together. Used by the arm
-    controller to follow the joint angles :func:`solve_arm_target` found with Prop. 1.
-
-    Example:
-        >>> joint_step_towards([0.0, 0.0, 0.0], [1.0, 0.5, 0.0], 0.1).round(3).tolist()
-        [0.1, 0.05, 0.0]
-
-    Raises:
-        ValueError: for bad shapes, non-finite inputs or ``max_step_rad <= 0``.
-    """
-    if not (math.isfinite(max_step_rad) and max_step_rad > 0.0):
-        raise ValueError(f"max_step_rad must be positive and finite, got {max_step_rad}")
-    theta = finite_vector(theta_measured, 3, "theta_measured")
-    step = finite_vector(theta_goal, 3, "theta_goal") - theta
-    largest = float(np.max(np.abs(step)))
-    if largest > max_step_rad:
-        step *= max_step_rad / largest
-    return theta + step

@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from omni_humanoid_control.core.checks import FloatArray, check_dt, finite_vector
+from omni_humanoid_control.core.convergence import ConvergenceCriterion
 from omni_humanoid_control.core.kinematics import (
     BaseKinematics,
     rotate_body_to_world,
@@ -55,6 +56,11 @@ from omni_humanoid_control.core.kinematics import (
     wrap_angle,
 )
 from omni_humanoid_control.core.limits import AxisLimits, scale_to_limits
+
+#: Def. 4 (eq 46) for the inner loops' converged flag on /diagnostics: the velocity
+#: reference met within 1 mm/s, the acceleration command within 10 mm/s^2.
+VELOCITY_CONVERGED = ConvergenceCriterion(eps_rel=0.0, eps_abs=1e-3)
+ACCELERATION_CONVERGED = ConvergenceCriterion(eps_rel=0.0, eps_abs=1e-2)
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,12 @@
 
 Goals are points in the ``odom`` frame (metres). A bad goal is rejected with a reason and
 leaves the queue exactly as it was; a path with one bad point is rejected whole.
+
+The ordering rules live in :class:`GoalSequence`, which holds any items with ``x`` and
+``y``: the position loop's :class:`GoalQueue` (validated goals) and the analysis, which
+replays a recorded run with the same rules, both use it. :class:`GoalFollower` adds what
+the controllers share: the goal to drive to (the current one, else the last one reached,
+held), and eq (46)'s test of arrival.
 """
 
 from __future__ import annotations
@@ -10,8 +16,15 @@ import math
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Generic, Protocol, TypeVar
+
+from numpy.typing import ArrayLike
+
+from omni_humanoid_control.core.convergence import ConvergenceCriterion
 
 WORLD_FRAME = "odom"
+#: Two goal points closer than this are the same goal (m).
+SAME_GOAL_M = 1e-6
 
 
 class GoalRejectedError(ValueError):
@@ -47,8 +60,76 @@ class Goal:
     y: float
 
 
+class Located(Protocol):
+    """Anything with a point in odom (m)."""
+
+    @property
+    def x(self) -> float: ...
+
+    @property
+    def y(self) -> float: ...
+
+
+T = TypeVar("T", bound=Located)
+
+
+class GoalSequence(Generic[T]):
+    """The queue's rules: FIFO; a path replaces the queue; a reached goal leaves it.
+
+    Example:
+        >>> seq = GoalSequence[Goal]()
+        >>> seq.append(Goal(1.0, 0.0)); seq.append(Goal(2.0, 0.0))
+        >>> seq.pop(near=(2.0, 0.0)), seq.pending
+        (Goal(x=2.0, y=0.0), (Goal(x=1.0, y=0.0),))
+        >>> seq.replace([Goal(0.0, 3.0)])
+        (Goal(x=1.0, y=0.0),)
+    """
+
+    def __init__(self) -> None:
+        self._items: deque[T] = deque()
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    @property
+    def current(self) -> T | None:
+        """The goal being driven to, or None when the queue is empty."""
+        return self._items[0] if self._items else None
+
+    @property
+    def pending(self) -> tuple[T, ...]:
+        """Every queued goal, current first."""
+        return tuple(self._items)
+
+    def append(self, item: T) -> None:
+        """Queue one goal behind the others (/goal_point)."""
+        self._items.append(item)
+
+    def replace(self, items: Iterable[T]) -> tuple[T, ...]:
+        """Replace the queue (/goal_path; empty: cancel); returns the goals dropped."""
+        dropped = tuple(self._items)
+        self._items = deque(items)
+        return dropped
+
+    def pop(self, near: tuple[float, float] | None = None) -> T:
+        """Remove a reached goal: the first one at ``near`` (m) if given and queued, else
+        the current one.
+
+        Raises:
+            IndexError: the queue is empty.
+        """
+        if not self._items:
+            raise IndexError("no goal to mark reached")
+        if near is not None:
+            for item in self._items:
+                if math.hypot(item.x - near[0], item.y - near[1]) < SAME_GOAL_M:
+                    self._items.remove(item)
+                    return item
+        return self._items.popleft()
+
+
 class GoalQueue:
-    """FIFO of goals with validation.
+    """FIFO of validated goals, with :class:`GoalSequence`'s rules.
 
     Args:
         workspace: the accepted bounds.
@@ -56,7 +137,7 @@ class GoalQueue:
 
     def __init__(self, workspace: Workspace) -> None:
         self._workspace = workspace
-        self._goals: deque[Goal] = deque()
+        self._goals = GoalSequence[Goal]()
 
     def __len__(self) -> int:
         return len(self._goals)
@@ -64,12 +145,12 @@ class GoalQueue:
     @property
     def current(self) -> Goal | None:
         """The goal being driven to, or None when the queue is empty."""
-        return self._goals[0] if self._goals else None
+        return self._goals.current
 
     @property
     def pending(self) -> tuple[Goal, ...]:
         """Every queued goal, current first."""
-        return tuple(self._goals)
+        return self._goals.pending
 
     def validate(self, x: float, y: float, frame_id: str) -> Goal:
         """Check one point; raises GoalRejectedError with the reason."""
@@ -96,12 +177,48 @@ class GoalQueue:
 
         Every point is validated before anything changes: one bad point rejects the path.
         """
-        goals = [self.validate(x, y, frame) for x, y, frame in points]
-        self._goals = deque(goals)
-        return tuple(goals)
+        goals = tuple(self.validate(x, y, frame) for x, y, frame in points)
+        self._goals.replace(goals)
+        return goals
 
     def pop_reached(self) -> Goal:
         """Remove and return the current goal once it is reached."""
-        if not self._goals:
-            raise IndexError("no goal to mark reached")
-        return self._goals.popleft()
+        return self._goals.pop()
+
+
+class GoalFollower:
+    """The goal a controller drives to, and when it counts as reached (eq 46).
+
+    After the last goal the controller holds it (position regulation) until a new goal
+    or a cancel; after a cancel it has no target and keeps station.
+
+    Args:
+        workspace: the accepted goal bounds.
+        criterion: eq (46)'s test on the estimated position.
+    """
+
+    def __init__(self, workspace: Workspace, criterion: ConvergenceCriterion) -> None:
+        self.queue = GoalQueue(workspace)
+        self.criterion = criterion
+        #: The last goal reached, held until a new goal or a cancel.
+        self.hold: Goal | None = None
+
+    def target(self) -> Goal | None:
+        """The goal to drive to: the current one, else the held last goal."""
+        return self.queue.current or self.hold
+
+    def check_reached(self, position_xy: ArrayLike) -> Goal | None:
+        """Pop and return the current goal if ``position_xy`` (m) meets the criterion."""
+        goal = self.queue.current
+        if goal is None or not self.criterion.converged((goal.x, goal.y), position_xy):
+            return None
+        self.queue.pop_reached()
+        self.hold = goal
+        return goal
+
+    def replace(self, points: Iterable[tuple[float, float, str]]) -> tuple[Goal, ...]:
+        """A new path (validated whole); an empty one cancels and releases the hold."""
+        goals = self.queue.replace(points)
+        if not goals:
+            self.hold = None
+        return goals

@@ -16,6 +16,8 @@ from typing import Any
 import yaml
 
 PACKAGE = "omni_humanoid"
+#: Gravity (m/s^2) of the simulated world: the plant's and the IMU model's default.
+STANDARD_GRAVITY_M_S2 = 9.81
 
 
 class RobotConfigError(ValueError):

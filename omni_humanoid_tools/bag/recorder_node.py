@@ -41,40 +41,58 @@ from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPo
 from rclpy.subscription import Subscription
 
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError, ParamSpec, declare_params
+from omni_humanoid_ros.params import NodeConfig, ParameterError, param
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.topics import ALL_TOPICS, Topic
 from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
 from omni_humanoid_tools.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
 from omni_humanoid_tools.errors import BagError, BagInputError
 
-PARAMS = (
-    ParamSpec("output", "", "Bag directory to create (required); an existing one is refused"),
-    ParamSpec(
-        "topics", [t.name for t in ALL_TOPICS],
-        "Topics to record, each a name from the package's topic table (default: all)",
-    ),
-    ParamSpec(
-        "chunk_size_bytes", DEFAULT_CHUNK_SIZE,
-        "MCAP chunk size in bytes before a chunk is closed", 4096, 64 * 1024 * 1024,
-    ),
-    ParamSpec(
-        "flush_period_s", 1.0,
-        "Close the open chunk and flush to the OS this often (s): the most a SIGKILL loses",
-        0.05, 60.0,
-    ),
-    ParamSpec("compression", "none", "MCAP chunk compression: none, lz4 or zstd"),
-    ParamSpec(
-        "queue_depth", 1000,
-        "Subscription history depth of best-effort topics (messages)", 1, 1_000_000,
-    ),
-    ParamSpec(
-        "custom_data", "",
-        "Free metadata as comma-separated key=value pairs, e.g. 'operator=ana,seed=0'",
-    ),
-    ParamSpec("controller", "", "Controller of the run (cascade or pid), kept in custom_data"),
-    ParamSpec("scenario", "", "Scenario name of the run, kept in custom_data"),
-)
+
+@dataclass(frozen=True, kw_only=True)
+class RecorderConfig(NodeConfig):
+    """The recorder's parameters (DESIGN.md: ``output`` and ``topics``, plus bag options)."""
+
+    output: str = param(
+        "", "Bag directory to create (required); an existing one is refused", in_file=False)
+    topics: tuple[str, ...] = param(
+        tuple(t.name for t in ALL_TOPICS),
+        "Topics to record, each a name from the package's topic table (default: all)")
+    chunk_size_bytes: int = param(
+        DEFAULT_CHUNK_SIZE, "MCAP chunk size in bytes before a chunk is closed",
+        4096, 64 * 1024 * 1024)
+    flush_period_s: float = param(
+        1.0, "Close the open chunk and flush to the OS this often (s): the most a SIGKILL "
+        "loses", 0.05, 60.0)
+    compression: str = param("none", "MCAP chunk compression: none, lz4 or zstd")
+    queue_depth: int = param(
+        1000, "Subscription history depth of best-effort topics (messages)", 1, 1_000_000)
+    custom_data: str = param(
+        "", "Free metadata as comma-separated key=value pairs, e.g. 'operator=ana,seed=0'",
+        in_file=False)
+    controller: str = param(
+        "", "Controller of the run (cascade or pid), kept in custom_data", in_file=False)
+    scenario: str = param("", "Scenario name of the run, kept in custom_data", in_file=False)
+
+    def __post_init__(self) -> None:
+        if not self.output:
+            raise ParameterError("parameter 'output' (the bag directory to create) is required")
+        if self.compression not in COMPRESSIONS:
+            raise ParameterError(
+                f"parameter 'compression' must be one of {sorted(COMPRESSIONS)}, "
+                f"got {self.compression!r}")
+        select_topics(list(self.topics))
+        parse_custom_data(self.custom_data)
+
+    @property
+    def all_custom_data(self) -> dict[str, str]:
+        """``custom_data`` with the controller and scenario added."""
+        data = parse_custom_data(self.custom_data)
+        for key, value in (("controller", self.controller), ("scenario", self.scenario)):
+            if value:
+                data[key] = value
+        return data
+
 
 #: The writer thread is asked to stop with this on the queue.
 _STOP = object()
@@ -166,25 +184,14 @@ class RecorderNode(Node):
 
     def __init__(self) -> None:
         super().__init__("recorder")
-        params = declare_params(self, PARAMS)
-        if not params["output"]:
-            raise ParameterError("parameter 'output' (the bag directory to create) is required")
-        if params["compression"] not in COMPRESSIONS:
-            raise ParameterError(
-                f"parameter 'compression' must be one of {sorted(COMPRESSIONS)}, "
-                f"got {params['compression']!r}"
-            )
-        topics = select_topics(list(params["topics"]))
-        custom_data = parse_custom_data(params["custom_data"])
-        for key in ("controller", "scenario"):
-            if params[key]:
-                custom_data[key] = params[key]
-        self._flush_period_s: float = params["flush_period_s"]
+        config = RecorderConfig.declare(self)
+        topics = select_topics(list(config.topics))
+        self._flush_period_s = config.flush_period_s
         self._bag = BagWriter(
-            Path(params["output"]),
-            chunk_size=params["chunk_size_bytes"],
-            compression=params["compression"],
-            custom_data=custom_data,
+            Path(config.output),
+            chunk_size=config.chunk_size_bytes,
+            compression=config.compression,
+            custom_data=config.all_custom_data,
         )
         try:
             self._bag.open()
@@ -199,7 +206,7 @@ class RecorderNode(Node):
         self._thread = threading.Thread(target=self._write_loop, name="bag_writer", daemon=True)
         self._thread.start()
         for topic in topics:
-            self._subscribe(topic, subscription_qos(profile_for(topic.qos), params["queue_depth"]))
+            self._subscribe(topic, subscription_qos(profile_for(topic.qos), config.queue_depth))
         self.get_logger().info(
             f"recording {len(topics)} topics to {self._bag.bag_dir} "
             f"(flush every {self._flush_period_s} s)"

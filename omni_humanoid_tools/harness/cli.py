@@ -108,6 +108,26 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
 
 
+def _cmd_params(args: argparse.Namespace) -> int:
+    from omni_humanoid_tools.harness.param_files import stale_param_files, write_param_files
+
+    if args.check:
+        stale = stale_param_files(args.out)
+        for name in stale:
+            print(f"{args.out / name} is not current: run omni-humanoid params", file=sys.stderr)
+        return EXIT_FAILED if stale else EXIT_OK
+    for path in write_param_files(args.out):
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _add_params(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("config"),
+                        help="folder of the parameter files (default: config)")
+    parser.add_argument("--check", action="store_true",
+                        help="only check that the files there are current (exit 1 if not)")
+
+
 def _add_bag_dir(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag_dir", type=Path, help="a recorded bag directory")
 
@@ -144,6 +164,9 @@ SUBCOMMANDS: dict[str, Subcommand] = {
         "make a bag whose recorder was killed readable again", _add_bag_dir, _cmd_recover
     ),
     "bench": Subcommand("performance benchmarks, as JSON", _add_bench, _cmd_bench),
+    "params": Subcommand(
+        "write config/*.yaml from the nodes' parameter declarations", _add_params, _cmd_params
+    ),
 }
 
 

@@ -1,0 +1,30 @@
+# Parameters of the plant (PyBullet physics; docs/plant.md).
+# Written by `omni-humanoid params` from the nodes' declarations: edit the
+# defaults there, not here (test_config_files.py checks this file is current).
+plant:
+  ros__parameters:
+    # Fixed physics step (s); 1/500 keeps 4x real time (docs/plant.md). Range [0.0001,
+    # 0.01].
+    time_step: 0.002
+    # Constraint-solver iterations per step (docs/plant.md). Range [1, 200].
+    solver_iterations: 30
+    # Real-time factor to pace sim time at; 0 = as fast as possible. Range [0, 100].
+    rtf: 1.0
+    # /clock rate in sim time (Hz); the fastest sim-time timer (the 250 Hz acceleration
+    # loop) cannot fire faster. Range [1, 10000].
+    clock_rate_hz: 250.0
+    # /sim/joint_states rate in sim time (Hz). Range [1, 10000].
+    joint_state_rate_hz: 250.0
+    # /sim/ground_truth rate in sim time (Hz). Range [1, 10000].
+    ground_truth_rate_hz: 250.0
+    # Sim time (s) without a valid /wheel_cmd before the wheels stop; also the accepted
+    # stamp window around sim time. Range [0.01, 10].
+    command_timeout: 0.2
+    # Start pose in odom: [x m, y m, yaw rad].
+    initial_pose: [0.0, 0.0, 0.0]
+    # Floor friction coefficient. Range [0.01, 10].
+    ground_friction: 1.0
+    # Gravity magnitude (m/s^2). Range [0, 100].
+    gravity: 9.81
+    # Wall time between /diagnostics (s). Range [0.1, 60].
+    diagnostics_period: 1.0

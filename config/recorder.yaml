@@ -1,0 +1,16 @@
+# Parameters of the recorder (docs/recording.md); `output` is given per run.
+# Written by `omni-humanoid params` from the nodes' declarations: edit the
+# defaults there, not here (test_config_files.py checks this file is current).
+recorder:
+  ros__parameters:
+    # Topics to record, each a name from the package's topic table (default: all).
+    topics: [/clock, /sim/ground_truth, /sim/joint_states, /encoders, /imu, /observer/odom, /observer/accel, /cascade/wheel_rate_ref, /cascade/predicted_pose, /cascade/velocity_ref, /cascade/accel_ref, /cascade/accel_cmd, /wheel_cmd, /arm_target, /arm_cmd, /goal_point, /goal_path, /goal_reached, /diagnostics]
+    # MCAP chunk size in bytes before a chunk is closed. Range [4096, 67108864].
+    chunk_size_bytes: 786432
+    # Close the open chunk and flush to the OS this often (s): the most a SIGKILL loses.
+    # Range [0.05, 60].
+    flush_period_s: 1.0
+    # MCAP chunk compression: none, lz4 or zstd.
+    compression: none
+    # Subscription history depth of best-effort topics (messages). Range [1, 1000000].
+    queue_depth: 1000

@@ -1,0 +1,145 @@
+"""``config/*.yaml``, written from the nodes' parameter declarations (``omni-humanoid params``).
+
+Every default is written once, in a node's config dataclass (:mod:`omni_humanoid_ros.params`);
+the parameter files are generated from those fields, each key with its description and
+range as a comment, so they are usable with ``--ros-args --params-file`` and can never
+disagree with the nodes. ``omni-humanoid params --check`` (and test_config_files.py) says
+whether the committed files are current.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from omni_humanoid_control.acceleration_loop_node import AccelerationLoopConfig
+from omni_humanoid_control.arm_controller_node import ArmControllerConfig
+from omni_humanoid_control.fusion_observer_node import FusionObserverConfig
+from omni_humanoid_control.goal_interface import GoalConfig
+from omni_humanoid_control.loop_node import LoopConfig
+from omni_humanoid_control.pid_baseline_node import PidBaselineConfig
+from omni_humanoid_control.position_loop_node import PositionLoopConfig
+from omni_humanoid_control.velocity_loop_node import VelocityLoopConfig
+from omni_humanoid_ros.params import NodeConfig, ParamSpec
+from omni_humanoid_sim.encoders_node import EncodersConfig
+from omni_humanoid_sim.imu_node import ImuConfig
+from omni_humanoid_sim.plant_node import PlantNodeConfig
+from omni_humanoid_tools.bag.recorder_node import RecorderConfig
+
+COMMENT_WIDTH = 92
+
+
+@dataclass(frozen=True)
+class Block:
+    """One ``node: ros__parameters:`` block: the fields of ``configs`` minus ``shared``'s."""
+
+    node: str
+    configs: tuple[type[NodeConfig], ...]
+    shared: tuple[type[NodeConfig], ...] = ()
+
+    def specs(self) -> list[ParamSpec]:
+        """The block's parameters, in field order, without those of the shared block."""
+        skip = {s.name for config in self.shared for s in config.specs()}
+        seen: set[str] = set()
+        specs = []
+        for config in self.configs:
+            for spec in config.specs():
+                if spec.in_file and spec.name not in skip and spec.name not in seen:
+                    seen.add(spec.name)
+                    specs.append(spec)
+        return specs
+
+
+_SHARED = (LoopConfig, GoalConfig)
+
+#: Every generated file: its header and its blocks.
+PARAM_FILES: dict[str, tuple[str, tuple[Block, ...]]] = {
+    "cascade.yaml": (
+        "Parameters of the control nodes. The `/**` block is read by position_loop,\n"
+        "velocity_loop, acceleration_loop and pid_baseline (the goal parameters by\n"
+        "position_loop and pid_baseline), so the cascade and the baseline run with the\n"
+        "same rates, limits and goal rules.",
+        (Block("/**", _SHARED),
+         Block("position_loop", (PositionLoopConfig,), _SHARED),
+         Block("velocity_loop", (VelocityLoopConfig,), _SHARED),
+         Block("acceleration_loop", (AccelerationLoopConfig,), _SHARED),
+         Block("pid_baseline", (PidBaselineConfig,), _SHARED)),
+    ),
+    "observer.yaml": ("Parameters of fusion_observer.",
+                      (Block("fusion_observer", (FusionObserverConfig,)),)),
+    "sensors.yaml": (
+        "Default sensor noise: the encoders and imu nodes' defaults, so `ros2 run\n"
+        "omni_humanoid imu` alone already gives noisy sensors. Set `noise_free: true` for\n"
+        "exact sensors (quantisation remains). All noise is drawn from numpy Generators\n"
+        "seeded by `seed` (docs/plant.md).",
+        (Block("encoders", (EncodersConfig,)), Block("imu", (ImuConfig,))),
+    ),
+    "plant.yaml": ("Parameters of the plant (PyBullet physics; docs/plant.md).",
+                   (Block("plant", (PlantNodeConfig,)),)),
+    "arm.yaml": ("Parameters of arm_controller.",
+                 (Block("arm_controller", (ArmControllerConfig,)),)),
+    "recorder.yaml": (
+        "Parameters of the recorder (docs/recording.md); `output` is given per run.",
+        (Block("recorder", (RecorderConfig,)),)),
+}
+
+
+def _value(value: Any) -> str:
+    if isinstance(value, tuple):
+        return yaml.safe_dump(list(value), default_flow_style=True, width=10_000).strip()
+    text: str = yaml.safe_dump([value], default_flow_style=True, width=10_000).strip()
+    return text[1:-1]
+
+
+def _number(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
+
+
+def _comment(spec: ParamSpec) -> str:
+    text = spec.description.rstrip()
+    text += "" if text.endswith(".") else "."
+    if spec.low is not None and spec.high is not None:
+        text += f" Range [{_number(spec.low)}, {_number(spec.high)}]."
+    return text
+
+
+def render(header: str, blocks: Sequence[Block]) -> str:
+    """The text of one parameter file."""
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    lines += ["# Written by `omni-humanoid params` from the nodes' declarations: edit the",
+              "# defaults there, not here (test_config_files.py checks this file is current)."]
+    for block in blocks:
+        lines += [f"{_value(block.node)}:", "  ros__parameters:"]
+        for spec in block.specs():
+            comment = textwrap.wrap(_comment(spec), COMMENT_WIDTH - 6)
+            lines += [f"    # {c}" for c in comment]
+            lines.append(f"    {spec.name}: {_value(spec.default)}")
+    return "\n".join(lines) + "\n"
+
+
+def rendered_files() -> dict[str, str]:
+    """File name -> text of every generated parameter file."""
+    return {name: render(header, blocks) for name, (header, blocks) in PARAM_FILES.items()}
+
+
+def write_param_files(out_dir: Path) -> list[Path]:
+    """Write every parameter file into ``out_dir``; returns the paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in rendered_files().items():
+        path = out_dir / name
+        path.write_text(text, encoding="utf-8")
+        paths.append(path)
+    return paths
+
+
+def stale_param_files(config_dir: Path) -> list[str]:
+    """The generated files that are missing from ``config_dir`` or differ from it."""
+    return [name for name, text in rendered_files().items()
+            if not (config_dir / name).is_file()
+            or (config_dir / name).read_text(encoding="utf-8") != text]
