@@ -15,12 +15,13 @@ from geometry_msgs.msg import AccelStamped, Quaternion, TwistStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from omni_humanoid_control.core import kinematics
 from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.kinematics import rotate_body_to_world
 
 
 def stamp_to_s(stamp: Time) -> float:
-    """A header stamp in seconds."""
+    """A header stamp in seconds (any object with ``sec`` and ``nanosec``: rclpy or mcap)."""
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
@@ -31,8 +32,8 @@ def s_to_stamp(seconds: float) -> Time:
 
 
 def yaw_from_quaternion(q: Quaternion) -> float:
-    """Yaw (rad, about +z) of a quaternion."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    """Yaw (rad, about +z) of a quaternion message."""
+    return float(kinematics.yaw_from_quaternion(q.x, q.y, q.z, q.w))
 
 
 def quaternion_from_yaw(yaw: float) -> Quaternion:

@@ -1,10 +1,14 @@
-"""Errors raised by the bag tools; the CLI maps :class:`BagInputError` to exit code 2."""
+"""Every error the tools raise: bags, scenarios and runs.
+
+The CLI maps :class:`BagInputError` and :class:`ScenarioError` to exit code 2 and
+:class:`RunError` to exit code 1, each as one line on stderr.
+"""
 
 from __future__ import annotations
 
 
 class BagError(Exception):
-    """Base class of every error raised by :mod:`omni_humanoid_tools`."""
+    """Base class of the bag tools' errors."""
 
 
 class BagInputError(BagError):
@@ -25,3 +29,11 @@ class MessageDefinitionError(BagError):
 
 class CdrError(BagError):
     """A CDR buffer is shorter than its message definition requires."""
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run; the message names the bad key (exit code 2)."""
+
+
+class RunError(RuntimeError):
+    """A run could not start or lost a node; the message says which (exit code 1)."""

@@ -17,15 +17,10 @@ from synthetic_bags import Design, kinematics, write_synthetic_bag
 
 from omni_humanoid_tools.analysis.comparison import compare
 from omni_humanoid_tools.analysis.figures import FIGURE_NAMES
-from omni_humanoid_tools.analysis.run_data import (
-    GoalEvent,
-    analyze,
-    compute_metrics,
-    cross_track,
-    goal_timeline,
-    load_run,
-    period_statistics,
-)
+from omni_humanoid_tools.analysis.metrics import compute_metrics, cross_track, period_statistics
+from omni_humanoid_tools.analysis.report import analyze, metrics_markdown
+from omni_humanoid_tools.analysis.run_data import GoalEvent, load_run
+from omni_humanoid_tools.analysis.timeline import goal_timeline
 from omni_humanoid_tools.harness import cli
 
 
@@ -239,7 +234,7 @@ def test_analysis_needs_no_rclpy() -> None:
     """The bag tools run anywhere: importing them loads no ROS client library."""
     code = (
         "import sys\n"
-        "import omni_humanoid_tools.analysis.run_data, omni_humanoid_tools.analysis.figures\n"
+        "import omni_humanoid_tools.analysis.report, omni_humanoid_tools.analysis.figures\n"
         "import omni_humanoid_tools.analysis.comparison, omni_humanoid_tools.bag.recovery\n"
         "import omni_humanoid_tools.harness.cli\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces')))"
@@ -247,3 +242,9 @@ def test_analysis_needs_no_rclpy() -> None:
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             timeout=60, check=True)
     assert result.stdout.strip() == "[]"
+
+
+def test_docs_list_every_metric_with_its_unit() -> None:
+    """docs/recording.md's metrics.json table is the metric tables' own rendering."""
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "recording.md").read_text()
+    assert metrics_markdown() in docs, "regenerate the table: print(metrics_markdown())"

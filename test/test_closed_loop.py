@@ -37,13 +37,9 @@ from omni_humanoid_control.core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import stamp_to_s
 from omni_humanoid_ros.qos import profile_for
-from omni_humanoid_tools.harness.run import (
-    ProcessGroup,
-    node_overrides,
-    node_set,
-    params_files_for,
-)
+from omni_humanoid_tools.harness.processes import ProcessGroup
 from omni_humanoid_tools.harness.scenario import load_scenario
+from omni_humanoid_tools.harness.stack import node_overrides, node_set, params_files_for
 
 pytestmark = pytest.mark.integration
 

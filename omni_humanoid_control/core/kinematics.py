@@ -39,7 +39,7 @@ from omni_humanoid_control.core.checks import FloatArray, finite_vector
 from omni_humanoid_control.core.robot_config import BaseGeometry
 
 #: Smallest singular value of K K^T accepted before the geometry is called singular.
-_SINGULAR_TOL = 1e-9
+SINGULAR_TOL = 1e-9
 
 
 class KinematicsMode(Enum):
@@ -111,7 +111,7 @@ def k_pseudo_inverse(k: ArrayLike) -> FloatArray:
     k_arr = np.asarray(k, dtype=np.float64)
     gram = k_arr @ k_arr.T
     smallest = float(np.linalg.svd(gram, compute_uv=False)[-1])
-    if smallest < _SINGULAR_TOL:
+    if smallest < SINGULAR_TOL:
         raise ValueError(
             "K K^T is singular (smallest singular value "
             f"{smallest:.3g}): the wheel drive directions do not span the plane, "
@@ -125,6 +125,30 @@ def rotation(yaw_rad: float) -> FloatArray:
     """2x2 rotation R(yaw) taking body-frame (x, y) vectors to the world frame."""
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     return np.array([[c, -s], [s, c]])
+
+
+def yaw_from_quaternion(x: ArrayLike, y: ArrayLike, z: ArrayLike, w: ArrayLike) -> FloatArray:
+    """Yaw (rad, about +z) of quaternions (x, y, z, w), elementwise; the package's one version.
+
+    Example:
+        >>> round(float(yaw_from_quaternion(0.0, 0.0, math.sin(0.3), math.cos(0.3))), 6)
+        0.6
+    """
+    qx, qy, qz, qw = (np.asarray(v, dtype=np.float64) for v in (x, y, z, w))
+    yaw: FloatArray = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return yaw
+
+
+def rotate_planar(x: ArrayLike, y: ArrayLike, yaw_rad: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Rotate planar vectors (x, y) by ``yaw_rad`` (body to world), elementwise arrays.
+
+    Example:
+        >>> [float(v) for v in rotate_planar(1.0, 0.0, math.pi / 2)]
+        [6.123233995736766e-17, 1.0]
+    """
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    vx, vy = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    return c * vx - s * vy, s * vx + c * vy
 
 
 def rotate_body_to_world(vec_xy: ArrayLike, yaw_rad: float) -> FloatArray:

@@ -199,15 +199,7 @@ def _section(data: dict[str, Any], key: str) -> dict[str, Any]:
     return value
 
 
-def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> RobotConfig:
-    """Validate a parsed robot.yaml mapping and build the frozen description.
-
-    Raises:
-        RobotConfigError: naming the bad key, for missing or implausible values.
-    """
-    if not isinstance(data, dict):
-        raise RobotConfigError(f"{source}: top level must be a mapping")
-    b = _section(data, "base")
+def _parse_base(b: dict[str, Any]) -> BaseGeometry:
     names = tuple(str(n) for n in _require(b, "wheel_names", "base"))
     angles_deg = [float(a) for a in _require(b, "wheel_angles_deg", "base")]
     if len(names) != 4 or len(angles_deg) != 4:
@@ -231,7 +223,7 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         raise RobotConfigError(
             f"base.roller_joint_damping_nms must be finite and >= 0, got {damping}"
         )
-    base = BaseGeometry(
+    return BaseGeometry(
         wheel_names=names,
         wheel_angles_rad=tuple(math.radians(a) for a in angles_deg),
         wheel_center_distance_m=_positive(b, "wheel_center_distance_m", "base"),
@@ -254,8 +246,10 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         body_axis_gains=_gains(b.get("body_axis_gains", [1.0, 1.0, 1.0])),
         odometry_direction_table=_direction_table(b.get("odometry_direction_table_deg", [])),
     )
-    t = _section(data, "trunk")
-    trunk = TrunkGeometry(
+
+
+def _parse_trunk(t: dict[str, Any]) -> TrunkGeometry:
+    return TrunkGeometry(
         height_m=_positive(t, "height_m", "trunk"),
         radius_m=_positive(t, "radius_m", "trunk"),
         mass_kg=_positive(t, "mass_kg", "trunk"),
@@ -264,7 +258,9 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         shoulder_offset_y_m=_positive(t, "shoulder_offset_y_m", "trunk"),
         max_yaw_torque_nm=_positive(t, "max_yaw_torque_nm", "trunk"),
     )
-    a = _section(data, "arms")
+
+
+def _parse_arms(a: dict[str, Any]) -> ArmGeometry:
     lengths = tuple(float(v) for v in _require(a, "link_lengths_m", "arms"))
     masses = tuple(float(v) for v in _require(a, "link_masses_kg", "arms"))
     if len(lengths) != 3 or min(lengths) <= 0.0:
@@ -280,7 +276,7 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
     )
     if len(limits) != 3 or any(lo >= hi for lo, hi in limits):
         raise RobotConfigError("arms.joint_limits_rad must be three [low, high] pairs")
-    arms = ArmGeometry(
+    return ArmGeometry(
         names=tuple(str(n) for n in _require(a, "names", "arms")),
         joint_suffixes=tuple(str(s) for s in _require(a, "joint_suffixes", "arms")),
         link_lengths_m=(lengths[0], lengths[1], lengths[2]),
@@ -296,7 +292,19 @@ def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> Robot
         max_joint_torque_nm=_positive(a, "max_joint_torque_nm", "arms"),
         max_joint_speed_rad_s=_positive(a, "max_joint_speed_rad_s", "arms"),
     )
-    return RobotConfig(base=base, trunk=trunk, arms=arms, source=source)
+
+
+def parse_robot_config(data: dict[str, Any], *, source: str = "<dict>") -> RobotConfig:
+    """Validate a parsed robot.yaml mapping and build the frozen description.
+
+    Raises:
+        RobotConfigError: naming the bad key, for missing or implausible values.
+    """
+    if not isinstance(data, dict):
+        raise RobotConfigError(f"{source}: top level must be a mapping")
+    return RobotConfig(base=_parse_base(_section(data, "base")),
+                       trunk=_parse_trunk(_section(data, "trunk")),
+                       arms=_parse_arms(_section(data, "arms")), source=source)
 
 
 def load_robot_config(path: str | Path | None = None) -> RobotConfig:

@@ -11,7 +11,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omni_humanoid_tools.analysis.run_data import RunData, compute_metrics, load_run
+from omni_humanoid_tools.analysis.figures import overlay_figure
+from omni_humanoid_tools.analysis.metrics import (
+    GOAL,
+    OBSERVER_METRICS,
+    RUN_METRICS,
+    Metric,
+    compute_metrics,
+    value_text,
+)
+from omni_humanoid_tools.analysis.run_data import RunData, load_run
 from omni_humanoid_tools.errors import BagInputError
 
 
@@ -38,16 +47,6 @@ class ComparisonTable:
         return "\n".join([line(header), rule, *(line(row) for row in body)])
 
 
-def _fmt(value: Any, digits: int = 4) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return f"{value:.{digits}f}"
-    return str(value)
-
-
 def _labels(runs: Sequence[RunData]) -> list[str]:
     labels = [run.controller or run.name for run in runs]
     return [
@@ -57,36 +56,39 @@ def _labels(runs: Sequence[RunData]) -> list[str]:
 
 
 def comparison_rows(metrics: Sequence[dict[str, Any]]) -> list[tuple[str, list[str]]]:
-    """The table rows for the metrics of each bag (one value per bag and row)."""
+    """The table rows for the metrics of each bag (one value per bag and row).
+
+    The rows are the metrics of ``metrics.py``'s tables that carry a label, in table
+    order: per goal the final error, then the run's, then the observer's.
+    """
     goal_count = max((m["goal_count"] for m in metrics), default=0)
     rows: list[tuple[str, list[str]]] = [
         ("goals reached", [f"{m['reached_count']}/{m['goal_count']}" for m in metrics]),
     ]
+    final_error = GOAL["final_error_m"]
     for k in range(goal_count):
         values = []
         for m in metrics:
             goal = m["goals"][k] if k < len(m["goals"]) else None
-            values.append(_fmt(goal["final_error_m"] if goal else None))
-        rows.append((f"final error goal {k + 1} [m]", values))
-
-    def row(label: str, getter: Any, digits: int = 4) -> tuple[str, list[str]]:
-        return label, [_fmt(getter(m), digits) for m in metrics]
-
-    def observer(key: str) -> Any:
-        return lambda m: (m["observer"] or {}).get(key)
-
-    rows += [
-        row("max final error [m]", lambda m: m["max_final_error_m"]),
-        row("max cross-track deviation [m]", lambda m: m["max_deviation_m"]),
-        row("RMS cross-track deviation [m]", lambda m: m["rms_deviation_m"]),
-        row("time to finish [s]", lambda m: m["total_time_s"], 2),
-        row("peak speed [m/s]", lambda m: m["peak_speed_mps"], 3),
-        row("peak acceleration [m/s^2]", lambda m: m["peak_acceleration_mps2"], 3),
-        row("max wheel command [rad/s]", lambda m: m["max_wheel_cmd_radps"], 3),
-        row("observer RMS position error [m]", observer("position_rms_m")),
-        row("observer RMS yaw error [rad]", observer("yaw_rms_rad")),
-    ]
+            values.append(_cell(final_error, goal["final_error_m"] if goal else None))
+        rows.append((f"{final_error.label.format(index=k + 1)} [{final_error.unit}]", values))
+    for metric in RUN_METRICS:
+        if metric.label:
+            rows.append((_label(metric), [_cell(metric, m[metric.key]) for m in metrics]))
+    for observer_metric in OBSERVER_METRICS:
+        if observer_metric.label:
+            rows.append((_label(observer_metric), [
+                _cell(observer_metric, (m["observer"] or {}).get(observer_metric.key))
+                for m in metrics]))
     return rows
+
+
+def _label(metric: Metric[Any]) -> str:
+    return f"{metric.label} [{metric.unit}]" if metric.unit else metric.label
+
+
+def _cell(metric: Metric[Any], value: Any) -> str:
+    return "-" if value is None else value_text(metric, value, unit=False)
 
 
 def compare(bag_dirs: Sequence[str | Path], *, out: Path | None = None) -> ComparisonTable:
@@ -101,7 +103,5 @@ def compare(bag_dirs: Sequence[str | Path], *, out: Path | None = None) -> Compa
     metrics = [compute_metrics(run) for run in runs]
     labels = _labels(runs)
     if out is not None:
-        from omni_humanoid_tools.analysis.figures import overlay_figure
-
         overlay_figure(list(zip(labels, runs, strict=True)), Path(out))
     return ComparisonTable(labels, comparison_rows(metrics), metrics)

@@ -16,16 +16,11 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_ros.topics import ACCEL_REF, VELOCITY_REF
-from omni_humanoid_tools.analysis.run_data import (
-    FloatArray,
-    Goal,
-    Reference,
-    RunData,
-    goal_timeline,
-    observer_error_series,
-    segments,
-)
+from omni_humanoid_tools.analysis.metrics import observer_errors
+from omni_humanoid_tools.analysis.run_data import Reference, RunData
+from omni_humanoid_tools.analysis.timeline import GoalRecord, goal_timeline, segments
 
 FIGURE_NAMES = (
     "fig10_path.png", "fig11_displacement.png", "fig12_velocity.png",
@@ -49,17 +44,17 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def _mark_goals(ax: Axes, goals: Sequence[Goal], color: str = "tab:red") -> None:
+def _mark_goals(ax: Axes, goals: Sequence[GoalRecord], color: str = "tab:red") -> None:
     if not goals:
         return
-    ax.scatter([g.x_m for g in goals], [g.y_m for g in goals], marker="x", s=60,
+    ax.scatter([g.x for g in goals], [g.y for g in goals], marker="x", s=60,
                color=color, zorder=5, label="goals")
     for goal in goals:
-        ax.annotate(str(goal.index), (goal.x_m, goal.y_m), textcoords="offset points",
+        ax.annotate(str(goal.index), (goal.x, goal.y), textcoords="offset points",
                     xytext=(6, 6), color=color, fontweight="bold")
 
 
-def _frontiers(axes: Sequence[Axes], goals: Sequence[Goal], t0: float) -> None:
+def _frontiers(axes: Sequence[Axes], goals: Sequence[GoalRecord], t0: float) -> None:
     """Vertical lines at each goal's reach time: the frontiers between segments."""
     reached = [g for g in goals if g.reached_s is not None]
     for ax in axes:
@@ -73,7 +68,7 @@ def _empty(ax: Axes, text: str) -> None:
     ax.set_axis_off()
 
 
-def path_figure(run: RunData, goals: Sequence[Goal], path: Path) -> Path:
+def path_figure(run: RunData, goals: Sequence[GoalRecord], path: Path) -> Path:
     """Fig. 10: x-y path of ground truth and observer, goals numbered, equal aspect."""
     fig, (ax,) = _figure(height=6.0)
     truth = run.truth
@@ -83,7 +78,7 @@ def path_figure(run: RunData, goals: Sequence[Goal], path: Path) -> Path:
                 label="observer")
     ax.plot(truth.x_m[:1], truth.y_m[:1], "o", color="tab:green", label="start")
     for seg in segments(run, goals):
-        ax.plot([seg.start_xy[0], seg.goal.x_m], [seg.start_xy[1], seg.goal.y_m],
+        ax.plot([seg.start_xy[0], seg.goal.x], [seg.start_xy[1], seg.goal.y],
                 color="0.6", linewidth=0.8, linestyle=":")
     _mark_goals(ax, goals)
     ax.set_aspect("equal", adjustable="datalim")
@@ -96,7 +91,7 @@ def path_figure(run: RunData, goals: Sequence[Goal], path: Path) -> Path:
     return _save(fig, path)
 
 
-def displacement_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
+def displacement_figure(run: RunData, goals: Sequence[GoalRecord], t0: float, path: Path) -> Path:
     """Fig. 11: x, y and distance to the current goal against time, with the frontiers."""
     fig, axes = _figure(3, height=2.6)
     truth = run.truth
@@ -105,12 +100,12 @@ def displacement_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Pa
     axes[1].plot(t, truth.y_m, label="y (ground truth)", color="tab:purple")
     for seg in segments(run, goals):
         mask = truth.window(seg.t0_s, seg.t1_s)
-        distance = np.hypot(truth.x_m[mask] - seg.goal.x_m, truth.y_m[mask] - seg.goal.y_m)
+        distance = np.hypot(truth.x_m[mask] - seg.goal.x, truth.y_m[mask] - seg.goal.y)
         axes[2].plot(t[mask], distance, label=f"to goal {seg.goal.index}")
     for k, goal in enumerate(goals):
         label = "goal coordinates" if k == 0 else None
-        axes[0].axhline(goal.x_m, color="tab:red", linewidth=0.6, alpha=0.5, label=label)
-        axes[1].axhline(goal.y_m, color="tab:red", linewidth=0.6, alpha=0.5, label=label)
+        axes[0].axhline(goal.x, color="tab:red", linewidth=0.6, alpha=0.5, label=label)
+        axes[1].axhline(goal.y, color="tab:red", linewidth=0.6, alpha=0.5, label=label)
     _frontiers(axes, goals, t0)
     return _finish_time_panels(fig, axes, ("x [m]", "y [m]", "distance to goal [m]"),
                                f"Fig. 11 - displacement ({run.name})", path)
@@ -129,7 +124,7 @@ def _finish_time_panels(fig: Figure, axes: Sequence[Axes], ylabels: Sequence[str
 
 
 def _truth_and_reference_figure(
-    run: RunData, goals: Sequence[Goal], t0: float, path: Path, *,
+    run: RunData, goals: Sequence[GoalRecord], t0: float, path: Path, *,
     truth: tuple[FloatArray, FloatArray, FloatArray], truth_note: str,
     reference: Reference | None, topic: str, quantity: str, unit: str, title: str,
 ) -> Path:
@@ -146,7 +141,7 @@ def _truth_and_reference_figure(
                                f"{title} ({run.name})", path)
 
 
-def velocity_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
+def velocity_figure(run: RunData, goals: Sequence[GoalRecord], t0: float, path: Path) -> Path:
     """Fig. 12: vx, vy of ground truth (world frame) and the commanded velocity_ref."""
     truth = run.truth
     return _truth_and_reference_figure(
@@ -155,7 +150,7 @@ def velocity_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) 
         title="Fig. 12 - velocity in odom")
 
 
-def acceleration_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Path) -> Path:
+def acceleration_figure(run: RunData, goals: Sequence[GoalRecord], t0: float, path: Path) -> Path:
     """Fig. 13: ax, ay from the ground-truth velocity derivative and the accel_ref reference."""
     return _truth_and_reference_figure(
         run, goals, t0, path, truth=run.truth.acceleration(), truth_note=" (d/dt v)",
@@ -165,17 +160,17 @@ def acceleration_figure(run: RunData, goals: Sequence[Goal], t0: float, path: Pa
 
 def observer_figure(run: RunData, t0: float, path: Path) -> Path:
     """Observer minus ground truth: x and y (mm) and yaw (deg) against time."""
-    t, ex, ey, eyaw = observer_error_series(run)
-    if len(t) == 0:
+    errors = observer_errors(run)
+    if errors is None:
         fig, (ax,) = _figure()
         _empty(ax, "no /observer/odom samples in this bag")
         ax.set_title(f"observer vs truth ({run.name})")
         return _save(fig, path)
     fig, axes = _figure(3, height=2.4)
-    series = ((ex * 1e3, "x error [mm]"), (ey * 1e3, "y error [mm]"),
-              (np.degrees(eyaw), "yaw error [deg]"))
+    series = ((errors.x_m * 1e3, "x error [mm]"), (errors.y_m * 1e3, "y error [mm]"),
+              (np.degrees(errors.yaw_rad), "yaw error [deg]"))
     for ax, (values, label) in zip(axes, series, strict=True):
-        ax.plot(t - t0, values, label=label.split(" [")[0])
+        ax.plot(errors.t_s - t0, values, label=label.split(" [")[0])
         ax.axhline(0.0, color="0.5", linewidth=0.6)
     return _finish_time_panels(fig, axes, [label for _, label in series],
                                f"observer - ground truth ({run.name})", path)
@@ -238,8 +233,8 @@ def overlay_figure(runs: Sequence[tuple[str, RunData]], path: Path) -> Path:
         color = colors[k % len(colors)]
         ax.plot(run.truth.x_m, run.truth.y_m, color=color, label=label)
         goals = [g for g in goal_timeline(run.events)
-                 if (g.x_m, g.y_m) not in seen_goals]
-        seen_goals += [(g.x_m, g.y_m) for g in goals]
+                 if (g.x, g.y) not in seen_goals]
+        seen_goals += [(g.x, g.y) for g in goals]
         _mark_goals(ax, goals, color="tab:red")
     handles, labels = ax.get_legend_handles_labels()
     unique = dict(zip(labels, handles, strict=True))

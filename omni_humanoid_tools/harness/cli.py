@@ -4,6 +4,10 @@ Each subcommand is one ``_cmd_<name>(args) -> int`` function plus one entry in
 :data:`SUBCOMMANDS` that adds its arguments; :func:`main` builds the parser from that table.
 Exit codes: 0 success, 1 the command ran but its goal failed (e.g. goals not reached),
 2 bad input (missing directory, not a bag), reported as one line on stderr.
+
+Each command imports what it runs inside its ``_cmd_`` function, not at the top: that
+hides no import cycle (there is none), it keeps ``analyze``, ``compare`` and ``recover``
+free of rclpy and pybullet (test_analysis.py checks it) and the start-up short.
 """
 
 from __future__ import annotations
@@ -16,8 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from omni_humanoid_tools.errors import BagInputError
-from omni_humanoid_tools.harness.run import DEFAULT_RTF
+from omni_humanoid_tools.errors import BagInputError, RunError, ScenarioError
+from omni_humanoid_tools.harness.stack import DEFAULT_RTF
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -25,7 +29,7 @@ EXIT_BAD_INPUT = 2
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from omni_humanoid_tools.analysis.run_data import analyze, format_metrics
+    from omni_humanoid_tools.analysis.report import analyze, format_metrics
 
     metrics = analyze(args.bag_dir)
     print(format_metrics(metrics))
@@ -51,8 +55,8 @@ def _cmd_recover(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from omni_humanoid_tools.harness.run import RunError, run_scenario
-    from omni_humanoid_tools.harness.scenario import ScenarioError, load_scenario
+    from omni_humanoid_tools.harness.run import run_scenario
+    from omni_humanoid_tools.harness.scenario import load_scenario
 
     try:
         scenario = load_scenario(args.scenario)

@@ -19,6 +19,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_tools.errors import RunError
 
 
 class _Processes(Protocol):
@@ -75,8 +76,6 @@ class RunMonitor:
         Raises:
             RuntimeError: on timeout or when a node exits meanwhile.
         """
-        from omni_humanoid_tools.harness.run import RunError
-
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self.spin_once(0.1)

@@ -14,16 +14,14 @@ from typing import Any
 
 import yaml
 
+from omni_humanoid_tools.errors import ScenarioError
+
 CONTROLLERS = ("cascade", "pid")
 SENSOR_NOISE = ("default", "none")
 _KEYS = {
     "name", "initial_pose", "goals", "tolerance", "timeout", "controller", "seed",
     "params", "sensor_noise",
 }
-
-
-class ScenarioError(ValueError):
-    """A scenario file that cannot be run; the message names the bad key."""
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,75 @@
+"""Which nodes a run starts, and with which parameter files (no processes are started here).
+
+The shipped ``config/*.yaml`` files that name a node (or ``/**``) come first, then a
+per-run file with what the scenario sets: start pose, seeds, tolerance, noise, the bag
+directory, and the scenario's own ``params`` overrides last.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from omni_humanoid_control.core.robot_config import default_robot_config_path
+from omni_humanoid_tools.harness.scenario import Scenario
+
+#: Default plant real-time factor of a run. On two cores the whole stack with the
+#: recorder needs about 1.9 cores at real time, and processes then stall for 100-230 ms
+#: of sim time; at 0.8 the stalls stayed within about 110 ms (README, "Timing").
+DEFAULT_RTF = 0.8
+
+
+def config_dir() -> Path:
+    """The directory of the shipped parameter files (robot.yaml's directory)."""
+    return default_robot_config_path().parent
+
+
+def node_set(controller: str) -> list[str]:
+    """Executables to start, in start order (the recorder is started separately first)."""
+    common = ["plant", "encoders", "imu", "fusion_observer"]
+    if controller == "pid":
+        return [*common, "pid_baseline", "arm_controller"]
+    return [*common, "position_loop", "velocity_loop", "acceleration_loop", "arm_controller"]
+
+
+def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float) -> dict[str, dict[str, Any]]:
+    """Per-node parameters the scenario sets, before its own ``params`` overrides."""
+    pose = list(scenario.initial_pose)
+    overrides: dict[str, dict[str, Any]] = {
+        "plant": {"initial_pose": pose, "rtf": rtf},
+        "fusion_observer": {"initial_pose": pose},
+        "encoders": {"seed": scenario.seed},
+        "imu": {"seed": scenario.seed + 1},
+        "position_loop": {"goal_tolerance_m": scenario.tolerance},
+        "pid_baseline": {"goal_tolerance_m": scenario.tolerance},
+        "recorder": {"output": str(bag_dir), "controller": scenario.controller,
+                     "scenario": scenario.name},
+    }
+    if scenario.sensor_noise == "none":
+        overrides["encoders"]["noise_free"] = True
+        overrides["imu"]["noise_free"] = True
+    for node, params in scenario.params.items():
+        overrides.setdefault(node, {}).update(params)
+    return overrides
+
+
+def write_params(path: Path, node: str, params: dict[str, Any]) -> Path:
+    """A ROS 2 parameter file holding ``params`` for ``node``."""
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": params}}, sort_keys=True))
+    return path
+
+
+def params_files_for(node: str, overrides: dict[str, Any], work: Path) -> list[Path]:
+    """The shipped config files that name ``node`` (or ``/**``), then the run's overrides."""
+    files = []
+    for path in sorted(config_dir().glob("*.yaml")):
+        if path.name == "robot.yaml":
+            continue
+        data = yaml.safe_load(path.read_text()) or {}
+        if isinstance(data, dict) and (node in data or "/**" in data):
+            files.append(path)
+    if overrides:
+        files.append(write_params(work / f"{node}.params.yaml", node, overrides))
+    return files
