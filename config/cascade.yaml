@@ -9,11 +9,11 @@
     # Base model: 'physical' (derived from the roller geometry) or 'paper' (eqs 9-10 as
     # printed).
     kinematics_mode: physical
-    # Position loop (Prop. 5) timer rate. Range [1, 100].
+    # Position loop (Prop. 5) rate in sim time. Range [1, 100].
     position_rate_hz: 10.0
-    # Velocity loop (Prop. 6) timer rate. Range [2, 500].
+    # Velocity loop (Prop. 6) rate in sim time. Range [2, 500].
     velocity_rate_hz: 50.0
-    # Acceleration loop (Prop. 7) timer rate; at least 200 Hz. Range [1, 1000].
+    # Acceleration loop (Prop. 7) rate in sim time; at least 200 Hz. Range [1, 1000].
     acceleration_rate_hz: 250.0
     # Per-axis velocity limits (x m/s, y m/s, yaw rad/s).
     max_velocity: [0.4, 0.4, 1.0]
@@ -21,6 +21,12 @@
     max_acceleration: [0.8, 0.8, 2.0]
     # An input older than this (sim time) is stale: outputs go to zero. Range [0.01, 5].
     stale_timeout_s: 0.2
+    # Rate of /observer/odom and /observer/accel in sim time: the sensors' rate
+    # (config/sensors.yaml). Range [1, 10000].
+    observer_rate_hz: 250.0
+    # Free-running: the longest wall time a due tick waits for its inputs before it runs
+    # with the newest ones there are (lockstep waits without a limit). Range [0, 1].
+    input_grace_s: 0.005
     # A goal is reached when the estimated position is this close (eq 46 floor). Range
     # [0.0001, 1].
     goal_tolerance_m: 0.01

@@ -41,6 +41,9 @@ fusion_observer:
     yaw_process_std_rad_sqrt_s: 0.005
     # fusion_mode 'filter': random walk of the gyro bias (rad/s/sqrt(s)). Range [1e-06, 1].
     bias_process_std_rad_s_sqrt_s: 0.001
+    # Free-running: the longest wall time a sample waits for the other sensor (lockstep
+    # waits without a limit). Range [0, 1].
+    input_grace_s: 0.005
     # Samples between the three points of eq 19 for the published velocity (1 = consecutive;
     # 3 = 12 ms at 250 Hz, three times less quantisation noise). Range [1, 50].
     encoder_rate_stride: 3

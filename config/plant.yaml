@@ -10,9 +10,9 @@ plant:
     solver_iterations: 30
     # Real-time factor to pace sim time at; 0 = as fast as possible. Range [0, 100].
     rtf: 1.0
-    # /clock rate in sim time (Hz); the fastest sim-time timer (the 250 Hz acceleration
-    # loop) cannot fire faster. Range [1, 10000].
-    clock_rate_hz: 250.0
+    # /clock rate in sim time (Hz): the slower loops and the PID tick on it. Range [1,
+    # 10000].
+    clock_rate_hz: 50.0
     # /sim/joint_states rate in sim time (Hz). Range [1, 10000].
     joint_state_rate_hz: 250.0
     # /sim/ground_truth rate in sim time (Hz). Range [1, 10000].
@@ -28,3 +28,9 @@ plant:
     gravity: 9.81
     # Wall time between /diagnostics (s). Range [0.1, 60].
     diagnostics_period: 1.0
+    # Lockstep: the rate of the /wheel_cmd producer (the acceleration loop, or the PID's
+    # rate_hz); the plant waits for its command at each of its ticks. Range [1, 10000].
+    lockstep_command_rate_hz: 250.0
+    # Lockstep: wall time to wait for a tick's /wheel_cmd before the plant reports it and
+    # ends the run (exit code 1). Range [0.1, 3600].
+    lockstep_timeout_s: 5.0

@@ -7,6 +7,9 @@ recorder:
     topics: [/clock, /sim/ground_truth, /sim/joint_states, /encoders, /imu, /observer/odom, /observer/accel, /cascade/wheel_rate_ref, /cascade/predicted_pose, /cascade/velocity_ref, /cascade/accel_ref, /cascade/accel_cmd, /wheel_cmd, /arm_target, /arm_cmd, /goal_point, /goal_path, /goal_reached, /diagnostics]
     # MCAP chunk size in bytes before a chunk is closed. Range [4096, 67108864].
     chunk_size_bytes: 786432
+    # Take every waiting message this often (s of wall time); the subscriptions' queues hold
+    # what arrives in between. Range [0.001, 1].
+    poll_period_s: 0.02
     # Close the open chunk and flush to the OS this often (s): the most a SIGKILL loses.
     # Range [0.05, 60].
     flush_period_s: 1.0

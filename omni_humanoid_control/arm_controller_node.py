@@ -5,8 +5,9 @@ Subscribes /arm_target (PointStamped; ``header.frame_id`` names the arm, ``left_
 ``point.y`` must be 0). On a new target, the Prop. 1 law is iterated from the measured
 joint angles (``arm_motion.solve_arm_target``, through the gear trains of Def. 1) to the
 joint angles that put the hand on the target; the node then publishes /arm_cmd
-(JointState positions) at ``rate_hz``, moving every joint towards them at the arm's
-joint speed limit, until /sim/joint_states shows the arm there. The math is
+(JointState positions) at ``rate_hz`` of sim time (waking for /clock only while an arm
+moves), moving every joint towards them at the arm's joint speed limit, until
+/sim/joint_states shows the arm there. The math is
 ``arm_motion.ArmMotion``.
 
 A target out of reach, off the arm's plane, non-finite, or for an unknown arm is
@@ -16,11 +17,12 @@ rejected with a logged reason and the previous target is kept. /sim/joint_states
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
-from rclpy.node import Node
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
@@ -31,7 +33,7 @@ from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import joint_values
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import RobotConfigParam, param
-from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.runtime import LeanNode
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -47,8 +49,8 @@ class ArmControllerConfig(RobotConfigParam):
         0.002, "An arm has arrived when every joint is this close to its goal.", 1e-5, 0.5)
 
 
-class ArmControllerNode(Node):
-    """Thin wrapper of :class:`arm_motion.ArmMotion`."""
+class ArmControllerNode(LeanNode):
+    """Thin wrapper of :class:`arm_motion.ArmMotion`, ticking on /clock while an arm moves."""
 
     def __init__(self) -> None:
         super().__init__("arm_controller")
@@ -59,12 +61,9 @@ class ArmControllerNode(Node):
                                 arrived_rad=config.arrived_rad)
         self.measured: dict[str, FloatArray] = {}
         self._joints_sub: Subscription | None = None
-        self._last_tick_s: float | None = None
-        self.pub = self.create_publisher(
-            JointState, topics.ARM_CMD.name, profile_for(topics.ARM_CMD.qos))
-        self.create_subscription(PointStamped, topics.ARM_TARGET.name, self._on_target,
-                                 profile_for(topics.ARM_TARGET.qos))
-        self.create_timer(1.0 / config.rate_hz, self._on_timer)
+        self._last_tick_ns: int | None = None
+        self.pub = self.publisher(topics.ARM_CMD)
+        self.subscribe(topics.ARM_TARGET, self._on_target)
 
     def _on_target(self, msg: PointStamped) -> None:
         arm, p = msg.header.frame_id, msg.point
@@ -74,9 +73,8 @@ class ArmControllerNode(Node):
             self.get_logger().error(f"/arm_target rejected: {exc}")
             return
         if self._joints_sub is None:
-            self._joints_sub = self.create_subscription(
-                JointState, topics.SIM_JOINT_STATES.name, self._on_joints,
-                profile_for(topics.SIM_JOINT_STATES.qos))
+            self._joints_sub = self.subscribe(topics.SIM_JOINT_STATES, self._on_joints,
+                                              polled=True)
         self.get_logger().info(
             f"{arm} target ({p.x:.3f}, {p.z:.3f}) m accepted: joints "
             f"{np.round(goal, 3).tolist()} rad")
@@ -88,12 +86,28 @@ class ArmControllerNode(Node):
             except ValueError:
                 continue
 
-    def _on_timer(self) -> None:
-        now = self.get_clock().now().nanoseconds * 1e-9
-        last, self._last_tick_s = self._last_tick_s, now
-        if last is None or now <= last:
+    def waiting_on(self) -> Iterable[Subscription]:
+        # While an arm moves, wake for /clock (the command rate's ticks); else for targets.
+        clock = self.clock_subscription()
+        waited = super().waiting_on()
+        return [*waited, clock] if self.motion.moving and clock is not None else waited
+
+    def wake_at_s(self) -> float | None:
+        # Without sim time (use_sim_time false) the commands follow the wall clock.
+        if self.motion.moving and self.clock_subscription() is None:
+            return time.monotonic() + 1.0 / self.config.rate_hz
+        return None
+
+    def on_wake(self, now_s: float) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        period_ns = round(1e9 / self.config.rate_hz)
+        last = self._last_tick_ns
+        if last is not None and now_ns - last < period_ns:
             return
-        command = self.motion.step(self.measured, now - last)
+        self._last_tick_ns = now_ns
+        if last is None or not self.motion.moving:
+            return
+        command = self.motion.step(self.measured, (now_ns - last) / 1e9)
         for arm, (x, z) in command.arrived:
             self.get_logger().info(f"{arm} arrived: hand at ({x:.4f}, {z:.4f}) m")
         if command.joint_names:

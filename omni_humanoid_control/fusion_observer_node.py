@@ -1,53 +1,56 @@
 """fusion_observer: eqs 18-27, the encoder and IMU observers and Prop. 4's yaw fusion.
 
-Subscribes /encoders (JointState wheel angles from quantised pulses) and /imu (gyro z,
-absolute yaw in the orientation, body acceleration). Publishes on every encoder sample:
+Subscribes /encoders (JointState wheel angles from quantised pulses; a dropout has no
+positions) and /imu (gyro z, absolute yaw in the orientation, body acceleration). It
+takes the samples in stamp order, the IMU first at equal stamps (``core.sensor_merge``),
+and publishes for every stamp, stamped with it, while the encoders are fresh:
 
+* /observer/accel (AccelStamped in ``odom``): the accelerometer rotated by the fused yaw;
 * /observer/odom (nav_msgs/Odometry, ``odom`` -> ``base_link``): fused x, y, yaw, the
-  body twist, and covariances;
-* /observer/accel (AccelStamped in ``odom``): the accelerometer rotated by the fused yaw.
+  body twist, and covariances.
 
 Samples with non-finite fields or out-of-order stamps are dropped (counted on
 /diagnostics). A stale sensor is reported on /diagnostics and its covariance entries are
-set to :data:`UNKNOWN_VARIANCE`. The math is ``observers.FusionObserver``.
+set to :data:`UNKNOWN_VARIANCE`. The math is ``observer.FusionObserver``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import AccelStamped
-from nav_msgs.msg import Odometry
-from rclpy.node import Node
-from sensor_msgs.msg import Imu, JointState
 
 from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
-from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
+from omni_humanoid_control.core.kinematics import (
+    BaseKinematics,
+    KinematicsMode,
+    yaw_from_quaternion,
+)
 from omni_humanoid_control.core.observer import Estimate, FusionObserver, Sensor
 from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_control.core.sensor_merge import SampleMerge
+from omni_humanoid_control.core.ticks import NS_PER_S
 from omni_humanoid_control.core.yaw_fusion import FusionMode, SensorVariances
-from omni_humanoid_ros import topics
+from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import (
-    accel_stamped,
-    joint_values,
-    quaternion_from_yaw,
-    s_to_stamp,
-    stamp_to_s,
-    yaw_from_quaternion,
+    named_values,
+    ns_to_stamp,
+    planar_bytes,
+    planar_covariance,
+    planar_odometry_bytes,
 )
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError, RobotConfigParam, param
-from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.params import LockstepParam, ParameterError, RobotConfigParam, param
+from omni_humanoid_ros.runtime import LeanNode
 
 #: Variance reported for a quantity whose sensor is stale or that is not modelled.
 UNKNOWN_VARIANCE = 1e6
 
 @dataclass(frozen=True, kw_only=True)
-class FusionObserverConfig(RobotConfigParam):
+class FusionObserverConfig(LockstepParam, RobotConfigParam):
     """fusion_observer's parameters (config/observer.yaml)."""
 
     kinematics_mode: str = param(
@@ -85,6 +88,9 @@ class FusionObserverConfig(RobotConfigParam):
     bias_process_std_rad_s_sqrt_s: float = param(
         0.001, "fusion_mode 'filter': random walk of the gyro bias (rad/s/sqrt(s)).",
         1e-6, 1.0)
+    input_grace_s: float = param(
+        0.005, "Free-running: the longest wall time a sample waits for the other sensor "
+        "(lockstep waits without a limit).", 0.0, 1.0)
     encoder_rate_stride: int = param(
         3, "Samples between the three points of eq 19 for the published velocity "
         "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",
@@ -109,12 +115,14 @@ class FusionObserverConfig(RobotConfigParam):
         )
 
 
-class FusionObserverNode(Node):
-    """Thin wrapper of :class:`observer.FusionObserver`."""
+class FusionObserverNode(LeanNode):
+    """Thin wrapper of :class:`observer.FusionObserver`, fed in stamp order (sensor_merge)."""
 
     def __init__(self) -> None:
         super().__init__("fusion_observer")
+        self.drop_clock()  # every output carries its input's stamp
         self.config = config = FusionObserverConfig.declare(self)
+        self.lockstep = config.lockstep
         robot = load_robot_config(config.robot_config or None)
         kinematics_mode = KinematicsMode(config.kinematics_mode)
         kinematics = BaseKinematics.from_geometry(robot.base, kinematics_mode)
@@ -134,85 +142,91 @@ class FusionObserverNode(Node):
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.wheel_names = list(robot.base.wheel_names)
-        self.dropped = {Sensor.ENCODERS: 0, Sensor.IMU: 0}
+        self.merge = SampleMerge((Sensor.IMU.value, Sensor.ENCODERS.value),
+                                 lockstep=config.lockstep, grace_s=config.input_grace_s)
+        self.rejected = {Sensor.ENCODERS: 0, Sensor.IMU: 0}
         self.stale: frozenset[Sensor] = frozenset()
-        self.odom_pub = self.create_publisher(
-            Odometry, topics.OBSERVER_ODOM.name, profile_for(topics.OBSERVER_ODOM.qos))
-        self.accel_pub = self.create_publisher(
-            AccelStamped, topics.OBSERVER_ACCEL.name, profile_for(topics.OBSERVER_ACCEL.qos))
-        self.diag_pub = self.create_publisher(
-            DiagnosticArray, topics.DIAGNOSTICS.name, profile_for(topics.DIAGNOSTICS.qos))
-        self.create_subscription(JointState, topics.ENCODERS.name, self._on_encoders,
-                                 profile_for(topics.ENCODERS.qos))
-        self.create_subscription(Imu, topics.IMU.name, self._on_imu, profile_for(topics.IMU.qos))
-        self.create_timer(1.0, self._publish_diagnostics)
+        self.odom_pub = self.publisher(topics.OBSERVER_ODOM)
+        self.accel_pub = self.publisher(topics.OBSERVER_ACCEL)
+        self.diag_pub = self.publisher(topics.DIAGNOSTICS)
+        for sensor, topic in ((Sensor.ENCODERS, topics.ENCODERS), (Sensor.IMU, topics.IMU)):
+            self.subscribe(topic, partial(self._push, sensor.value), raw=True)
+        self.every(1.0, self._publish_diagnostics)
         table = "none" if correction is None else f"{correction.directions_rad.size} directions"
         self.get_logger().info(f"fusion_observer: {mode.value} fusion, {kinematics_mode.value} "
                                f"kinematics, odometry direction table: {table}, start pose "
-                               f"{[x, y, yaw]}")
+                               f"{[x, y, yaw]}" + (", lockstep" if config.lockstep else ""))
 
-    def _on_encoders(self, msg: JointState) -> None:
+    def _push(self, stream: str, data: bytes) -> None:
         try:
-            angles = joint_values(msg, self.wheel_names)
+            msg = (cdr.decode_imu(data) if stream == Sensor.IMU.value
+                   else cdr.decode_joint_state(data))
         except ValueError:
-            angles = np.full(4, math.nan)  # counted as dropped below
-        if not self.observer.update_encoders(stamp_to_s(msg.header.stamp), angles):
-            self.dropped[Sensor.ENCODERS] += 1
+            self.rejected[Sensor(stream)] += 1
             return
-        estimate = self.observer.estimate()
-        if estimate is not None:
-            self._publish(estimate)
+        self.merge.push(stream, msg.stamp_ns, msg)
 
-    def _on_imu(self, msg: Imu) -> None:
-        accel = (msg.linear_acceleration.x, msg.linear_acceleration.y)
+    def wake_at_s(self) -> float | None:
+        return self.merge.wall_deadline()
+
+    def on_wake(self, now_s: float) -> None:
+        for released in self.merge.release(now_s):
+            for stream, msg in released.samples:
+                if stream == Sensor.IMU.value:
+                    self._take_imu(msg)
+                else:
+                    self._take_encoders(msg)
+            estimate = self.observer.estimate()
+            if estimate is None:
+                continue
+            self.stale = self.observer.stale_sensors(estimate.t, self.config.stale_timeout_s)
+            if Sensor.ENCODERS not in self.stale:  # no odometry without the encoders
+                self._publish(estimate, released.stamp_ns)
+
+    def _take_encoders(self, msg: cdr.JointStateData) -> None:
+        try:
+            angles = named_values(msg.name, msg.position, self.wheel_names)
+        except ValueError:
+            angles = np.full(4, math.nan)  # a dropout (no positions) or a bad sample
+        if not self.observer.update_encoders(msg.stamp_ns / NS_PER_S, angles):
+            self.rejected[Sensor.ENCODERS] += 1
+
+    def _take_imu(self, msg: cdr.ImuData) -> None:
+        qx, qy, qz, qw = msg.orientation
         accepted = self.observer.update_imu(
-            stamp_to_s(msg.header.stamp), msg.angular_velocity.z,
-            yaw_from_quaternion(msg.orientation), accel)
+            msg.stamp_ns / NS_PER_S, msg.angular_velocity[2],
+            float(yaw_from_quaternion(qx, qy, qz, qw)), msg.linear_acceleration[:2])
         if not accepted:
-            self.dropped[Sensor.IMU] += 1
+            self.rejected[Sensor.IMU] += 1
 
-    def _publish(self, e: Estimate) -> None:
-        self.stale = self.observer.stale_sensors(e.t, self.config.stale_timeout_s)
-        stamp = s_to_stamp(e.t)
-        odom = Odometry()
-        odom.header.stamp, odom.header.frame_id = stamp, "odom"
-        odom.child_frame_id = "base_link"
-        odom.pose.pose.position.x, odom.pose.pose.position.y = e.x, e.y
-        odom.pose.pose.orientation = quaternion_from_yaw(e.yaw)
-        odom.twist.twist.linear.x, odom.twist.twist.linear.y = e.vx_body, e.vy_body
-        odom.twist.twist.angular.z = e.wz
+    def _publish(self, e: Estimate, stamp_ns: int) -> None:
         enc_stale = Sensor.ENCODERS in self.stale
         imu_stale = Sensor.IMU in self.stale
         pos_var = UNKNOWN_VARIANCE if enc_stale else self.config.position_std_m ** 2
         vel_var = UNKNOWN_VARIANCE if enc_stale else self.config.velocity_std_m_s ** 2
         yaw_var = UNKNOWN_VARIANCE if (enc_stale and imu_stale) else e.yaw_var
         wz_var = UNKNOWN_VARIANCE if not math.isfinite(e.wz_var) else e.wz_var
-        # 6x6 row-major (x, y, z, roll, pitch, yaw); z, roll and pitch are not estimated.
-        odom.pose.covariance = _diagonal(pos_var, pos_var, yaw_var)
-        odom.twist.covariance = _diagonal(vel_var, vel_var, wz_var)
-        self.odom_pub.publish(odom)
-        self.accel_pub.publish(accel_stamped(stamp, "odom", np.array([e.ax, e.ay, 0.0])))
+        # The acceleration first: the acceleration loop wakes for the odometry.
+        self.accel_pub.publish(planar_bytes(stamp_ns, (e.ax, e.ay, 0.0)))
+        self.odom_pub.publish(planar_odometry_bytes(
+            stamp_ns, (e.x, e.y, e.yaw), (e.vx_body, e.vy_body, e.wz),
+            planar_covariance(pos_var, pos_var, yaw_var, UNKNOWN_VARIANCE),
+            planar_covariance(vel_var, vel_var, wz_var, UNKNOWN_VARIANCE)))
 
     def _publish_diagnostics(self) -> None:
         stale = sorted(s.value for s in self.stale)
+        dropped = {s: self.rejected[s] + self.merge.dropped[s.value] for s in Sensor}
         values = {
             "fusion_mode": self.config.fusion_mode,
             "stale_sensors": ",".join(stale),
-            "dropped_encoder_samples": str(self.dropped[Sensor.ENCODERS]),
-            "dropped_imu_samples": str(self.dropped[Sensor.IMU]),
+            "dropped_encoder_samples": str(dropped[Sensor.ENCODERS]),
+            "dropped_imu_samples": str(dropped[Sensor.IMU]),
             "gyro_bias_rad_s": f"{self.observer.gyro_bias_rad_s:.6f}",
         }
         self.diag_pub.publish(diagnostic_array(
             self.get_name(), Level.ERROR if stale else Level.OK,
             f"stale: {', '.join(stale)}" if stale else "ok", values,
-            self.get_clock().now().to_msg()))
-
-
-def _diagonal(a: float, b: float, yaw: float) -> list[float]:
-    cov = [0.0] * 36
-    cov[0], cov[7], cov[35] = a, b, yaw
-    cov[14] = cov[21] = cov[28] = UNKNOWN_VARIANCE
-    return cov
+            ns_to_stamp(self.merge.released_ns or 0)))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
@@ -75,8 +75,6 @@ class GoalInterface:
     def __init__(self, node: Node, config: GoalConfig, heading_ref: float | None = None
                  ) -> None:
         self._node = node
-        #: The latest finite estimated pose (x, y, yaw) in odom, from :meth:`observe_pose`.
-        self.pose: FloatArray | None = None
         self.heading_ref = heading_ref
         self.follower = GoalFollower(config.goal_workspace, config.criterion)
         self._reached_pub = node.create_publisher(
@@ -86,19 +84,13 @@ class GoalInterface:
         node.create_subscription(Path, topics.GOAL_PATH.name, self._on_path,
                                  profile_for(topics.GOAL_PATH.qos))
 
-    def observe_pose(self, pose: FloatArray) -> bool:
-        """Take a new estimated pose (x, y, yaw); False (ignored) if not finite.
-
-        The first one fixes the heading reference unless one was given.
-        """
-        if not np.all(np.isfinite(pose)):
-            return False
-        self.pose = pose
+    def heading(self, pose: FloatArray) -> float:
+        """The heading to hold (rad): the given one, else the yaw of the first pose seen."""
         if self.heading_ref is None:
             self.heading_ref = float(pose[2])
             self._node.get_logger().info(
                 f"holding heading {math.degrees(self.heading_ref):.2f} deg")
-        return True
+        return self.heading_ref
 
     def target(self) -> Goal | None:
         """The goal to drive to: the current one, else the held last goal."""
@@ -109,13 +101,14 @@ class GoalInterface:
         """True while a queued goal has not been reached."""
         return self.follower.queue.current is not None
 
-    def check_reached(self, position_xy: FloatArray) -> Goal | None:
-        """Pop and announce the current goal if ``position_xy`` meets the criterion."""
+    def check_reached(self, position_xy: FloatArray, stamp: Time) -> Goal | None:
+        """Pop and announce (stamped ``stamp``, the tick's time) the current goal if
+        ``position_xy`` meets the criterion."""
         goal = self.follower.check_reached(position_xy)
         if goal is None:
             return None
         msg = PointStamped()
-        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.header.stamp = stamp
         msg.header.frame_id = "odom"
         msg.point.x, msg.point.y = goal.x, goal.y
         self._reached_pub.publish(msg)

@@ -10,19 +10,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from nav_msgs.msg import Odometry
-from sensor_msgs.msg import JointState
 
 from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.kinematics import rotate_world_to_body
 from omni_humanoid_control.core.pid import PidGains, PidPositionController
+from omni_humanoid_control.core.ticks import Tick
 from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
 from omni_humanoid_control.loop_node import LoopConfig, LoopNode
 from omni_humanoid_ros import topics
-from omni_humanoid_ros.conversions import odometry_pose
+from omni_humanoid_ros.conversions import decode_pose, joint_state_bytes
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import param
-from omni_humanoid_ros.qos import profile_for
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -56,45 +54,41 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
     """Thin wrapper of :class:`pid.PidPositionController`."""
 
     def __init__(self) -> None:
-        super().__init__("pid_baseline", PidBaselineConfig, ("odom",),
+        super().__init__("pid_baseline", PidBaselineConfig, {"odom": "observer_rate_hz"},
                          check_cascade_rates=False)
         self.pid = PidPositionController(self.config.gains, self.limits)
         self.goals = GoalInterface(self, self.config)  # holds the first observed heading
         self.wheel_names = list(self.robot.base.wheel_names)
-        self.pub = self.create_publisher(
-            JointState, topics.WHEEL_CMD.name, profile_for(topics.WHEEL_CMD.qos))
-        self.create_subscription(Odometry, topics.OBSERVER_ODOM.name, self._on_odom,
-                                 profile_for(topics.OBSERVER_ODOM.qos))
+        self._started = False
+        self.pub = self.publisher(topics.WHEEL_CMD)
+        self.input("odom", topics.OBSERVER_ODOM, decode_pose)
 
-    def _on_odom(self, msg: Odometry) -> None:
-        if self.goals.observe_pose(odometry_pose(msg)):
-            self.mark_input("odom")
+    def ready(self) -> bool:
+        # Lockstep: the run starts with the first goal (docs/lockstep.md).
+        self._started = self._started or self.goals.target() is not None
+        return self._started
 
-    def step(self, now_s: float, dt_s: float) -> None:
-        pose, heading_ref = self.goals.pose, self.goals.heading_ref
-        assert pose is not None and heading_ref is not None
-        self.goals.check_reached(pose[:2])
+    def step(self, tick: Tick) -> None:
+        pose: FloatArray = self.value(tick, "odom")
+        heading_ref = self.goals.heading(pose)
+        self.goals.check_reached(pose[:2], self.stamp(tick))
         target = self.goals.target()
         if target is None:
             self.converged = True
             self.pid.reset()
-            self._publish(np.zeros(4))
+            self._publish(tick, np.zeros(4))
             return
         self.converged = not self.goals.active
-        velocity = self.pid.update((target.x, target.y, heading_ref), pose, dt_s)
+        velocity = self.pid.update((target.x, target.y, heading_ref), pose, tick.dt_s)
         body = rotate_world_to_body(velocity, float(pose[2]))
-        self._publish(self.kinematics.inverse(body))
+        self._publish(tick, self.kinematics.inverse(body))
 
-    def on_stale(self, now_s: float) -> None:
+    def on_stale(self, tick: Tick) -> None:
         self.pid.reset()
-        self._publish(np.zeros(4))
+        self._publish(tick, np.zeros(4))
 
-    def _publish(self, wheel_cmd: FloatArray) -> None:
-        cmd = JointState()
-        cmd.header.stamp = self.get_clock().now().to_msg()
-        cmd.name = self.wheel_names
-        cmd.velocity = [float(v) for v in wheel_cmd]
-        self.pub.publish(cmd)
+    def _publish(self, tick: Tick, wheel_cmd: FloatArray) -> None:
+        self.pub.publish(joint_state_bytes(tick.t_ns, self.wheel_names, velocity=wheel_cmd))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -7,57 +7,51 @@ import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
-from rclpy.node import Node
+from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from omni_humanoid_control.core.robot_config import RobotConfigError
 from omni_humanoid_ros.params import ParameterError
+from omni_humanoid_ros.runtime import LeanNode, NodeRuntime
 
 
-def run_node(
-    factory: Callable[[], Node], args: list[str] | None = None, *, events_executor: bool = True
-) -> int:
-    """Create the node with ``factory`` and spin until SIGINT/SIGTERM or shutdown.
+def run_node(factory: Callable[[], LeanNode], args: list[str] | None = None) -> int:
+    """Create the node with ``factory`` and spin it until SIGINT/SIGTERM or shutdown.
 
-    A signal ends the spin loop within its 0.1 s timeout, after the running callback.
+    The node runs on :class:`~omni_humanoid_ros.runtime.NodeRuntime` (no rclpy executor).
+    A signal ends the loop within ``runtime.MAX_WAIT_S``, after the running callback.
 
     ``use_sim_time`` defaults to true (DESIGN.md); a later ``-p use_sim_time:=false``
     on the command line overrides it. A bad parameter or robot config is reported on
-    stderr and gives exit code 2, not a traceback. Returns the process exit code.
-
-    ``events_executor`` picks rclpy's C++ EventsExecutor (default) over the Python
-    SingleThreadedExecutor; the latter is for callbacks the events executor does not
-    support (message-info callbacks of serialized subscriptions).
+    stderr and gives exit code 2, not a traceback. Returns the process exit code (a node
+    may set ``exit_code`` to end the process with an error of its own, e.g. the plant's
+    lockstep timeout).
     """
     argv = list(sys.argv if args is None else args)
     argv[1:1] = ["--ros-args", "-p", "use_sim_time:=true", "--"]
-    # SIGINT/SIGTERM only set a flag that the spin loop reads. rclpy's own handlers raise
-    # KeyboardInterrupt wherever the main thread is, and inside a callback run by the C++
-    # events executor that surfaced as a RuntimeError traceback and exit code 1.
+    # SIGINT/SIGTERM only set a flag that the loop reads after its wait: rclpy's own
+    # handlers would raise KeyboardInterrupt wherever the main thread is.
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[int] = []
     previous = {sig: signal.signal(sig, lambda signum, _frame: stop.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
-    node: Node | None = None
+    node: LeanNode | None = None
+    runtime: NodeRuntime | None = None
     code = 0
     try:
         node = factory()
-        # The C++ events executor costs about a third of the CPU per callback of the
-        # default SingleThreadedExecutor (measured here: 185 vs 630 us per message with a
-        # 250 Hz timer), which decides whether the whole stack fits on two cores.
-        executor = EventsExecutor() if events_executor else SingleThreadedExecutor()
-        executor.add_node(node)
-        # spin_once in a loop: EventsExecutor.spin() of rclpy 7.1 never fires timers here.
-        while rclpy.ok() and not stop:
-            executor.spin_once(timeout_sec=0.1)
+        runtime = NodeRuntime(node)
+        while rclpy.ok() and not stop and node.exit_code is None:
+            runtime.spin_once()
+        code = node.exit_code or 0
     except (ParameterError, RobotConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if runtime is not None:
+            runtime.close()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

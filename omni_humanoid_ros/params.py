@@ -152,3 +152,13 @@ class RobotConfigParam(NodeConfig):
 
     robot_config: str = param("", "Path of robot.yaml; empty for the installed one.",
                               in_file=False)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LockstepParam(NodeConfig):
+    """The ``lockstep`` parameter of every node of the control chain (docs/lockstep.md)."""
+
+    lockstep: bool = param(
+        False, "Lockstep: a tick waits for every input it uses (by stamp, no time limit), and "
+        "the sensor and command streams are reliable and transient local (docs/lockstep.md).",
+        in_file=False)

@@ -1,4 +1,10 @@
-"""Named QoS profiles used across the package (STYLE.md habit 5)."""
+"""Named QoS profiles used across the package (STYLE.md habit 5).
+
+In lockstep (every node's ``lockstep`` parameter) the streams of the control chain must
+lose nothing and must reach a node that starts late: sensor and command topics are then
+reliable and transient local with a deep history (:data:`LOCKSTEP_QOS`). Such publishers
+still match the default best-effort or volatile subscribers of other tools.
+"""
 
 from __future__ import annotations
 
@@ -49,6 +55,14 @@ CLOCK_QOS = QoSProfile(
 )
 
 
+#: Sensor and command streams in lockstep: reliable, transient local, keep last 100.
+LOCKSTEP_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
 _PROFILES: dict[QosKind, QoSProfile] = {
     QosKind.SENSOR: SENSOR_QOS,
     QosKind.COMMAND: COMMAND_QOS,
@@ -58,6 +72,11 @@ _PROFILES: dict[QosKind, QoSProfile] = {
 }
 
 
-def profile_for(kind: QosKind) -> QoSProfile:
-    """The QoS profile for a topic's :class:`omni_humanoid_ros.topics.QosKind`."""
+def profile_for(kind: QosKind, *, lockstep: bool = False) -> QoSProfile:
+    """The QoS profile for a topic's :class:`omni_humanoid_ros.topics.QosKind`.
+
+    With ``lockstep``, sensor, command and clock topics get :data:`LOCKSTEP_QOS`.
+    """
+    if lockstep and kind in (QosKind.SENSOR, QosKind.COMMAND, QosKind.CLOCK):
+        return LOCKSTEP_QOS
     return _PROFILES[kind]

@@ -6,8 +6,10 @@ README and DESIGN.md has exactly one implementation.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from enum import Enum
+from typing import Any
 
 
 class QosKind(Enum):
@@ -67,3 +69,9 @@ LOOP_OUTPUT_TOPICS: dict[str, str] = {
     "acceleration_loop": ACCEL_CMD.name,
     "pid_baseline": WHEEL_CMD.name,
 }
+
+
+def message_class(type_name: str) -> Any:
+    """The rclpy message class of ``pkg/msg/Type`` (rosidl_runtime_py is not installed)."""
+    package, namespace, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{namespace}"), name)

@@ -3,7 +3,8 @@
 Subscribes /sim/joint_states and publishes /encoders (JointState of the four wheels,
 ``position`` only: angles 2 pi eta / R from the integer pulse count eta; ``velocity`` is
 left empty because the observer differentiates the angles, eqs 19-20). The output is
-stamped with the joint-state sample's sim time and decimated to ``rate_hz``. Defaults are
+stamped with the joint-state sample's sim time and decimated to ``rate_hz``; a dropped
+sample is published with no positions, which JointState reads as "not measured". Defaults are
 the "default sensor noise" of config/sensors.yaml; ``noise_free:=true`` switches the
 missed pulses and dropouts off. The model is :class:`sensor_models.EncoderModel`.
 """
@@ -12,15 +13,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-
 from omni_humanoid_control.core.robot_config import load_robot_config
-from omni_humanoid_ros import topics
-from omni_humanoid_ros.conversions import joint_values, stamp_to_s
+from omni_humanoid_control.core.ticks import NS_PER_S
+from omni_humanoid_ros import cdr, topics
+from omni_humanoid_ros.conversions import joint_state_bytes, named_values
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import RobotConfigParam, param
-from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.params import LockstepParam, RobotConfigParam, param
+from omni_humanoid_ros.runtime import LeanNode
 from omni_humanoid_sim.sensor_models import (
     ENCODER_STREAM,
     EncoderModel,
@@ -31,7 +30,7 @@ from omni_humanoid_sim.sensor_models import (
 
 
 @dataclass(frozen=True, kw_only=True)
-class EncodersConfig(RobotConfigParam):
+class EncodersConfig(LockstepParam, RobotConfigParam):
     """The encoders node's parameters (config/sensors.yaml)."""
 
     pulses_per_rev: int = param(2048, "Encoder pulses per wheel revolution, R (eq 18).",
@@ -58,39 +57,38 @@ class EncodersConfig(RobotConfigParam):
                             dropout_probability=self.dropout_probability)
 
 
-class EncodersNode(Node):
+class EncodersNode(LeanNode):
     """Thin wrapper of :class:`EncoderModel`."""
 
     def __init__(self) -> None:
         super().__init__("encoders")
+        self.drop_clock()  # every output carries its input's stamp
         self.config = EncodersConfig.declare(self)
+        self.lockstep = self.config.lockstep
         self.wheel_names = list(load_robot_config(self.config.robot_config or None)
                                 .base.wheel_names)
         self.model = EncoderModel(self.config.pulses_per_rev, len(self.wheel_names),
                                   self.config.noise, make_rng(self.config.seed, ENCODER_STREAM))
         self.decimator = SampleDecimator(self.config.rate_hz)
-        self.pub = self.create_publisher(JointState, topics.ENCODERS.name,
-                                         profile_for(topics.ENCODERS.qos))
-        self.create_subscription(JointState, topics.SIM_JOINT_STATES.name, self._on_joints,
-                                 profile_for(topics.SIM_JOINT_STATES.qos))
+        self.pub = self.publisher(topics.ENCODERS)
+        self.subscribe(topics.SIM_JOINT_STATES, self._on_joints, raw=True)
         self.get_logger().info(f"encoders: R = {self.config.pulses_per_rev}, "
                                f"{self.config.rate_hz} Hz, {self.config.noise}")
 
-    def _on_joints(self, msg: JointState) -> None:
-        t = stamp_to_s(msg.header.stamp)
-        if not self.decimator.due(t):
-            return
+    def _on_joints(self, data: bytes) -> None:
         try:
-            true_angles = joint_values(msg, self.wheel_names)
+            msg = cdr.decode_joint_state(data)
+            if not self.decimator.due(msg.stamp_ns / NS_PER_S):
+                return
+            true_angles = named_values(msg.name, msg.position, self.wheel_names)
         except ValueError as exc:
             self.get_logger().warning(f"bad /sim/joint_states: {exc}", throttle_duration_sec=1.0)
             return
         angles = self.model.measure(true_angles)
-        if angles is None:
-            return  # dropout
-        out = JointState(name=self.wheel_names, position=angles.tolist())
-        out.header.stamp = msg.header.stamp
-        self.pub.publish(out)
+        # A dropout is published without positions (sensor_msgs/JointState: "not
+        # measured"), so a consumer knows the sample of this stamp is lost, not late.
+        self.pub.publish(joint_state_bytes(msg.stamp_ns, self.wheel_names,
+                                           position=() if angles is None else angles))
 
 
 def main(args: list[str] | None = None) -> int:

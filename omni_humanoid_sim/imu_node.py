@@ -19,16 +19,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from nav_msgs.msg import Odometry
-from rclpy.node import Node
-from sensor_msgs.msg import Imu
-
 from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2
-from omni_humanoid_ros import topics
-from omni_humanoid_ros.conversions import stamp_to_s
+from omni_humanoid_control.core.ticks import NS_PER_S
+from omni_humanoid_ros import cdr, topics
+from omni_humanoid_ros.conversions import BODY_FRAME
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import NodeConfig, param
-from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.params import LockstepParam, param
+from omni_humanoid_ros.runtime import LeanNode
 from omni_humanoid_sim.sensor_models import (
     IMU_STREAM,
     ImuModel,
@@ -44,7 +41,7 @@ UNMEASURED_VARIANCE = 1e6
 VARIANCE_FLOOR = 1e-12
 
 @dataclass(frozen=True, kw_only=True)
-class ImuConfig(NodeConfig):
+class ImuConfig(LockstepParam):
     """The imu node's parameters (config/sensors.yaml)."""
 
     rate_hz: float = param(
@@ -74,12 +71,14 @@ class ImuConfig(NodeConfig):
                         yaw_noise_std_rad=self.yaw_noise_std_rad)
 
 
-class ImuNode(Node):
+class ImuNode(LeanNode):
     """Thin wrapper of :class:`ImuModel`."""
 
     def __init__(self) -> None:
         super().__init__("imu")
+        self.drop_clock()  # every output carries its input's stamp
         self.config = ImuConfig.declare(self)
+        self.lockstep = self.config.lockstep
         self.model = ImuModel(self.config.noise, make_rng(self.config.seed, IMU_STREAM),
                               self.config.gravity)
         self.decimator = SampleDecimator(self.config.rate_hz)
@@ -89,40 +88,33 @@ class ImuNode(Node):
             max(n.accel_noise_std_m_s2**2, VARIANCE_FLOOR),
             max(n.yaw_noise_std_rad**2, VARIANCE_FLOOR),
         )
-        self.pub = self.create_publisher(Imu, topics.IMU.name, profile_for(topics.IMU.qos))
-        self.create_subscription(Odometry, topics.GROUND_TRUTH.name, self._on_truth,
-                                 profile_for(topics.GROUND_TRUTH.qos))
+        self.pub = self.publisher(topics.IMU)
+        self.subscribe(topics.GROUND_TRUTH, self._on_truth, raw=True)
         self.get_logger().info(f"imu: {self.config.rate_hz} Hz, {n}")
 
-    def _on_truth(self, msg: Odometry) -> None:
+    def _on_truth(self, data: bytes) -> None:
         # Every truth sample feeds the model (the accelerometer differences velocities);
         # only the due ones are published.
-        t = stamp_to_s(msg.header.stamp)
-        q, v, w = msg.pose.pose.orientation, msg.twist.twist.linear, msg.twist.twist.angular
-        sample = self.model.measure(t, (q.x, q.y, q.z, q.w), (v.x, v.y, v.z), (w.x, w.y, w.z))
+        truth = cdr.decode_odometry(data)
+        t = truth.stamp_ns / NS_PER_S
+        pose, twist = truth.pose, truth.twist
+        sample = self.model.measure(t, pose[3:], twist[:3], twist[3:])
         if sample is not None and self.decimator.due(t):
-            out = self._imu_msg(sample)
-            out.header.stamp = msg.header.stamp
-            self.pub.publish(out)
+            self.pub.publish(self._imu_bytes(sample, truth.stamp_ns))
 
-    def _imu_msg(self, sample: ImuSample) -> Imu:
+    def _imu_bytes(self, sample: ImuSample, stamp_ns: int) -> bytes:
         gyro_var, accel_var, yaw_var = self.variances
-        msg = Imu()
-        msg.header.frame_id = "base_link"
-        o = msg.orientation
-        o.x, o.y, o.z, o.w = sample.orientation_xyzw.tolist()
-        a, f = msg.angular_velocity, msg.linear_acceleration
-        a.x, a.y, a.z = sample.angular_velocity_rad_s.tolist()
-        f.x, f.y, f.z = sample.linear_acceleration_m_s2.tolist()
         # Row-major 3x3 about x, y, z.
-        msg.orientation_covariance = _diagonal(UNMEASURED_VARIANCE, UNMEASURED_VARIANCE, yaw_var)
-        msg.angular_velocity_covariance = _diagonal(gyro_var, gyro_var, gyro_var)
-        msg.linear_acceleration_covariance = _diagonal(accel_var, accel_var, accel_var)
-        return msg
+        return cdr.encode_imu(cdr.ImuData(
+            stamp_ns, BODY_FRAME, tuple(sample.orientation_xyzw.tolist()),
+            _diagonal(UNMEASURED_VARIANCE, UNMEASURED_VARIANCE, yaw_var),
+            tuple(sample.angular_velocity_rad_s.tolist()), _diagonal(gyro_var, gyro_var, gyro_var),
+            tuple(sample.linear_acceleration_m_s2.tolist()),
+            _diagonal(accel_var, accel_var, accel_var)))
 
 
-def _diagonal(x: float, y: float, z: float) -> list[float]:
-    return [x, 0.0, 0.0, 0.0, y, 0.0, 0.0, 0.0, z]
+def _diagonal(x: float, y: float, z: float) -> tuple[float, ...]:
+    return (x, 0.0, 0.0, 0.0, y, 0.0, 0.0, 0.0, z)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""Pacing simulated time against wall time, and output decimation (no ROS).
+"""Pacing simulated time against wall time, output decimation, lockstep steps (no ROS).
 
 The plant owns the clock: it takes as many fixed physics steps as make sim time follow
 ``rtf`` times the elapsed wall time, publishing /clock as it goes. When the machine cannot
@@ -10,9 +10,6 @@ reported in /diagnostics).
 from __future__ import annotations
 
 import math
-
-#: Shortest timer period used (s): rclpy timers hold about 1 kHz.
-MIN_PERIOD_S = 1e-3
 
 
 def steps_per_sample(rate_hz: float, time_step_s: float) -> int:
@@ -65,11 +62,50 @@ class Pacer:
             self._anchor = (wall_s, sim_s + due * self.time_step_s)
         return max(due, 0)
 
-    def period_s(self) -> float:
-        """Wall period (s) at which to call :meth:`steps_due`: one step's worth of wall time,
-        but at most 1 kHz, the practical limit of an rclpy timer. With ``rtf`` = 0 the
-        1 ms timer is always due, so batches run back to back with the executor's other
-        work (subscriptions) in between."""
-        if self.rtf == 0.0:
-            return MIN_PERIOD_S
-        return max(self.time_step_s / self.rtf, MIN_PERIOD_S)
+    def wall_time_of(self, sim_s: float) -> float | None:
+        """The wall time (s) at which sim time ``sim_s`` is due; None with ``rtf`` 0
+        (always due) or before the first :meth:`steps_due` call."""
+        if self.rtf == 0.0 or self._anchor is None:
+            return None
+        wall0, sim0 = self._anchor
+        return wall0 + (sim_s - sim0) / self.rtf
+
+
+class StepSchedule:
+    """Which physics steps publish which outputs, and which wait for a command (lockstep).
+
+    Rates are rounded to whole steps (:func:`steps_per_sample`). Outputs are published
+    after the step that ends on their grid, and at step 0 (the start state). In lockstep
+    the plant steps from a command tick (a multiple of the command period) only once the
+    command stamped with that tick has arrived.
+
+    Example:
+        >>> s = StepSchedule(0.002, {"clock": 50.0, "truth": 250.0}, command_rate_hz=250.0)
+        >>> s.outputs(0), s.outputs(2), s.outputs(10)
+        (('clock', 'truth'), ('truth',), ('clock', 'truth'))
+        >>> s.command_stamp_ns(4), s.command_stamp_ns(5)
+        (8000000, None)
+    """
+
+    def __init__(self, time_step_s: float, rates_hz: dict[str, float], *,
+                 command_rate_hz: float | None = None) -> None:
+        self.time_step_ns = round(time_step_s * 1e9)
+        self._every = {name: steps_per_sample(rate, time_step_s)
+                       for name, rate in rates_hz.items()}
+        self._command_every = (None if command_rate_hz is None
+                               else steps_per_sample(command_rate_hz, time_step_s))
+
+    def stamp_ns(self, step_count: int) -> int:
+        """The sim time (ns) after ``step_count`` steps."""
+        return step_count * self.time_step_ns
+
+    def outputs(self, step_count: int) -> tuple[str, ...]:
+        """The outputs due after ``step_count`` steps, in the order given."""
+        return tuple(name for name, every in self._every.items() if step_count % every == 0)
+
+    def command_stamp_ns(self, step_count: int) -> int | None:
+        """Lockstep: the stamp of the command that must have arrived before stepping on
+        from ``step_count`` steps; None if this step needs none."""
+        if self._command_every is None or step_count % self._command_every:
+            return None
+        return self.stamp_ns(step_count)

@@ -1,58 +1,61 @@
 """plant: the PyBullet physics as a ROS node; it owns the simulated clock.
 
-The node steps :class:`~omni_humanoid_sim.physics.MecanumPlant` on a wall-clock (steady)
-timer, paced so that sim time runs at ``rtf`` times wall time (``rtf`` = 0: as fast as
-possible), and publishes /clock itself; its own timers never use sim time. Every header
-stamp is the physics time of the sample. Output rates are in sim time and rounded to a
-whole number of physics steps (defaults at the 2 ms step):
+The node steps :class:`~omni_humanoid_sim.physics.MecanumPlant` with a fixed step and
+publishes every output stamped with the physics time (rates in sim time, rounded to whole
+steps; defaults at the 2 ms step):
 
-* /clock (rosgraph_msgs/Clock): every step, 500 Hz;
+* /clock (rosgraph_msgs/Clock): 50 Hz, the rate of the slower loops, which wake for it;
 * /sim/joint_states (JointState): wheels, trunk yaw, arm joints; position, velocity,
   effort (applied motor torque); 250 Hz;
 * /sim/ground_truth (Odometry, ``odom`` -> ``base_link``): chassis pose, twist in
   base_link (REP-105), zero covariances; 250 Hz, so the IMU model can run at 250 Hz;
-* /diagnostics (status ``plant``): achieved real-time factor, steps/s, rejected commands;
-  every ``diagnostics_period`` s of wall time.
+* /diagnostics (status ``plant``): achieved real-time factor, steps/s, rejected commands,
+  the lockstep wait; every ``diagnostics_period`` s of wall time.
 
-Subscribes /wheel_cmd (velocity targets for all four wheels, rad/s) and /arm_cmd
-(position targets for any arm joints, rad); see :mod:`omni_humanoid_sim.commands` for
-what is rejected. Without a valid wheel command for ``command_timeout`` s of sim time the
-wheels are driven to zero.
+Free-running, sim time follows ``rtf`` times wall time (0: as fast as possible). In
+lockstep (docs/lockstep.md) the plant also waits, before it steps on from a command tick
+``t``, for the /wheel_cmd stamped ``t``; after ``lockstep_timeout_s`` of wall time without
+it, it reports the wait on /diagnostics and ends with exit code 1.
+
+/wheel_cmd (velocity targets for all four wheels, rad/s) and /arm_cmd (position targets
+for any arm joints, rad) are checked by :mod:`omni_humanoid_sim.commands`; without a valid
+wheel command for ``command_timeout`` s of sim time the wheels are driven to zero.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 
-from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock as ClockMsg
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
 from omni_humanoid_control.core.robot_config import load_robot_config
-from omni_humanoid_ros import topics
-from omni_humanoid_ros.conversions import s_to_stamp, stamp_to_s
+from omni_humanoid_control.core.ticks import NS_PER_S
+from omni_humanoid_ros import cdr, topics
+from omni_humanoid_ros.conversions import ns_to_stamp, stamp_to_s
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError, RobotConfigParam, param
-from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.params import LockstepParam, ParameterError, RobotConfigParam, param
+from omni_humanoid_ros.runtime import LeanNode
 from omni_humanoid_sim.commands import ArmCommandGate, Rejection, WheelCommandGate
-from omni_humanoid_sim.pacing import Pacer, steps_per_sample
-from omni_humanoid_sim.physics import MecanumPlant, PlantSettings, PlantState
+from omni_humanoid_sim.pacing import Pacer, StepSchedule
+from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
+from omni_humanoid_sim.truth_messages import ground_truth_bytes, joint_state_bytes
 
 _DEFAULTS = PlantSettings()
 
 #: Minimum wall time between two warnings about rejected commands (s).
 WARN_THROTTLE_S = 1.0
+#: Most physics steps taken in one wake, so commands are taken between batches.
+MAX_STEPS_PER_WAKE = 25
 
 
 @dataclass(frozen=True, kw_only=True)
-class PlantNodeConfig(RobotConfigParam):
+class PlantNodeConfig(LockstepParam, RobotConfigParam):
     """The plant node's parameters (config/plant.yaml); physics defaults are PlantSettings'."""
 
     time_step: float = param(
@@ -64,8 +67,8 @@ class PlantNodeConfig(RobotConfigParam):
     rtf: float = param(1.0, "Real-time factor to pace sim time at; 0 = as fast as possible.",
                        0.0, 100.0)
     clock_rate_hz: float = param(
-        250.0, "/clock rate in sim time (Hz); the fastest sim-time timer (the 250 Hz "
-        "acceleration loop) cannot fire faster.", 1.0, 10000.0)
+        50.0, "/clock rate in sim time (Hz): the slower loops and the PID tick on it.",
+        1.0, 10000.0)
     joint_state_rate_hz: float = param(
         250.0, "/sim/joint_states rate in sim time (Hz).", 1.0, 10000.0)
     ground_truth_rate_hz: float = param(
@@ -79,6 +82,13 @@ class PlantNodeConfig(RobotConfigParam):
                                    0.01, 10.0)
     gravity: float = param(_DEFAULTS.gravity_m_s2, "Gravity magnitude (m/s^2).", 0.0, 100.0)
     diagnostics_period: float = param(1.0, "Wall time between /diagnostics (s).", 0.1, 60.0)
+    lockstep_command_rate_hz: float = param(
+        250.0, "Lockstep: the rate of the /wheel_cmd producer (the acceleration loop, or the "
+        "PID's rate_hz); the plant waits for its command at each of its ticks.",
+        1.0, 10000.0)
+    lockstep_timeout_s: float = param(
+        5.0, "Lockstep: wall time to wait for a tick's /wheel_cmd before the plant reports "
+        "it and ends the run (exit code 1).", 0.1, 3600.0)
 
     def __post_init__(self) -> None:
         pose = self.initial_pose
@@ -95,55 +105,57 @@ class PlantNodeConfig(RobotConfigParam):
                              initial_pose=(x, y, yaw))
 
 
-class PlantNode(Node):
-    """Thin ROS wrapper of :class:`MecanumPlant` and the command gates."""
+class PlantNode(LeanNode):
+    """Thin ROS wrapper of :class:`MecanumPlant`, the command gates and the step schedule."""
 
     def __init__(self) -> None:
         super().__init__("plant")
         # The plant owns the clock: its node clock must not wait for its own /clock (and
         # need not receive it). Every stamp it publishes is the physics time.
         self.set_parameters([Parameter("use_sim_time", value=False)])
-        self.config = PlantNodeConfig.declare(self)
-        robot = load_robot_config(self.config.robot_config or None)
-        self.plant = MecanumPlant(robot, self.config.settings)
+        self.config = config = PlantNodeConfig.declare(self)
+        self.lockstep = config.lockstep
+        robot = load_robot_config(config.robot_config or None)
+        self.plant = MecanumPlant(robot, config.settings)
         dt = self.plant.time_step_s
-        self.wheels = WheelCommandGate(self.plant.wheel_names, self.config.command_timeout)
-        self.arms = ArmCommandGate(self.plant.arm_joint_names, self.config.command_timeout)
-        self.pacer = Pacer(dt, self.config.rtf)
-        self.every = {
-            "clock": steps_per_sample(self.config.clock_rate_hz, dt),
-            "joints": steps_per_sample(self.config.joint_state_rate_hz, dt),
-            "truth": steps_per_sample(self.config.ground_truth_rate_hz, dt),
-        }
-        self.clock_pub = self.create_publisher(ClockMsg, topics.CLOCK.name,
-                                               profile_for(topics.CLOCK.qos))
-        self.joint_pub = self.create_publisher(JointState, topics.SIM_JOINT_STATES.name,
-                                               profile_for(topics.SIM_JOINT_STATES.qos))
-        self.truth_pub = self.create_publisher(Odometry, topics.GROUND_TRUTH.name,
-                                               profile_for(topics.GROUND_TRUTH.qos))
-        self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name,
-                                              profile_for(topics.DIAGNOSTICS.qos))
-        self.create_subscription(JointState, topics.WHEEL_CMD.name, self._on_wheel_cmd,
-                                 profile_for(topics.WHEEL_CMD.qos))
-        self.create_subscription(JointState, topics.ARM_CMD.name, self._on_arm_cmd,
-                                 profile_for(topics.ARM_CMD.qos))
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.wheels = WheelCommandGate(self.plant.wheel_names, config.command_timeout)
+        self.arms = ArmCommandGate(self.plant.arm_joint_names, config.command_timeout)
+        self.pacer = Pacer(dt, config.rtf, max_steps_per_call=MAX_STEPS_PER_WAKE)
+        self.schedule = StepSchedule(
+            dt, {"clock": config.clock_rate_hz, "joints": config.joint_state_rate_hz,
+                 "truth": config.ground_truth_rate_hz},
+            command_rate_hz=config.lockstep_command_rate_hz if config.lockstep else None)
+        self.clock_pub = self.publisher(topics.CLOCK)
+        self.joint_pub = self.publisher(topics.SIM_JOINT_STATES)
+        self.truth_pub = self.publisher(topics.GROUND_TRUTH)
+        self.diag_pub = self.publisher(topics.DIAGNOSTICS)
+        self.wheel_sub = self.subscribe(topics.WHEEL_CMD, self._on_wheel_cmd, polled=True,
+                                        raw=True)
+        self.subscribe(topics.ARM_CMD, self._on_arm_cmd, polled=True)
+        self.last_command_ns: int | None = None
+        self.waiting: tuple[int, float] | None = None  # lockstep: (stamp ns, wall s since)
         self._last_diag = (time.monotonic(), 0)
-        self._publish_clock()
-        self.create_timer(self.pacer.period_s(), self._tick, clock=steady)
-        self.create_timer(self.config.diagnostics_period, self._publish_diagnostics,
-                          clock=steady)
+        self.every(config.diagnostics_period, self._publish_diagnostics)
+        self._publish_outputs()  # the start state, stamp 0
         self.get_logger().info(
-            f"plant: step {dt * 1e3:.3f} ms, rtf {self.config.rtf}, "
+            f"plant: step {dt * 1e3:.3f} ms, rtf {config.rtf}, "
             f"{robot.base.rollers_per_wheel} rollers per wheel, start pose "
-            f"{self.config.settings.initial_pose}")
+            f"{config.settings.initial_pose}" + (", lockstep" if config.lockstep else ""))
 
     # -- commands ---------------------------------------------------------------------
-    def _on_wheel_cmd(self, msg: JointState) -> None:
-        rejection = self.wheels.submit(list(msg.name), list(msg.velocity),
-                                       stamp_to_s(msg.header.stamp), self.plant.time_s)
+    def _on_wheel_cmd(self, data: bytes) -> None:
+        try:
+            msg = cdr.decode_joint_state(data)
+        except ValueError:
+            self.wheels.rejected[Rejection.LENGTH_MISMATCH] += 1
+            self._warn_rejected("/wheel_cmd", Rejection.LENGTH_MISMATCH)
+            return
+        rejection = self.wheels.submit(msg.name, msg.velocity, msg.stamp_ns / NS_PER_S,
+                                       self.plant.time_s)
         if rejection is not None:
             self._warn_rejected("/wheel_cmd", rejection)
+        else:
+            self.last_command_ns = msg.stamp_ns
 
     def _on_arm_cmd(self, msg: JointState) -> None:
         result = self.arms.submit(list(msg.name), list(msg.position),
@@ -158,34 +170,65 @@ class PlantNode(Node):
                                   throttle_duration_sec=WARN_THROTTLE_S)
 
     # -- stepping ---------------------------------------------------------------------
-    def _tick(self) -> None:
-        try:
-            self._step_due()
-        except Exception:
-            if self.context.ok():
-                raise
-            # Shut down (SIGINT/SIGTERM) while publishing: not an error.
+    def waiting_on(self) -> Iterable[Subscription]:
+        return [self.wheel_sub] if self.waiting is not None else []
 
-    def _step_due(self) -> None:
-        for _ in range(self.pacer.steps_due(time.monotonic(), self.plant.time_s)):
+    def wake_at_s(self) -> float | None:
+        if self.waiting is not None:
+            return self.waiting[1] + self.config.lockstep_timeout_s
+        next_s = (self.plant.step_count + 1) * self.plant.time_step_s
+        due = self.pacer.wall_time_of(next_s)
+        return time.monotonic() if due is None else due
+
+    def on_wake(self, now_s: float) -> None:
+        steps = self.pacer.steps_due(now_s, self.plant.time_s)
+        for _ in range(steps):
+            if not self._command_in(now_s):
+                return
             self.plant.set_wheel_rates(self.wheels.rates(self.plant.time_s))
             self.plant.step()
-            count = self.plant.step_count
-            if count % self.every["clock"] == 0:
-                self._publish_clock()
-            publish_joints = count % self.every["joints"] == 0
-            publish_truth = count % self.every["truth"] == 0
-            if publish_joints or publish_truth:
-                state = self.plant.state()
-                if publish_joints:
-                    self.joint_pub.publish(_joint_state_msg(state))
-                if publish_truth:
-                    self.truth_pub.publish(_odometry_msg(state))
+            self._publish_outputs()
 
-    def _publish_clock(self) -> None:
-        self.clock_pub.publish(ClockMsg(clock=s_to_stamp(self.plant.time_s)))
+    def _command_in(self, now_s: float) -> bool:
+        """Lockstep: the command of this tick has arrived (else wait, or give up)."""
+        needed = self.schedule.command_stamp_ns(self.plant.step_count)
+        if needed is None or self.last_command_ns == needed:
+            self.waiting = None
+            return True
+        if self.waiting is None or self.waiting[0] != needed:
+            self.waiting = (needed, now_s)
+        waited_s = now_s - self.waiting[1]
+        if waited_s >= self.config.lockstep_timeout_s:
+            if self.last_command_ns is None:  # not started: the chain is still coming up
+                self.get_logger().info("lockstep: waiting for the first /wheel_cmd (the run "
+                                       "starts with the first goal)", throttle_duration_sec=10.0)
+                self.waiting = (needed, now_s)
+            else:
+                self._give_up(needed, waited_s)
+        return False
 
-    def _publish_diagnostics(self) -> None:
+    def _give_up(self, needed_ns: int, waited_s: float) -> None:
+        last = "none" if self.last_command_ns is None else f"{self.last_command_ns / 1e9:.3f} s"
+        reason = (f"lockstep: no /wheel_cmd stamped {needed_ns / 1e9:.3f} s after "
+                  f"{waited_s:.1f} s (wall); the last one was stamped {last}; ending the run")
+        self.get_logger().error(reason)
+        self._publish_diagnostics(fault=reason)
+        self.exit_code = 1
+
+    def _publish_outputs(self) -> None:
+        count = self.plant.step_count
+        stamp = self.schedule.stamp_ns(count)
+        outputs = self.schedule.outputs(count)
+        if "clock" in outputs:
+            self.clock_pub.publish(cdr.encode_clock(stamp))
+        if "joints" in outputs or "truth" in outputs:
+            state = self.plant.state()
+            if "joints" in outputs:
+                self.joint_pub.publish(joint_state_bytes(state, stamp))
+            if "truth" in outputs:
+                self.truth_pub.publish(ground_truth_bytes(state, stamp))
+
+    def _publish_diagnostics(self, fault: str = "") -> None:
         wall, steps = time.monotonic(), self.plant.step_count
         wall0, steps0 = self._last_diag
         self._last_diag = (wall, steps)
@@ -194,49 +237,28 @@ class PlantNode(Node):
         slow = self.config.rtf > 0.0 and achieved < 0.9 * self.config.rtf
         rejected = {f"rejected_wheel_{r.value}": n for r, n in self.wheels.rejected.items()}
         rejected |= {f"rejected_arm_{r.value}": n for r, n in self.arms.rejected.items()}
+        waiting = "" if self.waiting is None else f"/wheel_cmd {self.waiting[0] / 1e9:.3f} s"
         values = {
             "real_time_factor": f"{achieved:.3f}",
             "target_real_time_factor": f"{self.config.rtf:.3f}",
             "steps_per_s": f"{steps_per_s:.1f}",
             "sim_time_s": f"{self.plant.time_s:.3f}",
+            "lockstep": str(self.config.lockstep).lower(),
+            "lockstep_waiting_for": waiting,
             "wheel_command_timed_out": str(self.wheels.timed_out(self.plant.time_s)).lower(),
             "rejected_commands": str(sum(rejected.values())),
             **{key: str(n) for key, n in sorted(rejected.items())},
         }
-        message = f"real-time factor {achieved:.2f} below target" if slow else "ok"
-        self.diag_pub.publish(diagnostic_array(
-            "plant", Level.WARN if slow else Level.OK, message, values,
-            s_to_stamp(self.plant.time_s), hardware_id="pybullet"))
+        level = Level.ERROR if fault else (Level.WARN if slow else Level.OK)
+        message = fault or (f"real-time factor {achieved:.2f} below target" if slow else "ok")
+        self.diag_pub.publish(diagnostic_array("plant", level, message, values,
+                                               ns_to_stamp(self.schedule.stamp_ns(steps)),
+                                               hardware_id="pybullet"))
 
     def destroy_node(self) -> None:
         """Close the physics client, then the node."""
         self.plant.close()
         super().destroy_node()
-
-
-def _joint_state_msg(state: PlantState) -> JointState:
-    msg = JointState(name=list(state.joint_names),
-                     position=state.joint_positions_rad.tolist(),
-                     velocity=state.joint_velocities_rad_s.tolist(),
-                     effort=state.joint_efforts_nm.tolist())
-    msg.header.stamp = s_to_stamp(state.time_s)
-    return msg
-
-
-def _odometry_msg(state: PlantState) -> Odometry:
-    msg = Odometry()
-    msg.header.stamp = s_to_stamp(state.time_s)
-    msg.header.frame_id = "odom"
-    msg.child_frame_id = "base_link"
-    pose = msg.pose.pose
-    pose.position.x, pose.position.y, pose.position.z = state.position_m.tolist()
-    (pose.orientation.x, pose.orientation.y, pose.orientation.z,
-     pose.orientation.w) = state.orientation_xyzw.tolist()
-    twist = msg.twist.twist
-    twist.linear.x, twist.linear.y, twist.linear.z = state.linear_velocity_body_m_s.tolist()
-    twist.angular.x, twist.angular.y, twist.angular.z = (
-        state.angular_velocity_body_rad_s.tolist())
-    return msg
 
 
 def main(args: list[str] | None = None) -> int:

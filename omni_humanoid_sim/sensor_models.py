@@ -190,15 +190,18 @@ class ImuModel:
         """One sample from the truth at ``time_s``.
 
         Returns:
-            The sample, or None for the first call and for a time that does not advance
-            (the accelerometer needs a velocity difference).
+            The sample, or None for a time that does not advance. The first sample has no
+            velocity difference to take: its accelerometer reads gravity only (the plant
+            starts at rest), so the IMU publishes from the first truth sample on, as the
+            lockstep chain needs (docs/lockstep.md).
         """
         world_from_body = rotation_from_quaternion(orientation_xyzw)
         velocity_world = world_from_body @ np.asarray(linear_velocity_body_m_s, dtype=np.float64)
         last, self._last = self._last, (time_s, velocity_world)
-        if last is None or time_s <= last[0]:
+        if last is not None and time_s <= last[0]:
             return None
-        accel_world = (velocity_world - last[1]) / (time_s - last[0])
+        accel_world = (np.zeros(3) if last is None
+                       else (velocity_world - last[1]) / (time_s - last[0]))
         specific_force = world_from_body.T @ (accel_world + self._gravity)
         n = self.noise
         gyro = np.asarray(angular_velocity_body_rad_s, dtype=np.float64) + np.array(

@@ -23,8 +23,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from omni_humanoid_ros.topics import ALL_TOPICS, Topic
-from omni_humanoid_tools.bag.recorder_node import message_class
+from omni_humanoid_ros.topics import ALL_TOPICS, Topic, message_class
 
 #: Wait after the publisher side has matched, for the subscriber side to match too (s).
 DISCOVERY_SETTLE_S = 1.0

@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from omni_humanoid_ros import topics
-from omni_humanoid_ros.conversions import s_to_stamp, stamp_to_s
+from omni_humanoid_ros.conversions import ns_to_stamp, stamp_to_s
 from omni_humanoid_ros.qos import profile_for
 
 #: Subscription queue depth of the probe's recorders.
@@ -139,12 +139,13 @@ class Probe:
     def send_wheels(self, names: Sequence[str], velocities: Sequence[float],
                     stamp_s: float | None = None) -> None:
         msg = JointState(name=list(names), velocity=[float(v) for v in velocities])
-        msg.header.stamp = s_to_stamp(self.sim_time if stamp_s is None else stamp_s)
+        seconds = self.sim_time if stamp_s is None else stamp_s
+        msg.header.stamp = ns_to_stamp(round(1e9 * seconds))
         self.wheel_pub.publish(msg)
 
     def send_arm(self, names: Sequence[str], positions: Sequence[float]) -> None:
         msg = JointState(name=list(names), position=[float(v) for v in positions])
-        msg.header.stamp = s_to_stamp(self.sim_time)
+        msg.header.stamp = ns_to_stamp(round(1e9 * self.sim_time))
         self.arm_pub.publish(msg)
 
     def latest_diagnostic(self, status_name: str) -> dict[str, str] | None:

@@ -274,3 +274,14 @@ def test_arm_motion_steps_at_the_joint_speed_limit_until_it_arrives() -> None:
     largest = float(np.max(np.abs(goal)))
     assert steps == math.ceil(largest / (ARM.max_joint_speed_rad_s * dt) - 1e-9)
     assert motion.step({}, dt).joint_names == ()  # nothing left to move
+
+
+def test_solver_converges_for_targets_near_the_straight_arm() -> None:
+    """Near the outer boundary a fixed damping made the iteration creep (hypothesis found a
+    target at 0.57 m stalling at 1.5e-5 m); every one of these reachable targets converges."""
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        theta = np.array([rng.uniform(-3.0, 3.0), rng.normal(0.0, 1e-3), rng.normal(0.0, 1e-3)])
+        target = forward_kinematics(theta, LENGTHS)
+        phi = solve_arm_target(target, np.zeros(3), ARM)
+        assert np.hypot(*(forward_kinematics_motor(phi, LENGTHS, GEARS) - target)) < 1e-5

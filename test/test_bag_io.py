@@ -16,7 +16,7 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
-from omni_humanoid_ros.topics import ALL_TOPICS, GOAL_POINT, Topic
+from omni_humanoid_ros.topics import ALL_TOPICS, GOAL_POINT, Topic, message_class
 from omni_humanoid_tools.bag.cdr_length import CdrMeasurer
 from omni_humanoid_tools.bag.message_definitions import (
     DELIMITER,
@@ -30,7 +30,6 @@ from omni_humanoid_tools.bag.metadata import (
     read_metadata,
 )
 from omni_humanoid_tools.bag.reader import BagReader, scan_mcap
-from omni_humanoid_tools.bag.recorder_node import message_class
 from omni_humanoid_tools.bag.recovery import recover
 from omni_humanoid_tools.bag.writer import BagWriter
 from omni_humanoid_tools.errors import BagExistsError, CdrError, NotABagError

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
@@ -115,6 +114,11 @@ def test_pacer_gives_up_lost_time_instead_of_bursting() -> None:
 
 def test_pacer_free_running() -> None:
     pacer = Pacer(0.002, 0.0, max_steps_per_call=10)
-    assert pacer.steps_due(0.0, 0.0) == 10 and pacer.period_s() == pytest.approx(0.001)
-    assert Pacer(0.002, 1.0).period_s() == pytest.approx(0.002)
-    assert np.isclose(Pacer(0.002, 10.0).period_s(), 0.001)
+    assert pacer.steps_due(0.0, 0.0) == 10 and pacer.wall_time_of(1.0) is None
+
+
+def test_pacer_says_when_a_sim_time_is_due() -> None:
+    pacer = Pacer(0.002, 2.0)
+    assert pacer.wall_time_of(0.1) is None  # not anchored yet
+    pacer.steps_due(5.0, 1.0)
+    assert pacer.wall_time_of(1.1) == pytest.approx(5.05)

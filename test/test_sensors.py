@@ -119,7 +119,10 @@ def test_yaw_and_accel_noise_std() -> None:
 
 def test_accelerometer_at_rest_reads_plus_g() -> None:
     model = ImuModel()
-    assert model.measure(0.0, _level(0.7), (0, 0, 0), (0, 0, 0)) is None  # needs two samples
+    first = model.measure(0.0, _level(0.7), (0, 0, 0), (0, 0, 0))  # no difference yet: g only
+    assert first is not None
+    assert_allclose(first.linear_acceleration_m_s2, [0.0, 0.0, 9.81], atol=1e-12)
+    assert model.measure(0.0, _level(0.7), (0, 0, 0), (0, 0, 0)) is None  # time must advance
     sample = model.measure(0.004, _level(0.7), (0, 0, 0), (0, 0, 0))
     assert sample is not None
     assert_allclose(sample.linear_acceleration_m_s2, [0.0, 0.0, 9.81], atol=1e-12)

@@ -52,7 +52,12 @@ def _prop1_increment(
 ) -> tuple[FloatArray, float]:
     """One Prop. 1 joint increment (rad) and the current position error (m).
 
-    The gear increment is ``gain * J_phi^+ e`` with the damped least-squares inverse.
+    The gear increment is ``gain * J_phi^+ e`` with the damped least-squares inverse. Its
+    damping is ``min(damping_m, |e|)``: full far from the target, where it keeps the step
+    bounded near the straight-arm singularity, and vanishing at the target, so the last
+    millimetres converge like Gauss-Newton instead of creeping (with a fixed 10 mm
+    damping, 653 of 1500 reachable targets, most of them near the straight arm, failed to
+    converge within the attempts; with this one, none).
     A joint at a limit that the increment would push further is frozen (its Jacobian
     column removed) and the increment recomputed, so the free joints do its share.
     The joint increment is then scaled uniformly so that no joint moves more than
@@ -61,13 +66,15 @@ def _prop1_increment(
     gears = np.asarray(arm.gear_ratios, dtype=np.float64)
     low, high = _limits(arm)
     error = target - forward_kinematics(theta, arm.link_lengths_m)
+    error_m = float(np.hypot(*error))
+    damping = min(damping_m, max(error_m, 1e-9))
     j = motor_jacobian(motor_from_joint(theta, gears), arm.link_lengths_m, gears)
     free = np.ones(3, dtype=bool)
     for _ in range(3):
         j_free = j * free
         # eq. (6), Prop. 1, with the damped least-squares inverse J^T (J J^T + lambda^2 I)^-1
         phi_step = gain * j_free.T @ np.linalg.solve(
-            j_free @ j_free.T + damping_m**2 * np.eye(2), error
+            j_free @ j_free.T + damping**2 * np.eye(2), error
         )
         step = gears * phi_step  # eqs. (3)-(5): gear increments to joint increments
         blocked = ((theta <= low) & (step < 0.0)) | ((theta >= high) & (step > 0.0))
@@ -77,7 +84,7 @@ def _prop1_increment(
     largest = float(np.max(np.abs(step)))
     if largest > max_step_rad:
         step *= max_step_rad / largest
-    return step, float(np.hypot(*error))
+    return step, error_m
 
 
 def _seeds(arm: ArmGeometry) -> list[FloatArray]:

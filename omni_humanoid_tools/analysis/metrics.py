@@ -193,6 +193,7 @@ class Periods:
     stamps_s: FloatArray
     periods_s: FloatArray
     jitter_ms: FloatArray
+    nominal_s: float | None = None
 
     @classmethod
     def of(cls, stamps_s: FloatArray, configured_rate_hz: float | None, topic: str = ""
@@ -204,7 +205,16 @@ class Periods:
         periods = np.diff(stamps)
         nominal = (1.0 / configured_rate_hz if configured_rate_hz
                    else float(np.median(periods)))
-        return cls(topic, configured_rate_hz, stamps, periods, np.abs(periods - nominal) * 1e3)
+        return cls(topic, configured_rate_hz, stamps, periods, np.abs(periods - nominal) * 1e3,
+                   nominal)
+
+
+def _missed_ticks(p: Periods) -> int:
+    nominal = p.nominal_s
+    if nominal is None:
+        return 0
+    gaps = p.periods_s[p.periods_s >= 1.5 * nominal]
+    return int(np.sum(np.round(gaps / nominal) - 1))
 
 
 def _when_periodic(f: Callable[[Periods], Any]) -> Callable[[Periods], float | None]:
@@ -230,6 +240,12 @@ LOOP_METRICS: tuple[Metric[Periods], ...] = (
            _when_periodic(lambda p: np.percentile(p.jitter_ms, 99))),
     Metric("jitter_max_ms", "ms", "largest abs(period - nominal period)",
            _when_periodic(lambda p: np.max(p.jitter_ms))),
+    Metric("duplicate_ticks", "", "outputs stamped like the one before them",
+           lambda p: int(np.sum(p.periods_s <= 0.0))),
+    Metric("missed_ticks", "", "ticks missing in gaps of 1.5 nominal periods or more",
+           lambda p: _missed_ticks(p)),
+    Metric("longest_gap_ms", "ms", "the longest period", _when_periodic(
+        lambda p: np.max(p.periods_s) * 1e3)),
 )
 
 

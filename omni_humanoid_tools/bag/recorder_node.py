@@ -2,55 +2,53 @@
 
 Each topic gets a serialized (``raw=True``) subscription, so messages are stored as the CDR
 bytes received, cut to their exact CDR length (see :mod:`omni_humanoid_tools.bag.cdr_length`).
-Callbacks only stamp the message and put it on a queue; a writer thread owns the
-:class:`~omni_humanoid_tools.bag.writer.BagWriter`, closes a chunk every ``flush_period_s``
-(so a SIGKILL loses at most that much), and on SIGINT/SIGTERM finishes the bag (summary,
-footer, metadata.yaml).
+Nothing wakes the recorder but a wall-clock poll every ``poll_period_s``: it then takes
+every message waiting on every subscription at once (about 40 us per message instead of
+the 300-500 us of an executor callback), orders them by their receive time, and writes
+them. Every ``flush_period_s`` it closes the open chunk (so a SIGKILL loses at most that
+much); on SIGINT/SIGTERM it takes what is left and finishes the bag (summary, footer,
+metadata.yaml).
 
 Times:
-    * log time = the node clock when the callback runs (ns). With ``use_sim_time`` true (the
-      default) that is /clock time, so log times line up with the header stamps of a
-      simulated run; this is what ``ros2 bag record --use-sim-time`` does. Messages that
-      arrive before the first /clock message (the clock still reads 0) get the log time of
-      the first message received after it; /clock messages themselves are stamped with the
-      clock as it was just before them.
+    * log time: with ``use_sim_time`` true (the default), the sim time at which the message
+      was received, which is what ``ros2 bag record --use-sim-time`` records: the newest
+      recorded /clock received before it (a /clock message itself gets the clock as it was
+      just before it). Messages received before the first /clock get the log time of the
+      first message received after it. With ``use_sim_time`` false, the receive time on the
+      system clock, as ``ros2 bag record`` records it.
     * publish time = the DDS source timestamp of the message (the publisher's system clock,
       ns), as rosbag2 Jazzy records it; the log time when the middleware gives none.
 
 QoS: the subscription uses each topic kind's reliability and durability
-(:func:`omni_humanoid_ros.qos.profile_for`), with history ``KEEP_ALL`` for reliable
-topics and ``KEEP_LAST(queue_depth)`` for best-effort ones, so a busy executor loses nothing it
-could have received. The offered profile recorded in the bag is the kind's profile, which
-every publisher of the package uses.
+(:func:`omni_humanoid_ros.qos.profile_for`, lockstep-aware), with history ``KEEP_ALL`` for
+reliable topics and ``KEEP_LAST(queue_depth)`` for best-effort ones, so nothing the poll
+could have taken is lost. The offered profile recorded in the bag is the kind's profile,
+which every publisher of the package uses.
 """
 
 from __future__ import annotations
 
-import importlib
-import queue
+import struct
 import sys
-import threading
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
-from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.subscription import Subscription
 
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import NodeConfig, ParameterError, param
+from omni_humanoid_ros.params import LockstepParam, ParameterError, param
 from omni_humanoid_ros.qos import profile_for
-from omni_humanoid_ros.topics import ALL_TOPICS, Topic
+from omni_humanoid_ros.runtime import LeanNode
+from omni_humanoid_ros.topics import ALL_TOPICS, CLOCK, Topic, message_class
 from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
 from omni_humanoid_tools.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
 from omni_humanoid_tools.errors import BagError, BagInputError
 
 
 @dataclass(frozen=True, kw_only=True)
-class RecorderConfig(NodeConfig):
+class RecorderConfig(LockstepParam):
     """The recorder's parameters (DESIGN.md: ``output`` and ``topics``, plus bag options)."""
 
     output: str = param(
@@ -61,6 +59,9 @@ class RecorderConfig(NodeConfig):
     chunk_size_bytes: int = param(
         DEFAULT_CHUNK_SIZE, "MCAP chunk size in bytes before a chunk is closed",
         4096, 64 * 1024 * 1024)
+    poll_period_s: float = param(
+        0.02, "Take every waiting message this often (s of wall time); the subscriptions' "
+        "queues hold what arrives in between", 0.001, 1.0)
     flush_period_s: float = param(
         1.0, "Close the open chunk and flush to the OS this often (s): the most a SIGKILL "
         "loses", 0.05, 60.0)
@@ -92,29 +93,6 @@ class RecorderConfig(NodeConfig):
             if value:
                 data[key] = value
         return data
-
-
-#: The writer thread is asked to stop with this on the queue.
-_STOP = object()
-#: Messages a callback takes directly from its subscription after the one it was given.
-DRAIN_MAX = 200
-#: How long shutdown waits for the writer thread to drain the queue and close the bag (s).
-CLOSE_TIMEOUT_S = 4.0
-
-
-@dataclass(frozen=True)
-class _Item:
-    topic: str
-    data: bytes
-    log_time_ns: int  # 0: the node clock had not started (no /clock yet)
-    publish_time_ns: int
-    sequence: int
-
-
-def message_class(type_name: str) -> Any:
-    """The rclpy message class of ``pkg/msg/Type``."""
-    package, namespace, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
 
 
 def qos_spec(profile: QoSProfile) -> QosSpec:
@@ -179,14 +157,14 @@ def select_topics(names: Sequence[str]) -> list[Topic]:
     return [table[n] for n in names]
 
 
-class RecorderNode(Node):
+class RecorderNode(LeanNode):
     """Records the configured topics into a new bag directory."""
 
     def __init__(self) -> None:
         super().__init__("recorder")
         config = RecorderConfig.declare(self)
+        self.lockstep = config.lockstep
         topics = select_topics(list(config.topics))
-        self._flush_period_s = config.flush_period_s
         self._bag = BagWriter(
             Path(config.output),
             chunk_size=config.chunk_size_bytes,
@@ -197,107 +175,65 @@ class RecorderNode(Node):
             self._bag.open()
         except BagInputError as exc:
             raise ParameterError(f"parameter 'output': {exc}") from None
-        for topic in topics:
-            offered = profile_for(topic.qos)
-            self._bag.add_topic(topic.name, topic.type, qos_profiles_yaml([qos_spec(offered)]))
-        self._queue: queue.SimpleQueue[_Item | object] = queue.SimpleQueue()
-        self._error: BaseException | None = None
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._batch: list[tuple[int, str, bytes, dict[str, Any]]] = []
+        self._pending: list[tuple[str, bytes, dict[str, Any]]] = []  # before the first /clock
+        self._clock_ns = 0
         self._closed = False
-        self._thread = threading.Thread(target=self._write_loop, name="bag_writer", daemon=True)
-        self._thread.start()
         for topic in topics:
-            self._subscribe(topic, subscription_qos(profile_for(topic.qos), config.queue_depth))
+            offered = profile_for(topic.qos, lockstep=config.lockstep)
+            self._bag.add_topic(topic.name, topic.type, qos_profiles_yaml([qos_spec(offered)]))
+            self._subscribe(topic, subscription_qos(offered, config.queue_depth))
+        self.every(config.poll_period_s, self._write_batch)
+        self.every(config.flush_period_s, self._bag.flush)
         self.get_logger().info(
             f"recording {len(topics)} topics to {self._bag.bag_dir} "
-            f"(flush every {self._flush_period_s} s)"
-        )
+            f"(poll every {config.poll_period_s} s, flush every {config.flush_period_s} s)")
 
     def _subscribe(self, topic: Topic, qos: QoSProfile) -> None:
-        """A raw subscription whose callback also drains what else is waiting on it.
-
-        rclpy's executor rebuilds its wait set for every message it takes, which caps it at
-        a few thousand messages per second; taking the backlog of a subscription directly in
-        its callback (at most :data:`DRAIN_MAX` at a time, so other topics and /clock keep
-        their turn) lets the recorder keep up with a full run.
-        """
-        clock = self.get_clock()
-        put = self._queue.put
-        name = topic.name
-        subscription: list[Subscription] = []
-
-        def enqueue(data: bytes, info: dict[str, Any]) -> None:
-            put(_Item(name, data, clock.now().nanoseconds, info.get("source_timestamp") or 0,
-                      info.get("publication_sequence_number") or 0))
+        batch, name = self._batch, topic.name
 
         def callback(data: bytes, info: dict[str, Any]) -> None:
-            enqueue(data, info)
-            sub = subscription[0]
-            for _ in range(DRAIN_MAX):
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, True)
-                if taken is None:
-                    return
-                enqueue(*taken)
+            batch.append((info.get("received_timestamp") or 0, name, data, info))
 
         # rclpy passes the MessageInfo to callbacks taking two arguments; its stubs only
         # declare the one-argument form.
         handler = cast("Callable[[bytes], None]", callback)
-        subscription.append(
-            self.create_subscription(message_class(topic.type), name, handler, qos, raw=True)
-        )
+        self.poll(self.create_subscription(message_class(topic.type), name, handler, qos,
+                                           raw=True))
 
-    def _write_loop(self) -> None:
-        pending: list[_Item] = []  # received while the clock still read 0
-        next_flush = time.monotonic() + self._flush_period_s
-        try:
-            while True:
-                timeout = max(0.0, next_flush - time.monotonic())
-                try:
-                    item = self._queue.get(timeout=timeout)
-                except queue.Empty:
-                    item = None
-                if item is _STOP:
-                    break
-                if isinstance(item, _Item):
-                    if item.log_time_ns == 0:
-                        pending.append(item)
-                    else:
-                        for early in pending:
-                            self._write(early, item.log_time_ns)
-                        pending.clear()
-                        self._write(item, item.log_time_ns)
-                if time.monotonic() >= next_flush:
-                    self._bag.flush()
-                    next_flush = time.monotonic() + self._flush_period_s
-            for early in pending:
-                self._write(early, 0)
-        except BaseException as exc:  # reported by close_bag
-            self._error = exc
-            self.get_logger().error(f"bag writer stopped: {exc!r}; nothing more is recorded")
+    def _write_batch(self) -> None:
+        """Write what the last wake took, in receive order, with its log times."""
+        batch = sorted(self._batch, key=lambda item: item[0])
+        self._batch.clear()
+        for received_ns, topic, data, info in batch:
+            if not self._sim_time:
+                self._write(topic, data, info, received_ns)
+                continue
+            if self._clock_ns == 0:
+                self._pending.append((topic, data, info))
+            else:
+                if self._pending:
+                    for early in self._pending:
+                        self._write(*early, self._clock_ns)
+                    self._pending.clear()
+                self._write(topic, data, info, self._clock_ns)
+            if topic == CLOCK.name:
+                self._clock_ns = _clock_stamp_ns(data) or self._clock_ns
 
-    def _write(self, item: _Item, log_time_ns: int) -> None:
-        self._bag.write(
-            item.topic, item.data, log_time_ns, item.publish_time_ns or log_time_ns, item.sequence
-        )
+    def _write(self, topic: str, data: bytes, info: dict[str, Any], log_time_ns: int) -> None:
+        self._bag.write(topic, data, log_time_ns, info.get("source_timestamp") or log_time_ns,
+                        info.get("publication_sequence_number") or 0)
 
     def close_bag(self) -> None:
-        """Stop recording: drain the queue, then finish the bag; idempotent.
-
-        Raises:
-            BagError: the writer thread failed or did not finish in time.
-        """
+        """Stop recording: take what is waiting, write it, then finish the bag; idempotent."""
         if self._closed:
             return
         self._closed = True
-        for subscription in list(self.subscriptions):
-            self.destroy_subscription(subscription)
-        self._queue.put(_STOP)
-        self._thread.join(CLOSE_TIMEOUT_S)
-        if self._thread.is_alive():
-            raise BagError(f"bag writer did not finish within {CLOSE_TIMEOUT_S} s")
+        self._write_batch()
+        for early in self._pending:
+            self._write(*early, 0)
         meta = self._bag.close()
-        if self._error is not None:
-            raise BagError(f"bag writer failed: {self._error!r}") from self._error
         trimmed = self._bag.file.trimmed_bytes
         report = f"wrote {meta.message_count} messages to {self._bag.bag_dir}" + (
             f" ({trimmed} padding bytes removed)" if trimmed else ""
@@ -316,11 +252,15 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
+def _clock_stamp_ns(data: bytes) -> int:
+    """The time of a CDR rosgraph_msgs/Clock (after the 4-byte encapsulation header), ns."""
+    sec, nanosec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+    return int(sec) * 1_000_000_000 + int(nanosec)
+
+
 def main(args: list[str] | None = None) -> int:
     """Run the recorder; returns the exit code (2 for a bad parameter or existing bag)."""
-    # SingleThreadedExecutor: under the events executor, test_recorder's every-type test
-    # lost messages (checked with rclpy 7.1.6).
-    return run_node(RecorderNode, args, events_executor=False)
+    return run_node(RecorderNode, args)
 
 
 if __name__ == "__main__":

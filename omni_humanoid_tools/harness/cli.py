@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from omni_humanoid_tools.errors import BagInputError, RunError, ScenarioError
-from omni_humanoid_tools.harness.stack import DEFAULT_RTF
+from omni_humanoid_tools.harness.scenario import DEFAULT_RTF
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -72,7 +72,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        result = run_scenario(scenario, args.out, rtf=args.rtf)
+        result = run_scenario(scenario, args.out, rtf=args.rtf, lockstep=args.lockstep)
     except RunError as exc:
         print(f"omni-humanoid run: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -89,14 +89,37 @@ def _add_run(parser: argparse.ArgumentParser) -> None:
                         help="override the scenario's sensor noise")
     parser.add_argument("--rtf", type=float, default=DEFAULT_RTF,
                         help="plant real-time factor; 0 = as fast as possible (default "
-                             f"{DEFAULT_RTF:g}: headroom for the loops on two cores)")
+                             f"{DEFAULT_RTF:g})")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="the plant waits for the chain at every tick: the same scenario "
+                             "and seed give the same run bit for bit (docs/lockstep.md)")
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from omni_humanoid_sim.bench import bench_plant
-    from omni_humanoid_sim.physics import DEFAULT_TIME_STEP_S
+    if args.target == "plant":
+        from omni_humanoid_sim.bench import bench_plant
+        from omni_humanoid_sim.physics import DEFAULT_TIME_STEP_S
 
-    result = bench_plant(args.duration, args.time_step or DEFAULT_TIME_STEP_S)
+        result = bench_plant(args.duration or 10.0, args.time_step or DEFAULT_TIME_STEP_S)
+    elif args.target == "recorder":
+        from omni_humanoid_tools.harness.bench import bench_recorder
+
+        result = bench_recorder(rate_hz=args.rate_hz, topics=args.topics,
+                                duration_s=args.duration or 20.0)
+    else:
+        from omni_humanoid_tools.harness.bench import bench_stack
+        from omni_humanoid_tools.harness.scenario import load_scenario
+
+        try:
+            scenario = load_scenario(args.scenario)
+        except ScenarioError as exc:
+            print(f"omni-humanoid bench: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        try:
+            result = bench_stack(scenario, args.bags, rtf=args.rtf, lockstep=args.lockstep)
+        except RunError as exc:
+            print(f"omni-humanoid bench: error: {exc}", file=sys.stderr)
+            return EXIT_FAILED
     text = json.dumps(result, indent=2)
     print(text)
     if args.out is not None:
@@ -105,10 +128,27 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _add_bench(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("target", choices=("plant",), help="what to benchmark")
-    parser.add_argument("--duration", type=float, default=10.0, help="sim seconds to run")
+    parser.add_argument("target", choices=("plant", "stack", "recorder"),
+                        help="plant: physics alone; stack: a whole run; recorder: the "
+                             "recorder alone against a publisher")
+    parser.add_argument("scenario", type=Path, nargs="?",
+                        default=Path("config/scenarios/four_points.yaml"),
+                        help="stack: the scenario (default config/scenarios/four_points.yaml)")
+    parser.add_argument("--rtf", type=float, default=DEFAULT_RTF,
+                        help=f"stack: plant real-time factor, 0 = unthrottled (default "
+                             f"{DEFAULT_RTF:g})")
+    parser.add_argument("--lockstep", action="store_true", help="stack: run in lockstep")
+    parser.add_argument("--bags", type=Path, default=Path("bags"),
+                        help="stack: folder for the run's bag (default: bags)")
+    parser.add_argument("--rate-hz", type=float, default=250.0,
+                        help="recorder: publish rate per topic (default 250)")
+    parser.add_argument("--topics", type=int, default=10,
+                        help="recorder: number of topics of the topic table (default 10)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="plant: sim seconds (default 10); recorder: wall seconds "
+                             "(default 20)")
     parser.add_argument("--time-step", type=float, default=None,
-                        help="physics step in s (default: the plant's default)")
+                        help="plant: physics step in s (default: the plant's default)")
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
 
 

@@ -1,7 +1,8 @@
 """The harness's own ROS node: waits for the graph, sends goals, counts /goal_reached.
 
-It runs on sim time (/clock, through the C++ events executor, so it costs little) and
-stamps the goals it sends with it, so the analysis knows when each goal was sent.
+It runs on sim time and stamps the goals it sends with it, so the analysis knows when each
+goal was sent. It polls: every topic is taken when the harness looks (every 50 ms of wall
+time), so /clock costs it one take per look, not one wake per message.
 """
 
 from __future__ import annotations
@@ -11,14 +12,13 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import rclpy
-from geometry_msgs.msg import PointStamped
-from rclpy.experimental import EventsExecutor
-from rclpy.node import Node
+from geometry_msgs.msg import PointStamped, PoseStamped
+from nav_msgs.msg import Path
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from omni_humanoid_ros import topics
-from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.runtime import LeanNode, NodeRuntime
 from omni_humanoid_tools.errors import RunError
 
 
@@ -26,37 +26,53 @@ class _Processes(Protocol):
     def dead(self) -> dict[str, int]: ...
 
 
-class RunMonitor:
-    """A private rclpy context and node for one run."""
+class _MonitorNode(LeanNode):
+    def __init__(self, context: rclpy.Context, lockstep: bool) -> None:
+        super().__init__("omni_humanoid_run", context=context,
+                         parameter_overrides=[Parameter("use_sim_time", value=True)])
+        self.lockstep = lockstep
+        self.reached_count = 0
+        self.goal_pub = self.publisher(topics.GOAL_POINT)
+        self.path_pub = self.publisher(topics.GOAL_PATH)
+        self.subscribe(topics.GOAL_REACHED, self._on_reached, polled=True)
 
-    def __init__(self, domain_id: int) -> None:
+    def _on_reached(self, msg: PointStamped) -> None:
+        self.reached_count += 1
+
+
+class RunMonitor:
+    """A private rclpy context and node for one run.
+
+    Args:
+        domain_id: the run's ROS_DOMAIN_ID.
+        lockstep: the run is in lockstep: the route goes out as one /goal_path (the run
+            starts with it, docs/lockstep.md) and the plant's sim time may stay at 0 until
+            then.
+    """
+
+    def __init__(self, domain_id: int, *, lockstep: bool = False) -> None:
         self._context = rclpy.Context()
         # No rclpy signal handlers: Ctrl-C must reach the harness as KeyboardInterrupt so
         # that it stops every node before it exits.
         rclpy.init(context=self._context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node("omni_humanoid_run", context=self._context,
-                         parameter_overrides=[Parameter("use_sim_time", value=True)])
-        self._executor = EventsExecutor(context=self._context)
-        self._executor.add_node(self.node)
-        self.reached_count = 0
-        self._goal_pub = self.node.create_publisher(
-            PointStamped, topics.GOAL_POINT.name, profile_for(topics.GOAL_POINT.qos))
-        self.node.create_subscription(
-            PointStamped, topics.GOAL_REACHED.name, self._on_reached,
-            profile_for(topics.GOAL_REACHED.qos))
+        self.lockstep = lockstep
+        self.node = _MonitorNode(self._context, lockstep)
+        self._runtime = NodeRuntime(self.node)
+
+    @property
+    def reached_count(self) -> int:
+        """/goal_reached messages received so far."""
+        return self.node.reached_count
 
     @property
     def sim_time_s(self) -> float:
         """The latest /clock, s (0 before the plant publishes)."""
         return float(self.node.get_clock().now().nanoseconds) * 1e-9
 
-    def _on_reached(self, msg: PointStamped) -> None:
-        self.reached_count += 1
-
     def spin_once(self, timeout_s: float) -> None:
-        """Process pending callbacks for up to ``timeout_s``."""
-        self._executor.spin_once(timeout_sec=timeout_s)
+        """Take what has arrived, waiting ``timeout_s`` (nothing wakes the harness earlier)."""
+        self._runtime.spin_once(timeout_s)
 
     def spin_for(self, duration_s: float) -> None:
         """Process callbacks for ``duration_s`` of wall time."""
@@ -68,14 +84,18 @@ class RunMonitor:
                        check_stop: Callable[[], None] = lambda: None) -> None:
         """Block until the plant, the observer, the controller and the recorder are up.
 
-        Up means: the plant reports sim time, the observer publishes /observer/odom, and
-        two subscribers (the controller and the recorder) listen on /goal_point.
+        Up means: the plant publishes /clock (free-running: and sim time runs), the
+        observer publishes /observer/odom, and two subscribers (the controller and the
+        recorder) listen on the goal topic, matched with this node's publisher.
 
         ``check_stop`` is called on every iteration; it raises to abort the wait.
 
         Raises:
-            RuntimeError: on timeout or when a node exits meanwhile.
+            RunError: on timeout or when a node exits meanwhile.
         """
+        node = self.node
+        goal_topic = topics.GOAL_PATH if self.lockstep else topics.GOAL_POINT
+        publisher = node.path_pub if self.lockstep else node.goal_pub
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self.spin_once(0.1)
@@ -83,29 +103,43 @@ class RunMonitor:
             dead = processes.dead()
             if dead:
                 raise RunError(f"node(s) exited while starting: {dead}")
-            goal_listeners = self.node.count_subscribers(topics.GOAL_POINT.name)
-            observer_up = self.node.count_publishers(topics.OBSERVER_ODOM.name) >= 1
+            clock_up = (node.count_publishers(topics.CLOCK.name) >= 1 if self.lockstep
+                        else self.sim_time_s > 0.0)
+            observer_up = node.count_publishers(topics.OBSERVER_ODOM.name) >= 1
+            goal_listeners = node.count_subscribers(goal_topic.name)
             # Discovery is per endpoint: also wait until our goal publisher has matched.
-            matched = self._goal_pub.get_subscription_count() >= 2
-            if self.sim_time_s > 0.0 and observer_up and goal_listeners >= 2 and matched:
+            matched = publisher.get_subscription_count() >= 2
+            if clock_up and observer_up and goal_listeners >= 2 and matched:
                 return
         raise RunError(
-            f"the graph did not come up within {timeout_s:g} s (plant sim time: "
-            f"{self.sim_time_s > 0.0}, observer publishing: "
-            f"{self.node.count_publishers(topics.OBSERVER_ODOM.name) >= 1}, /goal_point "
-            f"listeners: {self.node.count_subscribers(topics.GOAL_POINT.name)})")
+            f"the graph did not come up within {timeout_s:g} s (plant clock: "
+            f"{node.count_publishers(topics.CLOCK.name) >= 1}, observer publishing: "
+            f"{node.count_publishers(topics.OBSERVER_ODOM.name) >= 1}, {goal_topic.name} "
+            f"listeners: {node.count_subscribers(goal_topic.name)})")
 
     def send_goals(self, goals: Sequence[tuple[float, float]]) -> None:
-        """Publish each goal on /goal_point (appends to the controller's queue)."""
+        """Send the route: one /goal_point per goal, or in lockstep one /goal_path."""
+        stamp = self.node.get_clock().now().to_msg()
+        if self.lockstep:
+            path = Path()
+            path.header.stamp, path.header.frame_id = stamp, "odom"
+            for x, y in goals:
+                pose = PoseStamped()
+                pose.header.stamp, pose.header.frame_id = stamp, "odom"
+                pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+                pose.pose.orientation.w = 1.0
+                path.poses.append(pose)
+            self.node.path_pub.publish(path)
+            return
         for x, y in goals:
             msg = PointStamped()
-            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.header.stamp = stamp
             msg.header.frame_id = "odom"
             msg.point.x, msg.point.y = float(x), float(y)
-            self._goal_pub.publish(msg)
+            self.node.goal_pub.publish(msg)
 
     def close(self) -> None:
         """Destroy the node and shut the private context down."""
-        self._executor.shutdown()
+        self._runtime.close()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self._context)

@@ -25,20 +25,33 @@ from omni_humanoid_tools.analysis.report import format_metrics
 from omni_humanoid_tools.errors import BagInputError, RunError
 from omni_humanoid_tools.harness.monitor import RunMonitor
 from omni_humanoid_tools.harness.processes import ProcessGroup
-from omni_humanoid_tools.harness.scenario import Scenario
-from omni_humanoid_tools.harness.stack import (
-    DEFAULT_RTF,
-    node_overrides,
-    node_set,
-    params_files_for,
-)
+from omni_humanoid_tools.harness.scenario import DEFAULT_RTF, Scenario
+from omni_humanoid_tools.harness.stack import node_overrides, node_set, params_files_for
 
 GRAPH_TIMEOUT_S = 90.0
+#: Wall time without sim time advancing after which a run is given up (s).
+STALL_TIMEOUT_S = 30.0
 #: The recorder runs at a lower CPU priority: on two cores the whole stack is close to
 #: saturating them, and the recorder can absorb delays in its queues; the loops cannot.
 RECORDER_NICENESS = 10
 
 Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class RouteTiming:
+    """The route, from the goals sent to the last goal reached (or the timeout).
+
+    Attributes:
+        wall_s, sim_s: its length in wall and in sim time, s.
+        cpu_s: CPU time (user + system) each process used in it, s; ``harness`` is this
+            process.
+    """
+
+    wall_s: float
+    sim_s: float
+    cpu_s: dict[str, float]
+    sim_start_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -50,6 +63,7 @@ class RunResult:
     goals_reached: int
     sim_time_s: float
     wall_time_s: float
+    route: RouteTiming | None = None
 
     @property
     def ok(self) -> bool:
@@ -85,37 +99,58 @@ class _StopRequest:
             raise KeyboardInterrupt
 
 
+def _cpu_now(group: ProcessGroup) -> dict[str, float]:
+    return {**group.cpu_seconds(), "harness": time.process_time()}
+
+
 def _drive_route(scenario: Scenario, monitor: RunMonitor, group: ProcessGroup,
-                 stop: _StopRequest, progress: Progress, bag_dir: Path) -> tuple[int, float]:
-    """Send the goals and wait for them, printing progress; returns (reached, sim time s)."""
+                 stop: _StopRequest, progress: Progress, bag_dir: Path
+                 ) -> tuple[int, RouteTiming]:
+    """Send the goals and wait for them, printing progress; returns (reached, timing)."""
+    cpu_start = _cpu_now(group)
     monitor.send_goals(scenario.goals)
     total = len(scenario.goals)
     sim_start, wall_start = monitor.sim_time_s, time.monotonic()
+
+    def timing() -> RouteTiming:
+        cpu = _cpu_now(group)
+        return RouteTiming(time.monotonic() - wall_start, monitor.sim_time_s - sim_start,
+                           {n: cpu[n] - cpu_start[n] for n in cpu if n in cpu_start},
+                           sim_start)
+
     last_print = 0.0
+    last_advance = (sim_start, wall_start)
     while True:
         monitor.spin_once(0.05)
         stop.check()
         reached, sim_time = monitor.reached_count, monitor.sim_time_s - sim_start
         now = time.monotonic()
+        if monitor.sim_time_s > last_advance[0]:
+            last_advance = (monitor.sim_time_s, now)
+        elif now - last_advance[1] > STALL_TIMEOUT_S:
+            raise RunError(f"sim time stopped at {monitor.sim_time_s:.3f} s for "
+                           f"{STALL_TIMEOUT_S:g} s of wall time; see {bag_dir}/logs "
+                           "(in lockstep the plant's diagnostics name the input it waits for)")
         if now - last_print >= 1.0 or reached == total:
             rtf_now = sim_time / max(now - wall_start, 1e-9)
             progress(f"goal {min(reached + 1, total)}/{total}  reached {reached}  "
                      f"sim {sim_time:6.1f} s  rtf {rtf_now:4.2f}")
             last_print = now
         if reached == total:
-            return reached, sim_time
+            return reached, timing()
         if sim_time > scenario.timeout:
             progress(f"timeout: {scenario.timeout:g} s of sim time passed")
-            return reached, sim_time
+            return reached, timing()
         dead = group.dead()
         if dead:
             raise RunError(f"node(s) exited during the run: {dead}; see {bag_dir}/logs")
 
 
-def _report_cpu(group: ProcessGroup, busy_s: float, progress: Progress) -> None:
-    cpu = group.cpu_seconds()
-    progress("CPU per node (share of one core over the run): " + ", ".join(
-        f"{n} {c / busy_s:.0%}" for n, c in sorted(cpu.items(), key=lambda kv: -kv[1])))
+def _report_cpu(route: RouteTiming, progress: Progress) -> None:
+    cores = {n: c / max(route.wall_s, 1e-9) for n, c in route.cpu_s.items()}
+    progress(f"CPU while the route ran ({route.wall_s:.1f} s wall, rtf "
+             f"{route.sim_s / max(route.wall_s, 1e-9):.2f}): {sum(cores.values()):.2f} cores; "
+             + ", ".join(f"{n} {c:.0%}" for n, c in sorted(cores.items(), key=lambda kv: -kv[1])))
 
 
 def _analyze(bag_dir: Path, progress: Progress) -> None:
@@ -133,10 +168,15 @@ def run_scenario(
     out_dir: Path,
     *,
     rtf: float = DEFAULT_RTF,
+    lockstep: bool = False,
     progress: Progress = print,
     analyze: bool = True,
 ) -> RunResult:
     """Run one scenario end to end; see the module docstring.
+
+    ``lockstep``: the plant waits for the chain at every tick (docs/lockstep.md), so the
+    same scenario and seed give the same run bit for bit; ``rtf`` 0 is then as fast as
+    the machine allows.
 
     Raises:
         RunError: the graph did not come up, or a node died during the run.
@@ -152,14 +192,15 @@ def run_scenario(
                PYTHONUNBUFFERED="1")
     # The harness's own node: localhost discovery too (read at rclpy.init).
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    overrides = node_overrides(scenario, bag_dir, rtf)
+    overrides = node_overrides(scenario, bag_dir, rtf, lockstep=lockstep)
     group = ProcessGroup(env, log_dir)
     nodes = node_set(scenario.controller)
-    progress(f"run {scenario.name} ({scenario.controller}) on ROS_DOMAIN_ID={domain}: "
-             f"{len(scenario.goals)} goals, output {bag_dir}")
+    mode = f"lockstep, rtf {rtf:g}" if lockstep else f"rtf {rtf:g}"
+    progress(f"run {scenario.name} ({scenario.controller}, {mode}) on ROS_DOMAIN_ID={domain}:"
+             f" {len(scenario.goals)} goals, output {bag_dir}")
     wall0 = time.monotonic()
-    monitor = RunMonitor(domain)
-    reached, sim_time = 0, 0.0
+    monitor = RunMonitor(domain, lockstep=lockstep)
+    reached, route = 0, None
     stop = _StopRequest()
     previous_handlers = {sig: signal.signal(sig, stop.handle)
                          for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -170,9 +211,9 @@ def run_scenario(
             group.start(name, params_files_for(name, overrides.get(name, {}), work))
         monitor.wait_for_graph(group, GRAPH_TIMEOUT_S, stop.check)
         progress(f"graph up after {time.monotonic() - wall0:.1f} s; sending goals")
-        reached, sim_time = _drive_route(scenario, monitor, group, stop, progress, bag_dir)
+        reached, route = _drive_route(scenario, monitor, group, stop, progress, bag_dir)
         monitor.spin_for(0.5)  # let the recorder catch the last messages (/goal_reached)
-        _report_cpu(group, time.monotonic() - wall0, progress)
+        _report_cpu(route, progress)
     except KeyboardInterrupt:
         progress("interrupted: stopping every node")
     finally:
@@ -187,8 +228,9 @@ def run_scenario(
             shutil.copytree(log_dir, bag_dir / "logs", dirs_exist_ok=True)
         shutil.rmtree(work, ignore_errors=True)
     wall = time.monotonic() - wall0
+    sim_time = route.sim_s if route is not None else 0.0
     progress(f"{reached}/{len(scenario.goals)} goals reached in {sim_time:.1f} s sim "
              f"({wall:.1f} s wall)")
     if analyze:
         _analyze(bag_dir, progress)
-    return RunResult(bag_dir, len(scenario.goals), reached, sim_time, wall)
+    return RunResult(bag_dir, len(scenario.goals), reached, sim_time, wall, route)

@@ -17,6 +17,8 @@ import yaml
 from omni_humanoid_tools.errors import ScenarioError
 
 CONTROLLERS = ("cascade", "pid")
+#: The plant's default real-time factor for a run (README, "Timing"); 0 = unthrottled.
+DEFAULT_RTF = 1.0
 SENSOR_NOISE = ("default", "none")
 _KEYS = {
     "name", "initial_pose", "goals", "tolerance", "timeout", "controller", "seed",

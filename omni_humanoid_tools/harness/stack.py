@@ -13,12 +13,13 @@ from typing import Any
 import yaml
 
 from omni_humanoid_control.core.robot_config import default_robot_config_path
+from omni_humanoid_control.loop_node import LoopConfig
+from omni_humanoid_control.pid_baseline_node import PidBaselineConfig
 from omni_humanoid_tools.harness.scenario import Scenario
 
-#: Default plant real-time factor of a run. On two cores the whole stack with the
-#: recorder needs about 1.9 cores at real time, and processes then stall for 100-230 ms
-#: of sim time; at 0.8 the stalls stayed within about 110 ms (README, "Timing").
-DEFAULT_RTF = 0.8
+#: The nodes that take the ``lockstep`` parameter (the chain and the recorder).
+LOCKSTEP_NODES = ("plant", "encoders", "imu", "fusion_observer", "position_loop",
+                  "velocity_loop", "acceleration_loop", "pid_baseline", "recorder")
 
 
 def config_dir() -> Path:
@@ -34,7 +35,8 @@ def node_set(controller: str) -> list[str]:
     return [*common, "position_loop", "velocity_loop", "acceleration_loop", "arm_controller"]
 
 
-def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float) -> dict[str, dict[str, Any]]:
+def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float, *,
+                   lockstep: bool = False) -> dict[str, dict[str, Any]]:
     """Per-node parameters the scenario sets, before its own ``params`` overrides."""
     pose = list(scenario.initial_pose)
     overrides: dict[str, dict[str, Any]] = {
@@ -50,6 +52,15 @@ def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float) -> dict[str, d
     if scenario.sensor_noise == "none":
         overrides["encoders"]["noise_free"] = True
         overrides["imu"]["noise_free"] = True
+    if lockstep:
+        for node in LOCKSTEP_NODES:
+            overrides.setdefault(node, {})["lockstep"] = True
+        # The plant waits, at each tick of the /wheel_cmd producer, for its command.
+        rate = (scenario.params.get("pid_baseline", {}).get("rate_hz", PidBaselineConfig().rate_hz)
+                if scenario.controller == "pid" else
+                scenario.params.get("acceleration_loop", {}).get(
+                    "acceleration_rate_hz", LoopConfig().acceleration_rate_hz))
+        overrides["plant"]["lockstep_command_rate_hz"] = float(rate)
     for node, params in scenario.params.items():
         overrides.setdefault(node, {}).update(params)
     return overrides

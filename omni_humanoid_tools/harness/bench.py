@@ -1,0 +1,131 @@
+"""``omni-humanoid bench stack|recorder``: what the stack costs and whether it keeps its rates.
+
+* :func:`bench_stack` runs a scenario with the harness and reports, for the route (goals
+  sent to last goal reached): the cores each process used and their total (from
+  ``/proc``), the achieved real-time factor, each loop's achieved rate, duplicate and
+  missed ticks and longest gap (from the recorded output stamps), and the recorder's
+  CPU per recorded message.
+* :func:`bench_recorder` publishes ``topics`` topics at ``rate_hz`` from one process into
+  a recorder in another, and reports the recorder's CPU per message and the messages it
+  lost (published minus recorded, per topic).
+
+Benchmarks, not tests: the numbers depend on the machine and its load. Quote medians of
+several runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from omni_humanoid_ros.topics import ALL_TOPICS
+from omni_humanoid_tools.analysis.metrics import compute_metrics
+from omni_humanoid_tools.analysis.run_data import load_run
+from omni_humanoid_tools.bag.reader import BagReader
+from omni_humanoid_tools.errors import RunError
+from omni_humanoid_tools.harness.processes import ProcessGroup
+from omni_humanoid_tools.harness.run import fresh_domain_id, run_scenario
+from omni_humanoid_tools.harness.scenario import Scenario
+from omni_humanoid_tools.harness.stack import params_files_for
+
+
+def _messages_between(bag_dir: Path, start_s: float, end_s: float) -> int:
+    """Messages of a bag logged within [start_s, end_s] of its log clock."""
+    count = 0
+    with BagReader(bag_dir) as bag:
+        for _topic, log_ns, _data in bag.raw_messages():
+            if start_s <= log_ns * 1e-9 <= end_s:
+                count += 1
+    return count
+
+
+def bench_stack(scenario: Scenario, out_dir: Path, *, rtf: float, lockstep: bool
+                ) -> dict[str, Any]:
+    """Run ``scenario`` and measure it (module docstring)."""
+    result = run_scenario(scenario, out_dir, rtf=rtf, lockstep=lockstep,
+                          progress=lambda text: print(text, file=sys.stderr))
+    route = result.route
+    if route is None:
+        raise RunError("the route did not run; nothing to measure")
+    metrics = compute_metrics(load_run(result.output_dir))
+    loops = {}
+    for node, loop in metrics["loops"].items():
+        configured, achieved = loop["configured_rate_hz"], loop["achieved_rate_hz"]
+        samples = max(loop["samples"], 1)
+        loops[node] = {
+            "configured_rate_hz": configured,
+            "achieved_rate_hz": achieved,
+            "rate_fraction": (achieved / configured if configured and achieved else None),
+            "duplicate_ticks": loop["duplicate_ticks"],
+            "missed_ticks": loop["missed_ticks"],
+            "missed_fraction": loop["missed_ticks"] / (samples + loop["missed_ticks"]),
+            "longest_gap_ms": loop["longest_gap_ms"],
+        }
+    cores = {n: c / route.wall_s for n, c in sorted(route.cpu_s.items())}
+    recorded = _messages_between(result.output_dir, route.sim_start_s,
+                                 route.sim_start_s + route.sim_s)
+    return {
+        "scenario": scenario.name,
+        "controller": scenario.controller,
+        "rtf_target": rtf,
+        "lockstep": lockstep,
+        "goals_reached": f"{result.goals_reached}/{result.goals_total}",
+        "route_wall_s": route.wall_s,
+        "route_sim_s": route.sim_s,
+        "achieved_rtf": route.sim_s / route.wall_s,
+        "cores_total": sum(cores.values()),
+        "cores": cores,
+        "loops": loops,
+        "recorder_messages": recorded,
+        "recorder_us_per_message": (route.cpu_s.get("recorder", 0.0) / recorded * 1e6
+                                    if recorded else None),
+        "bag": str(result.output_dir),
+    }
+
+
+def bench_recorder(*, rate_hz: float, topics: int, duration_s: float) -> dict[str, Any]:
+    """Publish ``topics`` topics at ``rate_hz`` for ``duration_s`` into a recorder."""
+    if not 1 <= topics <= len(ALL_TOPICS):
+        raise ValueError(f"topics must be in [1, {len(ALL_TOPICS)}], got {topics}")
+    names = [t.name for t in ALL_TOPICS[:topics]]
+    work = Path(tempfile.mkdtemp(prefix="omni_humanoid_bench_"))
+    bag_dir = work / "bag"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    group = ProcessGroup(env, work)
+    overrides = {"output": str(bag_dir), "topics": names}
+    try:
+        group.start("recorder", params_files_for("recorder", overrides, work))
+        time.sleep(3.0)  # the recorder subscribes; discovery settles
+        cpu0 = group.cpu_seconds()["recorder"]
+        wall0 = time.monotonic()
+        publisher = subprocess.run(
+            [sys.executable, "-m", "omni_humanoid_tools.harness.bench_publisher",
+             "--rate", str(rate_hz), "--duration", str(duration_s), *names],
+            env=env, capture_output=True, text=True, check=True, timeout=duration_s + 60)
+        time.sleep(0.5)  # the last poll
+        wall = time.monotonic() - wall0
+        cpu = group.cpu_seconds()["recorder"] - cpu0
+    finally:
+        group.stop(["recorder"])
+        group.close_logs()
+    sent: dict[str, int] = json.loads(publisher.stdout)
+    with BagReader(bag_dir) as bag:
+        recorded = bag.message_counts()
+    total = sum(recorded.get(n, 0) for n in names)
+    return {
+        "rate_hz": rate_hz,
+        "topics": topics,
+        "duration_s": duration_s,
+        "messages_published": sum(sent.values()),
+        "messages_recorded": total,
+        "lost": {n: sent[n] - recorded.get(n, 0) for n in names if sent[n] != recorded.get(n, 0)},
+        "recorder_cores": cpu / wall,
+        "recorder_us_per_message": cpu / total * 1e6 if total else None,
+    }

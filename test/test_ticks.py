@@ -1,0 +1,145 @@
+"""Loop ticks and sensor order from stamps (core.ticks, core.sensor_merge): the lockstep
+contract that makes runs repeat bit for bit, and the free-running grace."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from omni_humanoid_control.core.sensor_merge import SampleMerge
+from omni_humanoid_control.core.ticks import TickScheduler, last_due_ns, period_ns
+
+MS = 1_000_000
+
+
+def _messages() -> list[tuple[str, int, Any]]:
+    """100 ms of an acceleration loop's inputs: odom and accel at 250 Hz, accel_ref at 50."""
+    out: list[tuple[str, int, Any]] = []
+    for k in range(26):
+        t = 4 * MS * k
+        out += [("odom", t, f"o{k}"), ("accel", t, f"a{k}")]
+        if t % (20 * MS) == 0:
+            out.append(("accel_ref", t, f"r{t // MS}"))
+    return out
+
+
+def _run(order: list[tuple[str, int, Any]], lockstep: bool) -> list[tuple[int, tuple[Any, ...]]]:
+    sched = TickScheduler(250.0, {"odom": 250.0, "accel": 250.0, "accel_ref": 50.0},
+                          lockstep=lockstep)
+    ran = []
+    for name, stamp, value in order:
+        sched.offer(name, stamp, value)
+        for tick in sched.due(0.0):
+            ran.append((tick.t_ns, tuple(v[1] if v else None for v in tick.inputs.values())))
+    return ran
+
+
+def test_lockstep_ticks_use_each_producers_last_due_message() -> None:
+    ran = _run(_messages(), lockstep=True)
+    assert [t for t, _ in ran] == [4 * MS * k for k in range(26)]  # none skipped or repeated
+    assert ran[5] == (20 * MS, ("o5", "a5", "r20"))
+    assert ran[7] == (28 * MS, ("o7", "a7", "r20"))  # the 50 Hz producer's tick at 20 ms
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.randoms(use_true_random=False))
+def test_lockstep_is_independent_of_arrival_order(rnd: Any) -> None:
+    """Any interleaving of the three in-order streams gives the same ticks and inputs."""
+    streams: dict[str, list[tuple[str, int, Any]]] = {}
+    for msg in _messages():
+        streams.setdefault(msg[0], []).append(msg)
+    order: list[tuple[str, int, Any]] = []
+    while any(streams.values()):
+        name = rnd.choice([n for n, q in streams.items() if q])
+        order.append(streams[name].pop(0))
+    assert _run(order, lockstep=True) == _run(_messages(), lockstep=True)
+
+
+def test_lockstep_waits_for_a_late_producer_and_for_the_nodes_own_condition() -> None:
+    sched = TickScheduler(250.0, {"odom": 250.0, "accel_ref": 50.0}, lockstep=True)
+    sched.offer("odom", 0, "o0")
+    assert sched.due(100.0) == [] and sched.waiting_for() == ["accel_ref"]
+    sched.offer("accel_ref", 0, "r0")
+    assert sched.due(0.0, ready=False) == []  # e.g. no goal yet
+    (tick,) = sched.due(0.0)
+    assert tick.t_ns == 0 and tick.complete
+
+
+def test_free_running_passes_over_a_dead_producer_after_the_grace() -> None:
+    sched = TickScheduler(250.0, {"odom": 250.0, "accel_ref": 50.0}, grace_s=0.005)
+    sched.offer("accel_ref", 0, "r0")
+    sched.offer("odom", 0, "o0")
+    assert [t.t_ns for t in sched.due(10.0)] == [0]
+    sched.offer("odom", 4 * MS, "o1")  # accel_ref's last due tick is still 0 ms: complete
+    assert [(t.t_ns, t.complete) for t in sched.due(10.0)] == [(4 * MS, True)]
+    sched.offer("odom", 20 * MS, "o5")
+    ticks = sched.due(10.001)
+    assert [t.t_ns for t in ticks] == [8 * MS, 12 * MS, 16 * MS]
+    assert sched.due(10.004) == []  # tick 20 ms waits for accel_ref of 20 ms ...
+    (late,) = sched.due(10.0062)  # ... for the grace only
+    assert late.t_ns == 20 * MS and not late.complete
+    assert late.inputs["accel_ref"] == (0, "r0")  # the newest there is, stale by its stamp
+
+
+def test_backlog_beyond_the_limit_is_counted_as_missed() -> None:
+    sched = TickScheduler(250.0, {"odom": 250.0}, max_backlog=10)
+    sched.offer("odom", 0, None)
+    sched.offer("odom", 100 * MS, None)
+    ticks = sched.due(0.0)
+    assert len(ticks) == 10 and ticks[-1].t_ns == 100 * MS and sched.missed == 16
+    assert ticks[1].dt_s == pytest.approx(0.004)
+
+
+def test_out_of_order_and_restarted_stamps() -> None:
+    sched = TickScheduler(50.0, {"odom": 250.0})
+    sched.offer("odom", 5000 * MS, None)
+    assert not sched.offer("odom", 4999 * MS, None) and sched.rejected == 1
+    assert sched.offer("odom", 0, None) and sched.restarts == 1  # a new run's clock
+    assert sched.next_tick_ns == 0
+
+
+def test_grid_helpers() -> None:
+    assert period_ns(250.0) == 4 * MS and last_due_ns(39 * MS, 20 * MS) == 20 * MS
+    with pytest.raises(ValueError, match="rate_hz"):
+        period_ns(0.0)
+
+
+def _merge_all(order: list[tuple[str, int]], lockstep: bool) -> list[tuple[int, tuple[str, ...]]]:
+    merge = SampleMerge(("imu", "encoders"), lockstep=lockstep)
+    out = []
+    for stream, stamp in order:
+        merge.push(stream, stamp, f"{stream}{stamp}")
+        out += [(r.stamp_ns, tuple(v for _, v in r.samples)) for r in merge.release(0.0)]
+    return out
+
+
+def test_merge_takes_imu_before_encoders_at_one_stamp_whatever_arrives_first() -> None:
+    a = _merge_all([("encoders", 0), ("imu", 0), ("encoders", 4), ("imu", 4)], True)
+    b = _merge_all([("imu", 0), ("imu", 4), ("encoders", 0), ("encoders", 4)], True)
+    assert a == b == [(0, ("imu0", "encoders0")), (4, ("imu4", "encoders4"))]
+
+
+def test_merge_of_unequal_rates_waits_for_the_slower_stream() -> None:
+    merge = SampleMerge(("imu", "encoders"), lockstep=True)
+    for t in (0, 4, 8):
+        merge.push("imu", t, t)
+    merge.push("encoders", 0, 0)
+    assert [r.stamp_ns for r in merge.release(0.0)] == [0]  # 4 and 8 wait for encoders
+    merge.push("encoders", 10, 10)
+    assert [r.stamp_ns for r in merge.release(0.0)] == [4, 8]  # 10: imu has not reached it
+
+
+def test_free_running_merge_passes_over_a_dead_stream() -> None:
+    merge = SampleMerge(("imu", "encoders"), grace_s=0.005)
+    merge.push("encoders", 0, "e0")
+    merge.push("imu", 0, "i0")
+    assert [r.complete for r in merge.release(1.0)] == [True]
+    merge.push("imu", 4, "i4")
+    assert merge.release(1.0) == [] and merge.lagging(4) == ["encoders"]
+    (late,) = merge.release(1.006)
+    assert late.stamp_ns == 4 and not late.complete
+    assert not merge.push("encoders", 3, "e3")  # older than what was released: dropped
+    assert merge.dropped["encoders"] == 1
