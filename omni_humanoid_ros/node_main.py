@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -17,6 +17,15 @@ from omni_humanoid_ros.runtime import LeanNode, NodeRuntime
 
 def run_node(factory: Callable[[], LeanNode], args: list[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until SIGINT/SIGTERM or shutdown.
+
+    See :func:`run_nodes`; this is its one-node case, every executable's ``main``."""
+    return run_nodes([factory], args)
+
+
+def run_nodes(factories: Sequence[Callable[[], LeanNode]], args: list[str] | None = None
+              ) -> int:
+    """Create the nodes with ``factories`` and spin them in one runtime until
+    SIGINT/SIGTERM or shutdown (several: ``omni-humanoid run --compose``).
 
     The node runs on :class:`~omni_humanoid_ros.runtime.NodeRuntime` (no rclpy executor).
     A signal ends the loop within ``runtime.MAX_WAIT_S``, after the running callback.
@@ -35,15 +44,16 @@ def run_node(factory: Callable[[], LeanNode], args: list[str] | None = None) -> 
     stop: list[int] = []
     previous = {sig: signal.signal(sig, lambda signum, _frame: stop.append(signum))
                 for sig in (signal.SIGINT, signal.SIGTERM)}
-    node: LeanNode | None = None
+    nodes: list[LeanNode] = []
     runtime: NodeRuntime | None = None
     code = 0
     try:
-        node = factory()
-        runtime = NodeRuntime(node)
-        while rclpy.ok() and not stop and node.exit_code is None:
+        for factory in factories:
+            nodes.append(factory())
+        runtime = NodeRuntime(*nodes)
+        while rclpy.ok() and not stop and all(n.exit_code is None for n in nodes):
             runtime.spin_once()
-        code = node.exit_code or 0
+        code = next((n.exit_code for n in nodes if n.exit_code is not None), 0)
     except (ParameterError, RobotConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
@@ -52,7 +62,7 @@ def run_node(factory: Callable[[], LeanNode], args: list[str] | None = None) -> 
     finally:
         if runtime is not None:
             runtime.close()
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():

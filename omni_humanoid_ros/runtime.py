@@ -65,6 +65,23 @@ class LeanNode(Node):
         self.exit_code: int | None = None
         self._polled: set[int] = set()
         self._wall_timers: list[_WallTimer] = []
+        self._clock_cache: tuple[int, Subscription | None] | None = None
+
+    # A class default: rclpy's time source subscribes /clock inside Node.__init__.
+    _entity_version = 0
+
+    @property
+    def entity_version(self) -> int:
+        """Counts the subscriptions created and destroyed (the runtime rebuilds on change)."""
+        return self._entity_version
+
+    def create_subscription(self, *args: Any, **kwargs: Any) -> Subscription:
+        self._entity_version += 1
+        return super().create_subscription(*args, **kwargs)
+
+    def destroy_subscription(self, subscription: Subscription) -> bool:
+        self._entity_version += 1
+        return super().destroy_subscription(subscription)
 
     #: Lockstep streams (``qos.LOCKSTEP_QOS``); set from the node's config before it
     #: creates its publishers and subscriptions.
@@ -95,7 +112,10 @@ class LeanNode(Node):
 
     def clock_subscription(self) -> Subscription | None:
         """The /clock subscription of rclpy's time source (use_sim_time), if any."""
-        return next((s for s in self.subscriptions if s.topic_name == "/clock"), None)
+        if self._clock_cache is None or self._clock_cache[0] != self._entity_version:
+            clock = next((s for s in self.subscriptions if s.topic_name == "/clock"), None)
+            self._clock_cache = (self._entity_version, clock)
+        return self._clock_cache[1]
 
     def every(self, period_s: float, callback: Callable[[], None]) -> None:
         """Call ``callback`` every ``period_s`` of wall time (steady clock), from the loop."""
@@ -133,15 +153,41 @@ class LeanNode(Node):
                 timer.callback()
 
 
-class NodeRuntime:
-    """The single-threaded loop of one :class:`LeanNode` (module docstring)."""
+def _taker(sub: Subscription) -> Callable[[], None]:
+    """A function that takes every pending message of ``sub`` and calls its callback."""
+    take, msg_type, raw, callback = sub.handle.take_message, sub.msg_type, sub.raw, sub.callback
+    with_info = sub._callback_type is _WITH_INFO
 
-    def __init__(self, node: LeanNode) -> None:
-        self.node = node
-        self._context = node.context
+    def take_all() -> None:
+        for _ in range(MAX_TAKE):
+            taken = take(msg_type, raw)
+            if taken is None:
+                return
+            if with_info:
+                callback(taken[0], taken[1])
+            else:
+                callback(taken[0])
+
+    return take_all
+
+
+class NodeRuntime:
+    """The single-threaded loop of one or more :class:`LeanNode` (module docstring).
+
+    Several nodes in one runtime (``omni-humanoid run --compose``) share one process and
+    one DDS participant: a message between them is delivered within the process, and one
+    wake serves all of them.
+    """
+
+    def __init__(self, *nodes: LeanNode) -> None:
+        if not nodes or len({id(n.context) for n in nodes}) != 1:
+            raise ValueError("a runtime runs one or more nodes of one context")
+        self.nodes = nodes
+        self._context = nodes[0].context
         self._wake = GuardCondition(None, None, context=self._context)
         self._stack: ExitStack | None = None
-        self._entities: tuple[tuple[int, ...], tuple[int, ...]] | None = None
+        self._entities: tuple[int, ...] | None = None
+        self._takers: list[Callable[[], None]] = []
         self._subs: list[Subscription] = []
         self._services: list[Any] = []
         self._wait_set: Any = None
@@ -151,10 +197,11 @@ class NodeRuntime:
         self._wake.trigger()
 
     def _rebuild(self) -> None:
-        subs, services = list(self.node.subscriptions), list(self.node.services)
-        key = (tuple(map(id, subs)), tuple(map(id, services)))
+        key = tuple(n.entity_version for n in self.nodes)
         if key == self._entities:
             return
+        subs = [s for node in self.nodes for s in node.subscriptions]
+        services = [s for node in self.nodes for s in node.services]
         if self._stack is not None:
             self._stack.close()
         self._stack = ExitStack()
@@ -166,20 +213,21 @@ class NodeRuntime:
         self._stack.enter_context(self._wake.handle)
         self._stack.enter_context(cast("Any", self._context.handle))
         self._subs, self._services, self._entities = subs, services, key
+        self._takers = [_taker(s) for s in subs]
         self._wait_set = _rclpy.WaitSet(len(subs), 1, 0, 0, len(services), 0,
                                         self._context.handle)
 
     def spin_once(self, timeout_s: float = MAX_WAIT_S) -> None:
-        """Wait for what the node waits on (at most ``timeout_s`` or its deadline), take
-        every pending message and request, then call :meth:`LeanNode.on_wake`."""
+        """Wait for what the nodes wait on (at most ``timeout_s`` or their earliest
+        deadline), take every pending message and request, then call each
+        :meth:`LeanNode.on_wake`."""
         if not self._context.ok():
             return
         self._rebuild()
-        node = self.node
         now = time.monotonic()
-        deadline = node.next_deadline_s()
-        wait_s = timeout_s if deadline is None else min(timeout_s, max(0.0, deadline - now))
-        waited = {id(s) for s in node.waiting_on()}
+        deadlines = [d for d in (n.next_deadline_s() for n in self.nodes) if d is not None]
+        wait_s = timeout_s if not deadlines else min(timeout_s, max(0.0, min(deadlines) - now))
+        waited = {id(s) for node in self.nodes for s in node.waiting_on()}
         ws = self._wait_set
         ws.clear_entities()
         for sub in self._subs:
@@ -191,27 +239,16 @@ class NodeRuntime:
         ws.wait(int(wait_s * 1e9))
         if not self._context.ok():
             return
-        for sub in self._subs:
-            self._take_all(sub)
+        for take in self._takers:
+            take()
         for index, service in enumerate(self._services):
             if ws.is_ready("service", index):
                 self._serve(service)
         now = time.monotonic()
-        node.run_timers(now)
-        node.on_wake(now)
+        for node in self.nodes:
+            node.run_timers(now)
+            node.on_wake(now)
 
-    @staticmethod
-    def _take_all(sub: Subscription) -> None:
-        handle, msg_type, raw, callback = sub.handle, sub.msg_type, sub.raw, sub.callback
-        with_info = sub._callback_type is _WITH_INFO
-        for _ in range(MAX_TAKE):
-            taken = handle.take_message(msg_type, raw)
-            if taken is None:
-                return
-            if with_info:
-                callback(taken[0], taken[1])
-            else:
-                callback(taken[0])
 
     @staticmethod
     def _serve(service: Any) -> None:

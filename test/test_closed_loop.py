@@ -70,17 +70,22 @@ def run_cli(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[int, s
     return proc.returncode, proc.stdout + proc.stderr, runs[-1] if runs else out
 
 
+LOCKSTEP = ("--lockstep", "--rtf", "0")
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any]]:
-    """The four recorded routes: cascade noise-free and noisy, PID, and a 30-degree start."""
+    """The recorded routes: in lockstep (exact, repeatable numbers) the cascade noise-free
+    and noisy, the PID and a 30-degree start; free-running at real time, the noisy cascade."""
     tmp = tmp_path_factory.mktemp("routes")
     variants = {
-        "cascade": ("four_points_clean", {"sensor_noise": "none"}, ()),
-        "cascade_noisy": ("four_points_noisy", {"sensor_noise": "default"}, ()),
-        "pid": ("four_points_pid", {"sensor_noise": "none", "controller": "pid"}, ()),
+        "cascade": ("four_points_clean", {"sensor_noise": "none"}, LOCKSTEP),
+        "cascade_noisy": ("four_points_noisy", {"sensor_noise": "default"}, LOCKSTEP),
+        "pid": ("four_points_pid", {"sensor_noise": "none", "controller": "pid"}, LOCKSTEP),
         "yaw30": ("yaw30", {"sensor_noise": "none", "goals": [[1.0, 0.5], [2.0, 2.0]],
                             "initial_pose": {"x": 0.0, "y": 0.0, "yaw": math.radians(30.0)}},
-                  ()),
+                  LOCKSTEP),
+        "free_running": ("four_points_free", {"sensor_noise": "default"}, ()),
     }
     results = {}
     for i, (key, (name, changes, extra)) in enumerate(variants.items()):
@@ -109,13 +114,19 @@ def test_cascade_reaches_every_goal(runs: dict[str, dict[str, Any]]) -> None:
     assert m["reached_count"] == m["goal_count"] == 4
 
 
+# The lockstep runs repeat bit for bit (test_lockstep.py), so their bounds sit just above
+# the numbers they give (in the comments) rather than at the loose targets a free-running
+# run needs: any change that makes them worse fails here.
+
+
 def test_cascade_segments_are_straight(runs: dict[str, dict[str, Any]]) -> None:
     for goal in runs["cascade"]["metrics"]["goals"]:
-        assert goal["max_deviation_m"] <= 0.03, goal
+        assert goal["max_deviation_m"] <= 0.006, goal  # lockstep: 5.4 mm at worst
+    assert runs["cascade"]["metrics"]["rms_deviation_m"] <= 0.0015  # 1.1 mm
 
 
 def test_cascade_holds_heading(runs: dict[str, dict[str, Any]]) -> None:
-    assert runs["cascade"]["metrics"]["max_heading_deviation_rad"] <= math.radians(2.0)
+    assert runs["cascade"]["metrics"]["max_heading_deviation_rad"] <= math.radians(0.2)  # 0.15
 
 
 def test_cascade_wheel_commands_within_limits(runs: dict[str, dict[str, Any]]) -> None:
@@ -123,30 +134,36 @@ def test_cascade_wheel_commands_within_limits(runs: dict[str, dict[str, Any]]) -
     assert 0.0 < m["max_wheel_cmd_radps"] <= wheel_speed_limit() * 1.001
 
 
-def test_cascade_final_error_within_1cm(runs: dict[str, dict[str, Any]]) -> None:
+def test_cascade_final_error_within_6mm(runs: dict[str, dict[str, Any]]) -> None:
     errors = [g["final_error_m"] for g in runs["cascade"]["metrics"]["goals"]]
-    assert max(errors) <= 0.01, "true final errors (m): " + ", ".join(f"{e:.4f}" for e in errors)
+    # lockstep: 5.1, 4.7, 5.6, 3.2 mm (the 1 cm target with room for the observer)
+    assert max(errors) <= 0.006, "true final errors (m): " + ", ".join(f"{e:.4f}" for e in errors)
 
 
-def test_noisy_route_reaches_every_goal_within_2cm(runs: dict[str, dict[str, Any]]) -> None:
+def test_noisy_route_reaches_every_goal_within_7_5mm(runs: dict[str, dict[str, Any]]) -> None:
     m = runs["cascade_noisy"]["metrics"]
     assert m["reached_count"] == m["goal_count"] == 4
     errors = [g["final_error_m"] for g in m["goals"]]
-    assert max(errors) <= 0.02, "true final errors (m): " + ", ".join(f"{e:.4f}" for e in errors)
+    # lockstep: 6.8 mm at worst (the 2 cm target of a noisy route)
+    assert max(errors) <= 0.0075, "true final errors (m): " + ", ".join(
+        f"{e:.4f}" for e in errors)
+    assert m["max_deviation_m"] <= 0.007  # 6.4 mm
 
 
 def test_observer_tracks_ground_truth(runs: dict[str, dict[str, Any]]) -> None:
-    # The estimate the loops run on, against the plant's truth over the whole route.
-    for run in ("cascade", "cascade_noisy"):
+    # The estimate the loops run on, against the plant's truth over the whole route
+    # (lockstep: RMS 3.2 / 4.7 mm, worst 4.0 / 8.0 mm, noise-free / default noise).
+    for run, rms_m, worst_m in (("cascade", 0.0035, 0.0045), ("cascade_noisy", 0.0052, 0.009)):
         error = runs[run]["metrics"]["observer"]
-        assert error["position_rms_m"] <= 0.01, (run, error)
-        assert max(error["x_max_m"], error["y_max_m"]) <= 0.02, (run, error)
+        assert error["position_rms_m"] <= rms_m, (run, error)
+        assert max(error["x_max_m"], error["y_max_m"]) <= worst_m, (run, error)
 
 
 def test_pid_baseline_is_run_recorded_and_compared(runs: dict[str, dict[str, Any]]) -> None:
     m = runs["pid"]["metrics"]
     assert m["controller"] == "pid"
-    assert m["goal_count"] == 4 and len(m["goals"]) == 4
+    assert m["reached_count"] == m["goal_count"] == 4
+    assert m["max_final_error_m"] <= 0.006 and m["max_deviation_m"] <= 0.006  # 5.3, 5.1 mm
     proc = subprocess.run([*CLI, "compare", str(runs["cascade"]["dir"]), str(runs["pid"]["dir"]),
                            "--out", str(runs["pid"]["dir"].parent / "overlay.png")],
                           capture_output=True, text=True, timeout=120, check=True)
@@ -155,13 +172,28 @@ def test_pid_baseline_is_run_recorded_and_compared(runs: dict[str, dict[str, Any
     assert (runs["pid"]["dir"].parent / "overlay.png").stat().st_size > 10_000
 
 
+def test_free_running_route_keeps_real_time_and_its_rates(runs: dict[str, dict[str, Any]]
+                                                          ) -> None:
+    """The real-time path (no lockstep, the plant paced at rtf 1 against the wall clock)."""
+    run = runs["free_running"]
+    m = run["metrics"]
+    assert run["code"] == 0 and m["reached_count"] == m["goal_count"] == 4
+    assert max(g["final_error_m"] for g in m["goals"]) <= 0.02
+    assert m["max_deviation_m"] <= 0.03
+    rtf = re.search(r"CPU while the route ran \(([\d.]+) s wall, rtf ([\d.]+)\)", run["output"])
+    assert rtf is not None and float(rtf.group(2)) >= 0.95, run["output"][-2000:]
+    for node, loop in m["loops"].items():
+        assert loop["achieved_rate_hz"] >= 0.99 * loop["configured_rate_hz"], (node, loop)
+        assert loop["duplicate_ticks"] == 0, (node, loop)
+
+
 def test_rotated_start_still_drives_straight_segments(runs: dict[str, dict[str, Any]]) -> None:
     m = runs["yaw30"]["metrics"]
     assert m["reached_count"] == 2
     for goal in m["goals"]:
-        assert goal["max_deviation_m"] <= 0.03, goal
+        assert goal["max_deviation_m"] <= 0.002, goal  # lockstep: 1.6 mm at worst
     # The heading held is the initial 30 degrees (the deviation is measured from it).
-    assert m["max_heading_deviation_rad"] <= math.radians(2.0)
+    assert m["max_heading_deviation_rad"] <= math.radians(0.1)  # 0.06 deg
 
 
 # --- the harness itself (before the live stack, which would load the machine) ----------

@@ -45,10 +45,10 @@ def _messages_between(bag_dir: Path, start_s: float, end_s: float) -> int:
     return count
 
 
-def bench_stack(scenario: Scenario, out_dir: Path, *, rtf: float, lockstep: bool
-                ) -> dict[str, Any]:
+def bench_stack(scenario: Scenario, out_dir: Path, *, rtf: float, lockstep: bool,
+                compose: bool = False) -> dict[str, Any]:
     """Run ``scenario`` and measure it (module docstring)."""
-    result = run_scenario(scenario, out_dir, rtf=rtf, lockstep=lockstep,
+    result = run_scenario(scenario, out_dir, rtf=rtf, lockstep=lockstep, compose=compose,
                           progress=lambda text: print(text, file=sys.stderr))
     route = result.route
     if route is None:
@@ -75,6 +75,7 @@ def bench_stack(scenario: Scenario, out_dir: Path, *, rtf: float, lockstep: bool
         "controller": scenario.controller,
         "rtf_target": rtf,
         "lockstep": lockstep,
+        "composed": compose,
         "goals_reached": f"{result.goals_reached}/{result.goals_total}",
         "route_wall_s": route.wall_s,
         "route_sim_s": route.sim_s,

@@ -72,7 +72,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        result = run_scenario(scenario, args.out, rtf=args.rtf, lockstep=args.lockstep)
+        result = run_scenario(scenario, args.out, rtf=args.rtf, lockstep=args.lockstep,
+                              compose=args.compose)
     except RunError as exc:
         print(f"omni-humanoid run: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -93,6 +94,9 @@ def _add_run(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lockstep", action="store_true",
                         help="the plant waits for the chain at every tick: the same scenario "
                              "and seed give the same run bit for bit (docs/lockstep.md)")
+    parser.add_argument("--compose", action="store_true",
+                        help="run every node but the recorder in one process (cheaper; not "
+                             "the default)")
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -116,7 +120,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             print(f"omni-humanoid bench: error: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT
         try:
-            result = bench_stack(scenario, args.bags, rtf=args.rtf, lockstep=args.lockstep)
+            result = bench_stack(scenario, args.bags, rtf=args.rtf, lockstep=args.lockstep,
+                                 compose=args.compose)
         except RunError as exc:
             print(f"omni-humanoid bench: error: {exc}", file=sys.stderr)
             return EXIT_FAILED
@@ -138,6 +143,8 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
                         help=f"stack: plant real-time factor, 0 = unthrottled (default "
                              f"{DEFAULT_RTF:g})")
     parser.add_argument("--lockstep", action="store_true", help="stack: run in lockstep")
+    parser.add_argument("--compose", action="store_true",
+                        help="stack: every node but the recorder in one process")
     parser.add_argument("--bags", type=Path, default=Path("bags"),
                         help="stack: folder for the run's bag (default: bags)")
     parser.add_argument("--rate-hz", type=float, default=250.0,

@@ -20,6 +20,7 @@ from typing import IO
 from omni_humanoid_tools.errors import RunError
 
 DISTRIBUTION = "omni_humanoid"
+COMPOSED_MODULE = "omni_humanoid_tools.harness.composed"
 #: Seconds each stop signal is given before the next one (SIGINT -> SIGTERM -> SIGKILL).
 STOP_GRACE_S = 5.0
 
@@ -41,13 +42,16 @@ class ProcessGroup:
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self._logs: list[IO[bytes]] = []
 
-    def start(self, executable: str, params_files: list[Path], *, niceness: int = 0) -> None:
+    def start(self, executable: str, params_files: list[Path], *, niceness: int = 0,
+              composed: list[str] | None = None) -> None:
         """Start ``executable`` with ``--ros-args --params-file ...``.
 
         ``niceness`` > 0 lowers its CPU priority (the recorder: it buffers, the loops
-        cannot wait).
+        cannot wait). ``composed``: instead, run these nodes in one process under the name
+        ``executable`` (``omni_humanoid_tools.harness.composed``).
         """
-        cmd = [sys.executable, "-m", node_module(executable), "--ros-args"]
+        module = COMPOSED_MODULE if composed else node_module(executable)
+        cmd = [sys.executable, "-m", module, *(composed or []), "--ros-args"]
         for path in params_files:
             cmd += ["--params-file", str(path)]
         log = (self.log_dir / f"{executable}.log").open("wb")

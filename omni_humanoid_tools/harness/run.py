@@ -26,7 +26,12 @@ from omni_humanoid_tools.errors import BagInputError, RunError
 from omni_humanoid_tools.harness.monitor import RunMonitor
 from omni_humanoid_tools.harness.processes import ProcessGroup
 from omni_humanoid_tools.harness.scenario import DEFAULT_RTF, Scenario
-from omni_humanoid_tools.harness.stack import node_overrides, node_set, params_files_for
+from omni_humanoid_tools.harness.stack import (
+    node_overrides,
+    node_set,
+    params_files_for,
+    params_files_for_nodes,
+)
 
 GRAPH_TIMEOUT_S = 90.0
 #: Wall time without sim time advancing after which a run is given up (s).
@@ -169,6 +174,7 @@ def run_scenario(
     *,
     rtf: float = DEFAULT_RTF,
     lockstep: bool = False,
+    compose: bool = False,
     progress: Progress = print,
     analyze: bool = True,
 ) -> RunResult:
@@ -176,7 +182,8 @@ def run_scenario(
 
     ``lockstep``: the plant waits for the chain at every tick (docs/lockstep.md), so the
     same scenario and seed give the same run bit for bit; ``rtf`` 0 is then as fast as
-    the machine allows.
+    the machine allows. ``compose``: every node but the recorder in one process (not the
+    default; ``harness/composed.py``).
 
     Raises:
         RunError: the graph did not come up, or a node died during the run.
@@ -195,7 +202,7 @@ def run_scenario(
     overrides = node_overrides(scenario, bag_dir, rtf, lockstep=lockstep)
     group = ProcessGroup(env, log_dir)
     nodes = node_set(scenario.controller)
-    mode = f"lockstep, rtf {rtf:g}" if lockstep else f"rtf {rtf:g}"
+    mode = ("lockstep, " if lockstep else "") + ("composed, " if compose else "") + f"rtf {rtf:g}"
     progress(f"run {scenario.name} ({scenario.controller}, {mode}) on ROS_DOMAIN_ID={domain}:"
              f" {len(scenario.goals)} goals, output {bag_dir}")
     wall0 = time.monotonic()
@@ -207,8 +214,13 @@ def run_scenario(
     try:
         group.start("recorder", params_files_for("recorder", overrides["recorder"], work),
                     niceness=RECORDER_NICENESS)
-        for name in nodes:
-            group.start(name, params_files_for(name, overrides.get(name, {}), work))
+        if compose:
+            group.start("composed", params_files_for_nodes(nodes, overrides, work),
+                        composed=nodes)
+            nodes = ["composed"]
+        else:
+            for name in nodes:
+                group.start(name, params_files_for(name, overrides.get(name, {}), work))
         monitor.wait_for_graph(group, GRAPH_TIMEOUT_S, stop.check)
         progress(f"graph up after {time.monotonic() - wall0:.1f} s; sending goals")
         reached, route = _drive_route(scenario, monitor, group, stop, progress, bag_dir)

@@ -74,13 +74,20 @@ def write_params(path: Path, node: str, params: dict[str, Any]) -> Path:
 
 def params_files_for(node: str, overrides: dict[str, Any], work: Path) -> list[Path]:
     """The shipped config files that name ``node`` (or ``/**``), then the run's overrides."""
+    return params_files_for_nodes([node], {node: overrides}, work)
+
+
+def params_files_for_nodes(nodes: list[str], overrides: dict[str, dict[str, Any]],
+                           work: Path) -> list[Path]:
+    """The parameter files of several nodes in one process (their blocks are node-named)."""
     files = []
     for path in sorted(config_dir().glob("*.yaml")):
         if path.name == "robot.yaml":
             continue
         data = yaml.safe_load(path.read_text()) or {}
-        if isinstance(data, dict) and (node in data or "/**" in data):
+        if isinstance(data, dict) and ("/**" in data or any(n in data for n in nodes)):
             files.append(path)
-    if overrides:
-        files.append(write_params(work / f"{node}.params.yaml", node, overrides))
+    for node in nodes:
+        if overrides.get(node):
+            files.append(write_params(work / f"{node}.params.yaml", node, overrides[node]))
     return files

@@ -1,0 +1,186 @@
+"""Lockstep (docs/lockstep.md): two runs of one scenario and seed are identical bit for bit,
+also with a CPU-bound process beside one of them; a node killed mid-run ends it as
+documented; the plant gives up on a chain that stops answering."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from omni_humanoid_ros import cdr, topics
+from omni_humanoid_ros.conversions import joint_state_bytes
+from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_tools.bag.reader import BagReader
+
+pytestmark = pytest.mark.integration
+
+REPO = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "omni_humanoid_tools.harness.cli"]
+WHEELS = ("wheel_fl", "wheel_rl", "wheel_rr", "wheel_fr")  # config/robot.yaml
+
+
+def domain(offset: int) -> str:
+    """A ROS_DOMAIN_ID of this test module (201-230), different per use."""
+    return str(201 + (os.getpid() * 3 + offset) % 30)
+
+
+def short_route(tmp: Path) -> Path:
+    """One diagonal goal, default sensor noise (every noise source in play)."""
+    path = tmp / "short.yaml"
+    path.write_text(yaml.safe_dump({
+        "name": "short", "goals": [[0.4, 0.25]], "tolerance": 0.01, "timeout": 30.0,
+        "seed": 3, "sensor_noise": "default"}))
+    return path
+
+
+def run_lockstep(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[int, str, Path]:
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=domain(offset))
+    proc = subprocess.run([*CLI, "run", str(scenario), "--out", str(out), "--lockstep",
+                           "--rtf", "0", *extra], env=env, capture_output=True, text=True,
+                          timeout=240, check=False)
+    runs = sorted(p for p in out.iterdir() if p.is_dir())
+    return proc.returncode, proc.stdout + proc.stderr, runs[-1]
+
+
+def messages_until(bag_dir: Path, topic: str, end_ns: int) -> list[bytes]:
+    """The raw CDR of every message of ``topic`` stamped at or before ``end_ns``."""
+    with BagReader(bag_dir) as bag:
+        return [data for _t, _log, data in bag.raw_messages([topic])
+                if cdr.header_stamp_ns(data) <= end_ns]
+
+
+def test_lockstep_runs_are_identical_under_load_and_composed(tmp_path: Path) -> None:
+    """Run A; run B with a CPU-bound process beside it; run C with every node in one
+    process (--compose). All three are the same run, message for message, bit for bit."""
+    scenario = short_route(tmp_path)
+    code_a, out_a, bag_a = run_lockstep(scenario, tmp_path / "a", 0)
+    assert code_a == 0, out_a[-3000:]
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        code_b, out_b, bag_b = run_lockstep(scenario, tmp_path / "b", 1)
+    finally:
+        burner.kill()
+        burner.wait()
+    assert code_b == 0, out_b[-3000:]
+    code_c, out_c, bag_c = run_lockstep(scenario, tmp_path / "c", 4, "--compose")
+    assert code_c == 0, out_c[-3000:]
+    reach = [json.loads((bag / "metrics.json").read_text())["goals"][0]["reach_time_s"]
+             for bag in (bag_a, bag_b, bag_c)]
+    assert reach[0] == reach[1] == reach[2]  # the goal is announced at the same tick
+    end_ns = round(reach[0] * 1e9)
+    for topic in (topics.GROUND_TRUTH.name, topics.WHEEL_CMD.name, topics.OBSERVER_ODOM.name):
+        a = messages_until(bag_a, topic, end_ns)
+        assert len(a) > 0.9 * end_ns / 4e6, (topic, len(a))
+        for other in (bag_b, bag_c):
+            b = messages_until(other, topic, end_ns)
+            assert len(a) == len(b), (topic, other.name, len(a), len(b))
+            first_difference = next((k for k, (x, y) in enumerate(zip(a, b, strict=True))
+                                     if x != y), None)
+            assert first_difference is None, (
+                f"{topic} of {other.name} differs from message {first_difference} on")
+
+
+def live_processes_on_domain(dom: str) -> list[int]:
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"ROS_DOMAIN_ID={dom}".encode() in environ:
+            pids.append(int(entry.name))
+    return pids
+
+
+def test_killing_a_loop_in_lockstep_ends_the_run_with_an_error(tmp_path: Path) -> None:
+    dom = domain(2)
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=dom, PYTHONUNBUFFERED="1")
+    harness = subprocess.Popen(
+        [*CLI, "run", str(REPO / "config" / "scenarios" / "four_points.yaml"), "--out",
+         str(tmp_path / "out"), "--lockstep", "--rtf", "1"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert harness.stdout is not None
+    for line in harness.stdout:
+        if "sending goals" in line:
+            break
+    time.sleep(3.0)
+    victims = [pid for pid in live_processes_on_domain(dom)
+               if b"velocity_loop_node" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    assert len(victims) == 1
+    killed = time.monotonic()
+    os.kill(victims[0], signal.SIGKILL)
+    rest, _ = harness.communicate(timeout=60)
+    ended_s = time.monotonic() - killed
+    assert harness.returncode == 1, rest
+    assert "exited during the run" in rest and "velocity_loop" in rest, rest
+    assert ended_s < 15.0  # reported at once; the others stopped within their SIGINT grace
+    assert live_processes_on_domain(dom) == []
+
+
+def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -> None:
+    """A stand-in controller answers 50 ticks and falls silent; the plant reports which
+    command it waited for and exits 1 after its timeout (1 s here)."""
+    dom = domain(3)
+    env = dict(os.environ, ROS_DOMAIN_ID=dom, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    log = (tmp_path / "plant.log").open("wb")
+    plant = subprocess.Popen(
+        [sys.executable, "-m", "omni_humanoid_sim.plant_node", "--ros-args", "-p",
+         "lockstep:=true", "-p", "rtf:=0.0", "-p", "lockstep_timeout_s:=1.0"],
+        env=env, stdout=log, stderr=subprocess.STDOUT)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(dom))
+    node = Node("lockstep_stand_in", context=context)
+    lockstep = profile_for(topics.WHEEL_CMD.qos, lockstep=True)
+    cmd_pub = node.create_publisher(JointState, topics.WHEEL_CMD.name, lockstep)
+    answered: list[int] = []
+    errors: list[str] = []
+
+    def on_truth(data: bytes) -> None:
+        stamp = cdr.header_stamp_ns(data)
+        if len(answered) < 50 and stamp not in answered:
+            answered.append(stamp)
+            cmd_pub.publish(joint_state_bytes(stamp, WHEELS, velocity=(1.0, 1.0, 1.0, 1.0)))
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        errors.extend(s.message for s in msg.status if s.name == "plant" and s.level == b"\x02")
+
+    node.create_subscription(Odometry, topics.GROUND_TRUTH.name, on_truth, lockstep, raw=True)
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, on_diagnostics,
+                             profile_for(topics.DIAGNOSTICS.qos))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + 60.0
+        while plant.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        for _ in range(20):  # the last diagnostics
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        if plant.poll() is None:
+            plant.kill()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        log.close()
+    text = (tmp_path / "plant.log").read_text()
+    assert plant.returncode == 1, text
+    assert len(answered) == 50 and answered[:2] == [0, 4_000_000]
+    assert "lockstep: no /wheel_cmd stamped 0.200 s" in text and "0.196 s" in text, text
+    assert any("no /wheel_cmd stamped 0.200 s" in e for e in errors), errors
