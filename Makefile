@@ -18,7 +18,7 @@ $(STAMP): requirements.lock requirements-dev.lock setup.py setup.cfg package.xml
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/omni-humanoid run config/scenarios/four_points.yaml --out bags
+	$(BIN)/omni-humanoid run config/scenarios/four_points.yaml --out bags --lockstep --rtf 0
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
