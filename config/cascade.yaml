@@ -61,7 +61,7 @@ acceleration_loop:
     accel_gain: 0.05
 pid_baseline:
   ros__parameters:
-    # PID timer rate. Range [5, 1000].
+    # PID tick rate in sim time (Hz). Range [5, 1000].
     rate_hz: 50.0
     # Proportional gain (1/s). Range [0.01, 50].
     kp: 1.2

@@ -10,7 +10,7 @@ plant:
     solver_iterations: 30
     # Real-time factor to pace sim time at; 0 = as fast as possible. Range [0, 100].
     rtf: 1.0
-    # /clock rate in sim time (Hz): the slower loops and the PID tick on it. Range [1,
+    # /clock rate in sim time (Hz): the slower loops and the PID wake on it. Range [1,
     # 10000].
     clock_rate_hz: 50.0
     # /sim/joint_states rate in sim time (Hz). Range [1, 10000].

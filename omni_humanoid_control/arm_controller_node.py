@@ -32,12 +32,12 @@ from omni_humanoid_control.core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import joint_values
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import RobotConfigParam, param
+from omni_humanoid_ros.params import LockstepParam, RobotConfigParam, param
 from omni_humanoid_ros.runtime import LeanNode
 
 
 @dataclass(frozen=True, kw_only=True)
-class ArmControllerConfig(RobotConfigParam):
+class ArmControllerConfig(LockstepParam, RobotConfigParam):
     """arm_controller's parameters (config/arm.yaml)."""
 
     rate_hz: float = param(50.0, "Command rate of /arm_cmd (sim time).", 1.0, 500.0)
@@ -55,6 +55,7 @@ class ArmControllerNode(LeanNode):
     def __init__(self) -> None:
         super().__init__("arm_controller")
         self.config = config = ArmControllerConfig.declare(self)
+        self.lockstep = config.lockstep  # the plant's /arm_cmd subscription is lockstep QoS
         arm = load_robot_config(config.robot_config or None).arms
         self.motion = ArmMotion(arm, gain=config.gain, damping_m=config.damping_m,
                                 plane_tolerance_m=config.plane_tolerance_m,

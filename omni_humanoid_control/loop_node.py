@@ -4,7 +4,7 @@ The position, velocity and acceleration loops and the PID baseline subclass
 :class:`LoopNode` and implement :meth:`LoopNode.step` and :meth:`LoopNode.on_stale`.
 This base class:
 
-* declares the parameters common to all loops (:class:`LoopConfig`: robot config,
+* declares the parameters common to all loops (``loop_config.LoopConfig``: robot config,
   kinematic model, limits, the three cascade rates, the stale-input timeout, lockstep);
 * refuses at start-up rates that break position < velocity < acceleration, or an
   acceleration loop slower than 200 Hz;
@@ -21,99 +21,21 @@ This base class:
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable
 from typing import Any, Generic, TypeVar
 
 from builtin_interfaces.msg import Time
 from rclpy.subscription import Subscription
 
-from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
-from omni_humanoid_control.core.limits import AxisLimits
+from omni_humanoid_control.core.kinematics import BaseKinematics
 from omni_humanoid_control.core.loop_health import InputFreshness, LoopRateMonitor
 from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_control.core.ticks import NS_PER_S, Tick, TickScheduler
+from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import ns_to_stamp
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array, number
-from omni_humanoid_ros.params import LockstepParam, ParameterError, RobotConfigParam, param
 from omni_humanoid_ros.runtime import LeanNode
-
-MIN_ACCELERATION_RATE_HZ = 200.0
-
-
-@dataclass(frozen=True, kw_only=True)
-class LoopConfig(LockstepParam, RobotConfigParam):
-    """The parameters every loop and the PID baseline share (config/cascade.yaml ``/**``)."""
-
-    kinematics_mode: str = param(
-        "physical", "Base model: 'physical' (derived from the roller geometry) or 'paper' "
-        "(eqs 9-10 as printed).")
-    position_rate_hz: float = param(10.0, "Position loop (Prop. 5) rate in sim time.",
-                                    1.0, 100.0)
-    velocity_rate_hz: float = param(50.0, "Velocity loop (Prop. 6) rate in sim time.",
-                                    2.0, 500.0)
-    acceleration_rate_hz: float = param(
-        250.0, "Acceleration loop (Prop. 7) rate in sim time; at least 200 Hz.", 1.0, 1000.0)
-    max_velocity: tuple[float, ...] = param(
-        (0.4, 0.4, 1.0), "Per-axis velocity limits (x m/s, y m/s, yaw rad/s).")
-    max_acceleration: tuple[float, ...] = param(
-        (0.8, 0.8, 2.0), "Per-axis acceleration limits (x m/s^2, y m/s^2, yaw rad/s^2).")
-    stale_timeout_s: float = param(
-        0.2, "An input older than this (sim time) is stale: outputs go to zero.", 0.01, 5.0)
-    observer_rate_hz: float = param(
-        250.0, "Rate of /observer/odom and /observer/accel in sim time: the sensors' rate "
-        "(config/sensors.yaml).", 1.0, 10000.0)
-    input_grace_s: float = param(
-        0.005, "Free-running: the longest wall time a due tick waits for its inputs before "
-        "it runs with the newest ones there are (lockstep waits without a limit).",
-        0.0, 1.0)
-
-    def __post_init__(self) -> None:
-        try:
-            KinematicsMode(self.kinematics_mode)
-        except ValueError:
-            raise ParameterError("kinematics_mode must be 'physical' or 'paper', got "
-                                 f"{self.kinematics_mode!r}") from None
-        _ = self.limits  # validates the limits at start-up
-
-    @property
-    def mode(self) -> KinematicsMode:
-        """The base model."""
-        return KinematicsMode(self.kinematics_mode)
-
-    @property
-    def limits(self) -> AxisLimits:
-        """The per-axis limits; ParameterError if they are malformed."""
-        try:
-            return AxisLimits(
-                max_velocity=_triple(self.max_velocity),
-                max_acceleration=_triple(self.max_acceleration))
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
-
-    @property
-    def loop_rate_hz(self) -> float:
-        """This node's own rate (each loop's config names its rate)."""
-        raise NotImplementedError
-
-    def check_rate_order(self) -> None:
-        """Raise ParameterError unless position < velocity < acceleration >= 200 Hz."""
-        p, v, a = self.position_rate_hz, self.velocity_rate_hz, self.acceleration_rate_hz
-        if not p < v < a:
-            raise ParameterError(
-                f"loop rates must satisfy position < velocity < acceleration; got "
-                f"position_rate_hz={p}, velocity_rate_hz={v}, acceleration_rate_hz={a}")
-        if a < MIN_ACCELERATION_RATE_HZ:
-            raise ParameterError(
-                f"acceleration_rate_hz={a} is below the minimum {MIN_ACCELERATION_RATE_HZ} Hz")
-
-
-def _triple(values: Sequence[float]) -> tuple[float, float, float]:
-    if len(values) != 3:
-        raise ValueError(f"expected three per-axis values (x, y, yaw), got {list(values)}")
-    return (float(values[0]), float(values[1]), float(values[2]))
-
 
 C = TypeVar("C", bound=LoopConfig)
 

@@ -16,7 +16,8 @@ from omni_humanoid_control.core.kinematics import rotate_world_to_body
 from omni_humanoid_control.core.pid import PidGains, PidPositionController
 from omni_humanoid_control.core.ticks import Tick
 from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
-from omni_humanoid_control.loop_node import LoopConfig, LoopNode
+from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import decode_pose, joint_state_bytes
 from omni_humanoid_ros.node_main import run_node
@@ -27,7 +28,7 @@ from omni_humanoid_ros.params import param
 class PidBaselineConfig(GoalConfig, LoopConfig):
     """pid_baseline's parameters (its own, the goal ones and the shared loop ones)."""
 
-    rate_hz: float = param(50.0, "PID timer rate.", 5.0, 1000.0)
+    rate_hz: float = param(50.0, "PID tick rate in sim time (Hz).", 5.0, 1000.0)
     kp: float = param(1.2, "Proportional gain (1/s).", 0.01, 50.0)
     ki: float = param(0.1, "Integral gain (1/s^2).", 0.0, 50.0)
     kd: float = param(0.05, "Derivative gain on the measurement (dimensionless).", 0.0, 10.0)

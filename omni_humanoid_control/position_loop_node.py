@@ -23,7 +23,8 @@ from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.route import RouteTracker, heading_warning
 from omni_humanoid_control.core.ticks import Tick
 from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
-from omni_humanoid_control.loop_node import LoopConfig, LoopNode
+from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import decode_pose, joint_state_bytes, quaternion_from_yaw
 from omni_humanoid_ros.node_main import run_node

@@ -15,7 +15,8 @@ import numpy as np
 from omni_humanoid_control.core.cascade import VELOCITY_CONVERGED, VelocityLoop
 from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.ticks import Tick
-from omni_humanoid_control.loop_node import LoopConfig, LoopNode
+from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import decode_pose_velocity, named_values, planar_bytes
 from omni_humanoid_ros.node_main import run_node

@@ -4,7 +4,7 @@ The node steps :class:`~omni_humanoid_sim.physics.MecanumPlant` with a fixed ste
 publishes every output stamped with the physics time (rates in sim time, rounded to whole
 steps; defaults at the 2 ms step):
 
-* /clock (rosgraph_msgs/Clock): 50 Hz, the rate of the slower loops, which wake for it;
+* /clock (rosgraph_msgs/Clock): 50 Hz; the position and velocity loops and the PID wake for it;
 * /sim/joint_states (JointState): wheels, trunk yaw, arm joints; position, velocity,
   effort (applied motor torque); 250 Hz;
 * /sim/ground_truth (Odometry, ``odom`` -> ``base_link``): chassis pose, twist in
@@ -24,10 +24,8 @@ wheel command for ``command_timeout`` s of sim time the wheels are driven to zer
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterable
-from dataclasses import dataclass
 
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
@@ -39,70 +37,17 @@ from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import ns_to_stamp, stamp_to_s
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import LockstepParam, ParameterError, RobotConfigParam, param
 from omni_humanoid_ros.runtime import LeanNode
 from omni_humanoid_sim.commands import ArmCommandGate, Rejection, WheelCommandGate
 from omni_humanoid_sim.pacing import Pacer, StepSchedule
-from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
+from omni_humanoid_sim.physics import MecanumPlant
+from omni_humanoid_sim.plant_config import PlantNodeConfig
 from omni_humanoid_sim.truth_messages import ground_truth_bytes, joint_state_bytes
-
-_DEFAULTS = PlantSettings()
 
 #: Minimum wall time between two warnings about rejected commands (s).
 WARN_THROTTLE_S = 1.0
 #: Most physics steps taken in one wake, so commands are taken between batches.
 MAX_STEPS_PER_WAKE = 25
-
-
-@dataclass(frozen=True, kw_only=True)
-class PlantNodeConfig(LockstepParam, RobotConfigParam):
-    """The plant node's parameters (config/plant.yaml); physics defaults are PlantSettings'."""
-
-    time_step: float = param(
-        _DEFAULTS.time_step_s,
-        "Fixed physics step (s); 1/500 keeps 4x real time (docs/plant.md).", 1e-4, 0.01)
-    solver_iterations: int = param(
-        _DEFAULTS.solver_iterations, "Constraint-solver iterations per step (docs/plant.md).",
-        1, 200)
-    rtf: float = param(1.0, "Real-time factor to pace sim time at; 0 = as fast as possible.",
-                       0.0, 100.0)
-    clock_rate_hz: float = param(
-        50.0, "/clock rate in sim time (Hz): the slower loops and the PID tick on it.",
-        1.0, 10000.0)
-    joint_state_rate_hz: float = param(
-        250.0, "/sim/joint_states rate in sim time (Hz).", 1.0, 10000.0)
-    ground_truth_rate_hz: float = param(
-        250.0, "/sim/ground_truth rate in sim time (Hz).", 1.0, 10000.0)
-    command_timeout: float = param(
-        0.2, "Sim time (s) without a valid /wheel_cmd before the wheels stop; also the "
-        "accepted stamp window around sim time.", 0.01, 10.0)
-    initial_pose: tuple[float, ...] = param(
-        _DEFAULTS.initial_pose, "Start pose in odom: [x m, y m, yaw rad].")
-    ground_friction: float = param(_DEFAULTS.ground_friction, "Floor friction coefficient.",
-                                   0.01, 10.0)
-    gravity: float = param(_DEFAULTS.gravity_m_s2, "Gravity magnitude (m/s^2).", 0.0, 100.0)
-    diagnostics_period: float = param(1.0, "Wall time between /diagnostics (s).", 0.1, 60.0)
-    lockstep_command_rate_hz: float = param(
-        250.0, "Lockstep: the rate of the /wheel_cmd producer (the acceleration loop, or the "
-        "PID's rate_hz); the plant waits for its command at each of its ticks.",
-        1.0, 10000.0)
-    lockstep_timeout_s: float = param(
-        5.0, "Lockstep: wall time to wait for a tick's /wheel_cmd before the plant reports "
-        "it and ends the run (exit code 1).", 0.1, 3600.0)
-
-    def __post_init__(self) -> None:
-        pose = self.initial_pose
-        if len(pose) != 3 or not all(map(math.isfinite, pose)):
-            raise ParameterError(f"initial_pose must be [x, y, yaw], finite, got {list(pose)}")
-        _ = self.settings  # validates the physics settings at start-up
-
-    @property
-    def settings(self) -> PlantSettings:
-        """The physics settings."""
-        x, y, yaw = (float(v) for v in self.initial_pose)
-        return PlantSettings(time_step_s=self.time_step, solver_iterations=self.solver_iterations,
-                             ground_friction=self.ground_friction, gravity_m_s2=self.gravity,
-                             initial_pose=(x, y, yaw))
 
 
 class PlantNode(LeanNode):

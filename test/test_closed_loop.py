@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
-from geometry_msgs.msg import PointStamped, PoseStamped
+from geometry_msgs.msg import AccelStamped, PointStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rclpy.executors import SingleThreadedExecutor
@@ -265,6 +265,7 @@ class Probe:
         self.truth: list[tuple[float, np.ndarray, float]] = []  # (t, xy, speed)
         self.joints: JointState | None = None
         self.wheel_cmds: list[np.ndarray] = []
+        self.accel_ref_stamps: list[float] = []
         self.goal_pub = self.node.create_publisher(
             PointStamped, topics.GOAL_POINT.name, profile_for(topics.GOAL_POINT.qos))
         self.path_pub = self.node.create_publisher(
@@ -279,6 +280,10 @@ class Probe:
             JointState, topics.WHEEL_CMD.name,
             lambda m: self.wheel_cmds.append(np.array(m.velocity)),
             profile_for(topics.WHEEL_CMD.qos))
+        self.node.create_subscription(
+            AccelStamped, topics.ACCEL_REF.name,
+            lambda m: self.accel_ref_stamps.append(stamp_to_s(m.header.stamp)),
+            profile_for(topics.ACCEL_REF.qos))
 
     def _on_truth(self, msg: Odometry) -> None:
         p, v = msg.pose.pose.position, msg.twist.twist.linear
@@ -391,8 +396,10 @@ def test_killing_velocity_loop_brings_the_robot_to_rest(
     probe.goal_pub.publish(probe.point(3.0, 0.0))
     probe.wait_until(lambda: probe.truth[-1][2] > 0.25, 60.0, "the robot to drive")
     group.procs["velocity_loop"].send_signal(signal.SIGKILL)
-    killed_at = probe.sim_time()
     probe.wait_until(lambda: probe.truth[-1][2] < 0.01, 60.0, "the robot to stop")
     stopped_at = probe.truth[-1][0]
-    print(f"\nstopped {stopped_at - killed_at:.3f} s of sim time after the kill")
+    # The kill's sim time is that of the velocity loop's last output or later: the probe's
+    # own view of sim time can lag behind the plant's on a loaded machine.
+    killed_at = probe.accel_ref_stamps[-1]
+    print(f"\nstopped {stopped_at - killed_at:.3f} s of sim time after the last /accel_ref")
     assert stopped_at - killed_at <= 0.5

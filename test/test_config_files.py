@@ -12,9 +12,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from omni_humanoid_control.loop_node import LoopConfig
+from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_ros.params import LockstepParam
 from omni_humanoid_tools.harness import cli
 from omni_humanoid_tools.harness.param_files import PARAM_FILES, rendered_files
+from omni_humanoid_tools.harness.stack import LOCKSTEP_NODES
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
@@ -41,3 +43,14 @@ def test_params_check_reports_a_stale_file(tmp_path: Path) -> None:
     assert cli.main(["params", "--out", str(tmp_path), "--check"]) == 0
     (tmp_path / "plant.yaml").write_text("plant: {ros__parameters: {rtf: 2.0}}\n")
     assert cli.main(["params", "--out", str(tmp_path), "--check"]) == 1
+
+
+def test_every_node_takes_the_lockstep_parameter() -> None:
+    """In lockstep the sensor, command and clock topics change QoS (transient local), and
+    a volatile publisher never matches such a subscription: a node without the parameter
+    would silently drop out of a lockstep run (the arm controller once did)."""
+    nodes = {block.node: block.configs for _h, blocks in PARAM_FILES.values()
+             for block in blocks if block.node != "/**"}
+    assert set(nodes) == set(LOCKSTEP_NODES)
+    for node, configs in nodes.items():
+        assert any(issubclass(c, LockstepParam) for c in configs), node

@@ -23,7 +23,14 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
 from omni_humanoid_ros.qos import profile_for
-from omni_humanoid_ros.topics import ALL_TOPICS, CLOCK, GOAL_POINT, GROUND_TRUTH, WHEEL_CMD
+from omni_humanoid_ros.topics import (
+    ALL_TOPICS,
+    CLOCK,
+    DIAGNOSTICS,
+    GOAL_POINT,
+    GROUND_TRUTH,
+    WHEEL_CMD,
+)
 from omni_humanoid_tools.bag.metadata import read_metadata
 from omni_humanoid_tools.bag.reader import BagReader, scan_mcap
 from omni_humanoid_tools.errors import NotABagError
@@ -171,6 +178,11 @@ def flushed_counts(bag_dir: Path) -> dict[str, int]:
     return counts
 
 
+def from_the_recorder(topic: str, msg: Any) -> bool:
+    """A /diagnostics message the recorder published itself (it records its own)."""
+    return topic == DIAGNOSTICS.name and [s.name for s in msg.status] == ["recorder"]
+
+
 def _decoded_by_topic(bag_path: Path) -> list[dict[str, list[Any]]]:
     """The bag's messages per topic as decoded by mcap_ros2 and by rosbags."""
     via_mcap: dict[str, list[Any]] = {}
@@ -197,7 +209,10 @@ def test_records_every_type_and_finishes_on_sigint(
 
     def complete() -> bool:
         counts = flushed_counts(bag_dir)
-        reliable_done = all(counts.get(n, 0) == sent[n] for n in RELIABLE)
+        # The recorder's own /diagnostics are recorded too: at least the sent ones.
+        reliable_done = all(counts.get(n, 0) == sent[n] or (n == DIAGNOSTICS.name and
+                                                             counts.get(n, 0) >= sent[n])
+                            for n in RELIABLE)
         return reliable_done and all(counts.get(t.name, 0) >= 1 for t in ALL_TOPICS)
 
     wait_until(complete, 60.0, "every message to reach the bag",
@@ -212,7 +227,8 @@ def test_records_every_type_and_finishes_on_sigint(
     for bag_path in (bag_dir, mcap_path):  # a bag directory and the bare .mcap file
         for decoded in _decoded_by_topic(bag_path):
             assert set(decoded) == set(topics)  # every type read back
-            for name, messages in decoded.items():
+            for name, all_messages in decoded.items():
+                messages = [m for m in all_messages if not from_the_recorder(name, m)]
                 indices = [index_of(m) for m in messages]
                 if name in RELIABLE:
                     assert indices == list(range(sent[name])), name
@@ -277,9 +293,11 @@ def test_sigkill_then_recover_loses_at_most_the_last_chunk(
     assert result.returncode == 0, result.stderr
     assert "recovered" in result.stdout
     with RosbagsReader(bag_dir) as reader:
+        # The recorder also records its own /diagnostics: count the goals alone.
+        goals = [c for c in reader.connections if c.topic == GOAL_POINT.name]
         indices = [index_of(TYPESTORE.deserialize_cdr(raw, c.msgtype))
-                   for c, _, raw in reader.messages()]
-        assert reader.message_count == len(indices)
+                   for c, _, raw in reader.messages(connections=goals)]
+        assert sum(c.msgcount for c in goals) == len(indices)
     lost = 500 - len(indices)
     print(f"SIGKILL: {len(indices)} of 500 messages recovered, {lost} lost")
     assert indices == list(range(len(indices)))  # a clean prefix, nothing corrupted

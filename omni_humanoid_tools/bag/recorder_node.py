@@ -30,69 +30,23 @@ from __future__ import annotations
 
 import struct
 import sys
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
+from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import LockstepParam, ParameterError, param
+from omni_humanoid_ros.params import ParameterError
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.runtime import LeanNode
-from omni_humanoid_ros.topics import ALL_TOPICS, CLOCK, Topic, message_class
+from omni_humanoid_ros.topics import CLOCK, DIAGNOSTICS, Topic, message_class
 from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
-from omni_humanoid_tools.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
+from omni_humanoid_tools.bag.recorder_config import RecorderConfig, select_topics
+from omni_humanoid_tools.bag.writer import BagWriter
 from omni_humanoid_tools.errors import BagError, BagInputError
-
-
-@dataclass(frozen=True, kw_only=True)
-class RecorderConfig(LockstepParam):
-    """The recorder's parameters (DESIGN.md: ``output`` and ``topics``, plus bag options)."""
-
-    output: str = param(
-        "", "Bag directory to create (required); an existing one is refused", in_file=False)
-    topics: tuple[str, ...] = param(
-        tuple(t.name for t in ALL_TOPICS),
-        "Topics to record, each a name from the package's topic table (default: all)")
-    chunk_size_bytes: int = param(
-        DEFAULT_CHUNK_SIZE, "MCAP chunk size in bytes before a chunk is closed",
-        4096, 64 * 1024 * 1024)
-    poll_period_s: float = param(
-        0.02, "Take every waiting message this often (s of wall time); the subscriptions' "
-        "queues hold what arrives in between", 0.001, 1.0)
-    flush_period_s: float = param(
-        1.0, "Close the open chunk and flush to the OS this often (s): the most a SIGKILL "
-        "loses", 0.05, 60.0)
-    compression: str = param("none", "MCAP chunk compression: none, lz4 or zstd")
-    queue_depth: int = param(
-        1000, "Subscription history depth of best-effort topics (messages)", 1, 1_000_000)
-    custom_data: str = param(
-        "", "Free metadata as comma-separated key=value pairs, e.g. 'operator=ana,seed=0'",
-        in_file=False)
-    controller: str = param(
-        "", "Controller of the run (cascade or pid), kept in custom_data", in_file=False)
-    scenario: str = param("", "Scenario name of the run, kept in custom_data", in_file=False)
-
-    def __post_init__(self) -> None:
-        if not self.output:
-            raise ParameterError("parameter 'output' (the bag directory to create) is required")
-        if self.compression not in COMPRESSIONS:
-            raise ParameterError(
-                f"parameter 'compression' must be one of {sorted(COMPRESSIONS)}, "
-                f"got {self.compression!r}")
-        select_topics(list(self.topics))
-        parse_custom_data(self.custom_data)
-
-    @property
-    def all_custom_data(self) -> dict[str, str]:
-        """``custom_data`` with the controller and scenario added."""
-        data = parse_custom_data(self.custom_data)
-        for key, value in (("controller", self.controller), ("scenario", self.scenario)):
-            if value:
-                data[key] = value
-        return data
 
 
 def qos_spec(profile: QoSProfile) -> QosSpec:
@@ -123,38 +77,10 @@ def subscription_qos(offered: QoSProfile, queue_depth: int) -> QoSProfile:
     )
 
 
-def parse_custom_data(text: str) -> dict[str, str]:
-    """``'a=1,b=x'`` as ``{'a': '1', 'b': 'x'}``.
-
-    Raises:
-        ParameterError: an entry without ``=`` or with an empty key.
-    """
-    result: dict[str, str] = {}
-    for entry in (e.strip() for e in text.split(",")):
-        if not entry:
-            continue
-        key, sep, value = entry.partition("=")
-        if not sep or not key.strip():
-            raise ParameterError(f"parameter 'custom_data': {entry!r} is not key=value")
-        result[key.strip()] = value.strip()
-    return result
-
-
-def select_topics(names: Sequence[str]) -> list[Topic]:
-    """The table entries of ``names``, in the given order.
-
-    Raises:
-        ParameterError: an unknown or repeated name, or an empty list.
-    """
-    table = {t.name: t for t in ALL_TOPICS}
-    unknown = [n for n in names if n not in table]
-    if unknown:
-        raise ParameterError(
-            f"parameter 'topics': unknown {unknown}; known topics: {sorted(table)}"
-        )
-    if len(set(names)) != len(names) or not names:
-        raise ParameterError("parameter 'topics' must list each topic once, and at least one")
-    return [table[n] for n in names]
+#: Key prefix of the recorder's /diagnostics values that count matched publishers per topic.
+PUBLISHERS_KEY = "publishers "
+#: Wall time between two checks of the subscriptions' matched publishers (s).
+MATCH_CHECK_PERIOD_S = 0.2
 
 
 class RecorderNode(LeanNode):
@@ -180,12 +106,17 @@ class RecorderNode(LeanNode):
         self._pending: list[tuple[str, bytes, dict[str, Any]]] = []  # before the first /clock
         self._clock_ns = 0
         self._closed = False
+        self._recorded_subs: dict[str, Subscription] = {}
         for topic in topics:
             offered = profile_for(topic.qos, lockstep=config.lockstep)
             self._bag.add_topic(topic.name, topic.type, qos_profiles_yaml([qos_spec(offered)]))
             self._subscribe(topic, subscription_qos(offered, config.queue_depth))
+        self._diag_pub = self.publisher(DIAGNOSTICS)
+        self._matched: dict[str, int] = {}
         self.every(config.poll_period_s, self._write_batch)
         self.every(config.flush_period_s, self._bag.flush)
+        self.every(MATCH_CHECK_PERIOD_S, self._check_matches)
+        self.every(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"recording {len(topics)} topics to {self._bag.bag_dir} "
             f"(poll every {config.poll_period_s} s, flush every {config.flush_period_s} s)")
@@ -199,8 +130,26 @@ class RecorderNode(LeanNode):
         # rclpy passes the MessageInfo to callbacks taking two arguments; its stubs only
         # declare the one-argument form.
         handler = cast("Callable[[bytes], None]", callback)
-        self.poll(self.create_subscription(message_class(topic.type), name, handler, qos,
-                                           raw=True))
+        sub = self.create_subscription(message_class(topic.type), name, handler, qos, raw=True)
+        self._recorded_subs[name] = sub
+        self.poll(sub)
+
+    def matched_publishers(self) -> dict[str, int]:
+        """Per recorded topic, the publishers its subscription is matched with now."""
+        return {name: sub.get_publisher_count() for name, sub in self._recorded_subs.items()}
+
+    def _check_matches(self) -> None:
+        """Report at once when a publisher is matched or lost (the harness waits for it)."""
+        if self.matched_publishers() != self._matched:
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        self._matched = self.matched_publishers()
+        values = {"messages_written": str(self._bag.message_count)}
+        values.update({f"{PUBLISHERS_KEY}{name}": str(n) for name, n in self._matched.items()})
+        self._diag_pub.publish(diagnostic_array(
+            self.get_name(), Level.OK, f"recording to {self._bag.bag_dir}", values,
+            self.get_clock().now().to_msg()))
 
     def _write_batch(self) -> None:
         """Write what the last wake took, in receive order, with its log times."""

@@ -143,6 +143,11 @@ class McapBagFile:
         """Bytes cut from buffers past their CDR end so far (bytes)."""
         return self._stats.trimmed_bytes
 
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return self._stats.message_count
+
     def add_topic(
         self,
         name: str,
@@ -390,6 +395,11 @@ class BagWriter:
     ) -> None:
         """Append one serialized message; see :meth:`McapBagFile.write`."""
         self.file.write(topic, data, log_time_ns, publish_time_ns, sequence)
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return self.file.message_count
 
     def flush(self) -> None:
         """Push everything written so far to the OS; see :meth:`McapBagFile.flush`."""

@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Path
 from rclpy.parameter import Parameter
@@ -19,6 +20,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.runtime import LeanNode, NodeRuntime
+from omni_humanoid_tools.bag.recorder_node import PUBLISHERS_KEY
 from omni_humanoid_tools.errors import RunError
 
 
@@ -34,10 +36,27 @@ class _MonitorNode(LeanNode):
         self.reached_count = 0
         self.goal_pub = self.publisher(topics.GOAL_POINT)
         self.path_pub = self.publisher(topics.GOAL_PATH)
+        self.recorder_matched: dict[str, int] | None = None
         self.subscribe(topics.GOAL_REACHED, self._on_reached, polled=True)
+        self.subscribe(topics.DIAGNOSTICS, self._on_diagnostics, polled=True)
 
     def _on_reached(self, msg: PointStamped) -> None:
         self.reached_count += 1
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == "recorder":
+                self.recorder_matched = {
+                    kv.key.removeprefix(PUBLISHERS_KEY): int(kv.value) for kv in status.values
+                    if kv.key.startswith(PUBLISHERS_KEY)}
+
+    def recorder_lagging(self) -> list[str]:
+        """Recorded topics with publishers this node sees that the recorder has not
+        matched yet (all of them before the recorder's first report)."""
+        if self.recorder_matched is None:
+            return ["(no report from the recorder yet)"]
+        return [name for name, matched in self.recorder_matched.items()
+                if matched < self.count_publishers(name)]
 
 
 class RunMonitor:
@@ -85,8 +104,10 @@ class RunMonitor:
         """Block until the plant, the observer, the controller and the recorder are up.
 
         Up means: the plant publishes /clock (free-running: and sim time runs), the
-        observer publishes /observer/odom, and two subscribers (the controller and the
-        recorder) listen on the goal topic, matched with this node's publisher.
+        observer publishes /observer/odom, two subscribers (the controller and the
+        recorder) listen on the goal topic, matched with this node's publisher, and the
+        recorder has matched every publisher of the recorded topics that this node sees
+        (its /diagnostics say so), so that the bag misses nothing of the route.
 
         ``check_stop`` is called on every iteration; it raises to abort the wait.
 
@@ -109,13 +130,15 @@ class RunMonitor:
             goal_listeners = node.count_subscribers(goal_topic.name)
             # Discovery is per endpoint: also wait until our goal publisher has matched.
             matched = publisher.get_subscription_count() >= 2
-            if clock_up and observer_up and goal_listeners >= 2 and matched:
+            if (clock_up and observer_up and goal_listeners >= 2 and matched
+                    and not node.recorder_lagging()):
                 return
         raise RunError(
             f"the graph did not come up within {timeout_s:g} s (plant clock: "
             f"{node.count_publishers(topics.CLOCK.name) >= 1}, observer publishing: "
             f"{node.count_publishers(topics.OBSERVER_ODOM.name) >= 1}, {goal_topic.name} "
-            f"listeners: {node.count_subscribers(goal_topic.name)})")
+            f"listeners: {node.count_subscribers(goal_topic.name)}, recorder not yet matched "
+            f"on: {', '.join(node.recorder_lagging()) or 'none'})")
 
     def send_goals(self, goals: Sequence[tuple[float, float]]) -> None:
         """Send the route: one /goal_point per goal, or in lockstep one /goal_path."""

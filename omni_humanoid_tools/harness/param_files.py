@@ -19,17 +19,17 @@ import yaml
 
 from omni_humanoid_control.acceleration_loop_node import AccelerationLoopConfig
 from omni_humanoid_control.arm_controller_node import ArmControllerConfig
-from omni_humanoid_control.fusion_observer_node import FusionObserverConfig
 from omni_humanoid_control.goal_interface import GoalConfig
-from omni_humanoid_control.loop_node import LoopConfig
+from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.observer_config import FusionObserverConfig
 from omni_humanoid_control.pid_baseline_node import PidBaselineConfig
 from omni_humanoid_control.position_loop_node import PositionLoopConfig
 from omni_humanoid_control.velocity_loop_node import VelocityLoopConfig
 from omni_humanoid_ros.params import NodeConfig, ParamSpec
 from omni_humanoid_sim.encoders_node import EncodersConfig
 from omni_humanoid_sim.imu_node import ImuConfig
-from omni_humanoid_sim.plant_node import PlantNodeConfig
-from omni_humanoid_tools.bag.recorder_node import RecorderConfig
+from omni_humanoid_sim.plant_config import PlantNodeConfig
+from omni_humanoid_tools.bag.recorder_config import RecorderConfig
 
 COMMENT_WIDTH = 92
 

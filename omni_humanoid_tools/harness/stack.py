@@ -13,13 +13,14 @@ from typing import Any
 import yaml
 
 from omni_humanoid_control.core.robot_config import default_robot_config_path
-from omni_humanoid_control.loop_node import LoopConfig
+from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.pid_baseline_node import PidBaselineConfig
 from omni_humanoid_tools.harness.scenario import Scenario
 
-#: The nodes that take the ``lockstep`` parameter (the chain and the recorder).
+#: The nodes that take the ``lockstep`` parameter (every node: its topics' QoS changes).
 LOCKSTEP_NODES = ("plant", "encoders", "imu", "fusion_observer", "position_loop",
-                  "velocity_loop", "acceleration_loop", "pid_baseline", "recorder")
+                  "velocity_loop", "acceleration_loop", "pid_baseline", "arm_controller",
+                  "recorder")
 
 
 def config_dir() -> Path:

@@ -1,0 +1,92 @@
+"""The recorder's parameters (config/recorder.yaml) and their checks: topics and custom data."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from omni_humanoid_ros.params import LockstepParam, ParameterError, param
+from omni_humanoid_ros.topics import ALL_TOPICS, Topic
+from omni_humanoid_tools.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE
+
+
+@dataclass(frozen=True, kw_only=True)
+class RecorderConfig(LockstepParam):
+    """The recorder's parameters (DESIGN.md: ``output`` and ``topics``, plus bag options)."""
+
+    output: str = param(
+        "", "Bag directory to create (required); an existing one is refused", in_file=False)
+    topics: tuple[str, ...] = param(
+        tuple(t.name for t in ALL_TOPICS),
+        "Topics to record, each a name from the package's topic table (default: all)")
+    chunk_size_bytes: int = param(
+        DEFAULT_CHUNK_SIZE, "MCAP chunk size in bytes before a chunk is closed",
+        4096, 64 * 1024 * 1024)
+    poll_period_s: float = param(
+        0.02, "Take every waiting message this often (s of wall time); the subscriptions' "
+        "queues hold what arrives in between", 0.001, 1.0)
+    flush_period_s: float = param(
+        1.0, "Close the open chunk and flush to the OS this often (s): the most a SIGKILL "
+        "loses", 0.05, 60.0)
+    compression: str = param("none", "MCAP chunk compression: none, lz4 or zstd")
+    queue_depth: int = param(
+        1000, "Subscription history depth of best-effort topics (messages)", 1, 1_000_000)
+    custom_data: str = param(
+        "", "Free metadata as comma-separated key=value pairs, e.g. 'operator=ana,seed=0'",
+        in_file=False)
+    controller: str = param(
+        "", "Controller of the run (cascade or pid), kept in custom_data", in_file=False)
+    scenario: str = param("", "Scenario name of the run, kept in custom_data", in_file=False)
+
+    def __post_init__(self) -> None:
+        if not self.output:
+            raise ParameterError("parameter 'output' (the bag directory to create) is required")
+        if self.compression not in COMPRESSIONS:
+            raise ParameterError(
+                f"parameter 'compression' must be one of {sorted(COMPRESSIONS)}, "
+                f"got {self.compression!r}")
+        select_topics(list(self.topics))
+        parse_custom_data(self.custom_data)
+
+    @property
+    def all_custom_data(self) -> dict[str, str]:
+        """``custom_data`` with the controller and scenario added."""
+        data = parse_custom_data(self.custom_data)
+        for key, value in (("controller", self.controller), ("scenario", self.scenario)):
+            if value:
+                data[key] = value
+        return data
+
+
+def parse_custom_data(text: str) -> dict[str, str]:
+    """``'a=1,b=x'`` as ``{'a': '1', 'b': 'x'}``.
+
+    Raises:
+        ParameterError: an entry without ``=`` or with an empty key.
+    """
+    result: dict[str, str] = {}
+    for entry in (e.strip() for e in text.split(",")):
+        if not entry:
+            continue
+        key, sep, value = entry.partition("=")
+        if not sep or not key.strip():
+            raise ParameterError(f"parameter 'custom_data': {entry!r} is not key=value")
+        result[key.strip()] = value.strip()
+    return result
+
+
+def select_topics(names: Sequence[str]) -> list[Topic]:
+    """The table entries of ``names``, in the given order.
+
+    Raises:
+        ParameterError: an unknown or repeated name, or an empty list.
+    """
+    table = {t.name: t for t in ALL_TOPICS}
+    unknown = [n for n in names if n not in table]
+    if unknown:
+        raise ParameterError(
+            f"parameter 'topics': unknown {unknown}; known topics: {sorted(table)}"
+        )
+    if len(set(names)) != len(names) or not names:
+        raise ParameterError("parameter 'topics' must list each topic once, and at least one")
+    return [table[n] for n in names]
