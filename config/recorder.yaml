@@ -17,3 +17,11 @@ recorder:
     compression: none
     # Subscription history depth of best-effort topics (messages). Range [1, 1000000].
     queue_depth: 1000
+    # Split the bag (ros2 bag record --max-bag-size): a message starts a new storage file
+    # once the current one holds this many bytes (closed chunks); 0: no splitting, else at
+    # least 1024. Range [0, 1000000000000].
+    max_bag_size: 0
+    # Split the bag (ros2 bag record --max-bag-duration): a message logged more than this
+    # many seconds after the current storage file's first starts a new file; 0: no splitting
+    # by time. Range [0, 10000000].
+    max_bag_duration: 0

@@ -113,12 +113,13 @@ def _odometry(ns: int, x: float, y: float, yaw: float, vx_body: float, vy_body: 
 
 def write_synthetic_bag(
     bag_dir: Path, *, controller: str, lateral: tuple[float, float] = (0.02, -0.03),
-    use_path: bool = False,
+    use_path: bool = False, max_bag_duration_s: float = 0.0,
 ) -> Design:
     """Write the synthetic run to ``bag_dir`` and return its design.
 
     With ``use_path`` the goals come as one /goal_path that replaces a queued /goal_point
-    (which therefore counts as a cancelled goal), else as two /goal_point messages.
+    (which therefore counts as a cancelled goal), else as two /goal_point messages. With
+    ``max_bag_duration_s`` the bag is split into files of that much log time.
     """
     ns_grid = [round(k * DT_S * 1e9) for k in range(round(END_S / DT_S) + 1)]
     t = np.array([stamp_seconds(ns) for ns in ns_grid])
@@ -205,7 +206,8 @@ def write_synthetic_bag(
         messages.append((ns, "/diagnostics", diag))
 
     table = {topic.name: topic for topic in ALL_TOPICS}
-    with BagWriter(bag_dir, custom_data={"controller": controller}) as bag:
+    with BagWriter(bag_dir, custom_data={"controller": controller},
+                   max_bag_duration_s=max_bag_duration_s) as bag:
         for name in sorted({topic for _ns, topic, _m in messages}):
             topic = table[name]
             bag.add_topic(name, topic.type, qos_profiles_yaml([qos_spec(profile_for(topic.qos))]))

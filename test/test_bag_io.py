@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -15,8 +17,20 @@ from recorder_support import assert_same, index_of, make_message
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
+from synthetic_bags import write_synthetic_bag
 
-from omni_humanoid_ros.topics import ALL_TOPICS, GOAL_POINT, Topic, message_class
+from omni_humanoid_ros.params import ParameterError
+from omni_humanoid_ros.topics import (
+    ALL_TOPICS,
+    GOAL_POINT,
+    GROUND_TRUTH,
+    WHEEL_CMD,
+    Topic,
+    message_class,
+)
+from omni_humanoid_tools.analysis.metrics import compute_metrics
+from omni_humanoid_tools.analysis.report import analyze
+from omni_humanoid_tools.analysis.run_data import load_run
 from omni_humanoid_tools.bag.cdr_length import CdrMeasurer
 from omni_humanoid_tools.bag.message_definitions import (
     DELIMITER,
@@ -29,15 +43,19 @@ from omni_humanoid_tools.bag.metadata import (
     qos_profiles_yaml,
     read_metadata,
 )
-from omni_humanoid_tools.bag.reader import BagReader, scan_mcap
+from omni_humanoid_tools.bag.reader import BagReader, storage_order
+from omni_humanoid_tools.bag.recorder_config import RecorderConfig
 from omni_humanoid_tools.bag.recovery import recover
+from omni_humanoid_tools.bag.scan import scan_mcap
 from omni_humanoid_tools.bag.writer import BagWriter
-from omni_humanoid_tools.errors import BagExistsError, CdrError, NotABagError
+from omni_humanoid_tools.errors import BagExistsError, BagInputError, CdrError, NotABagError
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 GARBAGE = bytes(range(0xA0, 0xB3))  # 19 stale bytes past the CDR end
 TOPICS_BY_TYPE = {t.type: t for t in ALL_TOPICS}
 # C strings: no NUL; UTF-8: no lone surrogates (category Cs cannot be encoded).
+#: (topic, message index, log time ns) of a message written.
+Sent = tuple[str, int, int]
 ROS_TEXT = st.text(st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",)),
                    max_size=9)
 
@@ -252,3 +270,191 @@ def test_recover_a_torn_bag(tmp_path: Path) -> None:
     assert indices == list(range(30))
     assert sorted(p.name for p in bag_dir.iterdir()) == ["metadata.yaml", "torn_0.mcap"]
     assert recover(bag_dir).was_complete  # running it again only rewrites metadata.yaml
+
+
+# --- Split bags (ros2 bag record --max-bag-size / --max-bag-duration) ---------------------
+
+SPLIT_TOPICS = (WHEEL_CMD, GROUND_TRUTH, GOAL_POINT)
+SPLIT_START_NS = 1_000_000_000
+
+
+def _write_split_bag(bag: BagWriter, first: int, count: int, step_ns: int) -> list[Sent]:
+    """Messages ``first``..``first+count-1``, round robin over SPLIT_TOPICS, ``step_ns`` apart;
+    message k has index k (its header seconds) and log time SPLIT_START_NS + k * step_ns."""
+    sent = []
+    for k in range(first, first + count):
+        topic = SPLIT_TOPICS[k % len(SPLIT_TOPICS)]
+        log_ns = SPLIT_START_NS + k * step_ns
+        bag.write(topic.name, serialize_message(make_message(topic, k)), log_ns)
+        sent.append((topic.name, k, log_ns))
+    return sent
+
+
+def _open_split_bag(bag_dir: Path, **limits: Any) -> BagWriter:
+    """An open writer with SPLIT_TOPICS registered, 4 KiB chunks."""
+    bag = BagWriter(bag_dir, chunk_size=4096, custom_data={"controller": "split"}, **limits)
+    bag.open()
+    for topic in SPLIT_TOPICS:
+        bag.add_topic(topic.name, topic.type, qos_profiles_yaml([QosSpec()]))
+    return bag
+
+
+def _read_back(bag_path: Path) -> list[list[Sent]]:
+    """(topic, index, log time) of every message, as BagReader and as rosbags read them."""
+    with BagReader(bag_path) as bag:
+        ours = [(m.topic, index_of(m.message), m.log_time_ns) for m in bag.messages()]
+    with RosbagsReader(bag_path) as reader:
+        theirs = [(c.topic, index_of(TYPESTORE.deserialize_cdr(raw, c.msgtype)), log_ns)
+                  for c, log_ns, raw in reader.messages()]
+    return [ours, theirs]
+
+
+def _check_split_bag(bag_dir: Path, sent: list[Sent]) -> list[Path]:
+    """Every file complete and standalone, metadata.yaml listing them as rosbag2 does, counts
+    adding up, every message read back once and in order; returns the files."""
+    paths = sorted(bag_dir.glob("*.mcap"), key=lambda p: storage_order(p.name))
+    names = [p.name for p in paths]
+    assert names == [f"{bag_dir.name}_{k}.mcap" for k in range(len(paths))]
+    raw = yaml.safe_load((bag_dir / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert raw["relative_file_paths"] == names
+    assert [f["path"] for f in raw["files"]] == names
+    meta = read_metadata(bag_dir)
+    per_topic: dict[str, int] = {}
+    for path, info in zip(paths, meta.files, strict=True):
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+        assert summary is not None and summary.statistics is not None
+        stats = summary.statistics
+        assert info.message_count == stats.message_count > 0
+        assert info.starting_time_ns == stats.message_start_time
+        assert info.duration_ns == stats.message_end_time - stats.message_start_time
+        assert sorted(ch.topic for ch in summary.channels.values()) == sorted(
+            t.name for t in SPLIT_TOPICS)  # each file registers every topic itself
+        assert {s.name for s in summary.schemas.values()} == {t.type for t in SPLIT_TOPICS}
+        for channel_id, count in stats.channel_message_counts.items():
+            topic = summary.channels[channel_id].topic
+            per_topic[topic] = per_topic.get(topic, 0) + count
+        with RosbagsReader(path) as alone:  # a bare file opens on its own
+            assert alone.message_count == info.message_count
+    assert sum(f.message_count for f in meta.files) == meta.message_count == len(sent)
+    expected = {t.name: sum(1 for s in sent if s[0] == t.name) for t in SPLIT_TOPICS}
+    assert per_topic == expected
+    assert {t.name: t.message_count for t in meta.topics} == expected
+    assert meta.starting_time_ns == sent[0][2] and meta.custom_data == {"controller": "split"}
+    assert meta.duration_ns == sent[-1][2] - sent[0][2]
+    for got in _read_back(bag_dir):
+        assert got == sent
+    return paths
+
+
+def test_split_by_size(tmp_path: Path) -> None:
+    """rosbag2's rule: a message starts a new file once the current one holds max_bag_size
+    bytes (what the file holds: closed chunks, as rosbag2's MCAP storage counts it)."""
+    max_size = 16384
+    bag_dir = tmp_path / "sized"
+    bag = _open_split_bag(bag_dir, max_bag_size=max_size)
+    sent = _write_split_bag(bag, 0, 600, 1_000_000)
+    bag.close()
+    paths = _check_split_bag(bag_dir, sent)
+    sizes = [p.stat().st_size for p in paths]
+    print(f"split by size: {len(paths)} files of {sizes} bytes for {len(sent)} messages")
+    assert len(paths) >= 5
+    for path in paths[:-1]:  # it reached the size with its last chunk, and not before
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+        assert summary is not None
+        chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        ends = [c.chunk_start_offset + c.chunk_length + c.message_index_length for c in chunks]
+        before = ends[-2] if len(ends) > 1 else chunks[0].chunk_start_offset
+        assert before < max_size <= ends[-1], path.name
+
+
+def test_split_by_duration(tmp_path: Path) -> None:
+    """rosbag2's rule: a message logged more than max_bag_duration after the current file's
+    first starts a new file. 100 messages 0.1 s apart from t = 1 s, files of 3 s."""
+    bag_dir = tmp_path / "timed"
+    bag = _open_split_bag(bag_dir, max_bag_duration_s=3.0)
+    sent = _write_split_bag(bag, 0, 100, 100_000_000)
+    bag.close()
+    _check_split_bag(bag_dir, sent)
+    files = read_metadata(bag_dir).files
+    assert [f.message_count for f in files] == [31, 31, 31, 7]
+    assert [f.starting_time_ns for f in files] == [
+        1_000_000_000, 4_100_000_000, 7_200_000_000, 10_300_000_000]
+    assert [f.duration_ns for f in files] == [3_000_000_000] * 3 + [600_000_000]
+
+
+def test_split_bag_without_metadata_reads_the_same(tmp_path: Path) -> None:
+    bag_dir = tmp_path / "timed"
+    bag = _open_split_bag(bag_dir, max_bag_duration_s=3.0)
+    sent = _write_split_bag(bag, 0, 100, 100_000_000)
+    bag.close()
+    written = read_metadata(bag_dir)
+    (bag_dir / "metadata.yaml").unlink()
+    with BagReader(bag_dir) as reader:
+        rebuilt = reader.metadata()
+        assert [(m.topic, index_of(m.message), m.log_time_ns) for m in reader.messages()] == sent
+    assert rebuilt == written
+
+
+def test_split_size_below_rosbag2_minimum_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(BagInputError, match="at least 1024"):
+        BagWriter(tmp_path / "bag", max_bag_size=1023)
+    with pytest.raises(ParameterError, match="max_bag_size"):
+        RecorderConfig(output=str(tmp_path / "bag"), max_bag_size=100)
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.mark.parametrize("damage", ["torn chunk", "empty last file"])
+def test_recover_a_split_bag(tmp_path: Path, damage: str) -> None:
+    """A recorder killed while writing file 3: files 0-2 are complete and kept as they are,
+    the last one is rebuilt from its flushed chunks, metadata.yaml lists all four."""
+    bag_dir = tmp_path / "killed"
+    bag = _open_split_bag(bag_dir, max_bag_duration_s=3.0)
+    sent = _write_split_bag(bag, 0, 100, 100_000_000)  # files 0-2, and 93..99 in file 3
+    bag.flush()
+    last = bag.mcap_path
+    whole = last.stat().st_size
+    _write_split_bag(bag, 100, 10, 100_000_000)  # still file 3; flushed, then torn
+    bag.flush()
+    if damage == "torn chunk":
+        os.truncate(last, (whole + last.stat().st_size) // 2)
+    else:  # killed at the split, before the new file's first flush
+        os.truncate(last, 0)
+        sent = sent[:93]
+    complete = sorted(bag_dir.glob("killed_[012].mcap"))
+    before = [_sha(p) for p in complete]
+    assert not (bag_dir / "metadata.yaml").exists()
+    with pytest.raises(NotABagError, match="recover"):
+        BagReader(bag_dir).open()
+
+    report = recover(bag_dir)
+    assert report.repaired == (last,) and report.messages == len(sent)
+    assert [_sha(p) for p in complete] == before  # the finished files are not touched
+    meta = read_metadata(bag_dir)
+    assert meta.relative_file_paths == [f"killed_{k}.mcap" for k in range(4)]
+    assert [f.message_count for f in meta.files] == [31, 31, 31, 7 if damage == "torn chunk"
+                                                     else 0]
+    assert meta.custom_data == {"controller": "split"} and meta.message_count == len(sent)
+    for got in _read_back(bag_dir):
+        assert got == sent
+    assert sorted(p.name for p in bag_dir.iterdir()) == [
+        "killed_0.mcap", "killed_1.mcap", "killed_2.mcap", "killed_3.mcap", "metadata.yaml"]
+    print(f"recover ({damage}): {report.summary()}")
+    again = recover(bag_dir)  # running it again only rewrites metadata.yaml
+    assert again.was_complete and read_metadata(bag_dir) == meta
+
+
+def test_analyze_reads_a_split_bag(tmp_path: Path) -> None:
+    """`omni-humanoid analyze` gives a split bag the metrics of the same run in one file."""
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    write_synthetic_bag(whole, controller="cascade")
+    write_synthetic_bag(split, controller="cascade", max_bag_duration_s=5.0)
+    assert len(read_metadata(split).files) == 5
+    expected = compute_metrics(load_run(whole))
+    got = analyze(split)
+    assert got["bag"] == "split" and expected["bag"] == "whole"
+    assert {**got, "bag": "whole"} == expected

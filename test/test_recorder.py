@@ -1,5 +1,6 @@
 """The recorder as a real process: every type recorded and read back, no loss on a reliable
-KEEP_ALL topic, a valid bag after SIGINT/SIGTERM, recovery after SIGKILL, no overwrite."""
+KEEP_ALL topic, a valid bag after SIGINT/SIGTERM, a bag split by size, recovery after SIGKILL,
+no overwrite."""
 
 from __future__ import annotations
 
@@ -32,7 +33,8 @@ from omni_humanoid_ros.topics import (
     WHEEL_CMD,
 )
 from omni_humanoid_tools.bag.metadata import read_metadata
-from omni_humanoid_tools.bag.reader import BagReader, scan_mcap
+from omni_humanoid_tools.bag.reader import BagReader
+from omni_humanoid_tools.bag.scan import scan_mcap
 from omni_humanoid_tools.errors import NotABagError
 
 pytestmark = pytest.mark.integration
@@ -165,16 +167,16 @@ def stop(proc: subprocess.Popen[str], sig: signal.Signals) -> float:
 
 
 def flushed_counts(bag_dir: Path) -> dict[str, int]:
-    """Messages per topic already in the (unfinished) MCAP file."""
-    path = bag_dir / f"{bag_dir.name}_0.mcap"
-    try:
-        scan = scan_mcap(path)
-    except NotABagError:  # not created yet
-        return {}
-    topics = {cid: ch.topic for cid, ch in scan.channels.items()}
+    """Messages per topic already in the (unfinished) bag's MCAP files."""
     counts: dict[str, int] = {}
-    for message in scan.messages:
-        counts[topics[message.channel_id]] = counts.get(topics[message.channel_id], 0) + 1
+    for path in bag_dir.glob("*.mcap") if bag_dir.is_dir() else ():
+        try:
+            scan = scan_mcap(path)
+        except NotABagError:  # being created
+            continue
+        topics = {cid: ch.topic for cid, ch in scan.channels.items()}
+        for message in scan.messages:
+            counts[topics[message.channel_id]] = counts.get(topics[message.channel_id], 0) + 1
     return counts
 
 
@@ -252,6 +254,66 @@ def test_records_every_type_and_finishes_on_sigint(
         assert yaml.safe_load(entry.offered_qos_profiles)[0]["reliability"] == (
             profile_for(topics[channel.topic].qos).reliability.name.lower())
     assert meta.topic(GOAL_POINT.name).message_count == 2000  # type: ignore[union-attr]
+
+
+def test_split_by_size_keeps_every_message(
+    tmp_path: Path, recorders: Recorders, publisher: Publisher
+) -> None:
+    """max_bag_size splits the bag into complete files, as ros2 bag record does; every
+    message sent on a reliable topic is in exactly one of them, in order."""
+    bag_dir = tmp_path / "split"
+    max_size = 128 * 1024
+    recorder = recorders.start(bag_dir, "-p", f"max_bag_size:={max_size}",
+                               "-p", "chunk_size_bytes:=32768", "-p", "controller:=split")
+    publisher.command("wait", "ready")
+    sent = {t.name: (2000 if t.name == GOAL_POINT.name else 300) for t in ALL_TOPICS}
+    for name, count in sent.items():
+        publisher.command(f"publish {name} 0 {count}", "done")
+
+    def complete() -> bool:
+        counts = flushed_counts(bag_dir)
+        return all(counts.get(n, 0) >= sent[n] for n in RELIABLE)
+
+    wait_until(complete, 60.0, "every reliable message to reach the bag",
+               lambda: f"sent {sent}, flushed {flushed_counts(bag_dir)}")
+    assert stop(recorder, signal.SIGINT) < SHUTDOWN_LIMIT_S
+    assert recorder.returncode == 0
+
+    meta = read_metadata(bag_dir)
+    names = [f"split_{k}.mcap" for k in range(len(meta.files))]
+    assert meta.relative_file_paths == names
+    assert sorted(p.name for p in bag_dir.glob("*.mcap")) == sorted(names)
+    assert len(names) >= 3
+    per_topic: dict[str, int] = {}
+    sizes = []
+    for k, info in enumerate(meta.files):
+        path = bag_dir / info.path
+        sizes.append(path.stat().st_size)
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == info.message_count > 0
+        assert summary.statistics.message_start_time == info.starting_time_ns
+        for channel_id, count in summary.statistics.channel_message_counts.items():
+            topic = summary.channels[channel_id].topic
+            per_topic[topic] = per_topic.get(topic, 0) + count
+        if k < len(meta.files) - 1:  # split once the closed chunks reached the size
+            chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+            last = chunks[-1]
+            assert last.chunk_start_offset < max_size <= (
+                last.chunk_start_offset + last.chunk_length + last.message_index_length)
+    assert sum(f.message_count for f in meta.files) == meta.message_count
+    assert per_topic == {t.name: t.message_count for t in meta.topics}
+    assert sum(per_topic.values()) == meta.message_count
+    print(f"split: {len(names)} files of {min(sizes)}-{max(sizes)} bytes (max_bag_size "
+          f"{max_size}), {meta.message_count} messages, per file "
+          f"{[f.message_count for f in meta.files]}")
+    assert meta.custom_data == {"controller": "split"}
+    for decoded in _decoded_by_topic(bag_dir):
+        for name in RELIABLE:
+            indices = [index_of(m) for m in decoded[name] if not from_the_recorder(name, m)]
+            assert indices == list(range(sent[name])), name
+            assert per_topic[name] == len(decoded[name])
 
 
 def test_sigterm_finishes_a_valid_bag(

@@ -17,7 +17,7 @@ import json
 import os
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -169,6 +169,51 @@ class BagMetadata:
     def topic(self, name: str) -> TopicMetadata | None:
         """The entry of topic ``name``, if recorded."""
         return next((t for t in self.topics if t.name == name), None)
+
+
+def combine_files(
+    parts: Sequence[BagMetadata], custom_data: Mapping[str, str] | None = None
+) -> BagMetadata:
+    """The metadata of a bag whose storage files, in order, are described by ``parts``.
+
+    ``files`` lists every part's files; topics are merged by name (first seen first) with
+    their counts added; the bag starts at its earliest file start and ends at its latest
+    file end (files without messages are left out of both). ``custom_data`` defaults to the
+    first part's that has any.
+
+    Example:
+        >>> a = BagMetadata([TopicMetadata("/a", "std_msgs/msg/String", "[]", message_count=2)],
+        ...                 [FileMetadata("b_0.mcap", 10, 5, 2)])
+        >>> b = BagMetadata([TopicMetadata("/a", "std_msgs/msg/String", "[]", message_count=1)],
+        ...                 [FileMetadata("b_1.mcap", 20, 0, 1)])
+        >>> bag = combine_files([a, b])
+        >>> bag.relative_file_paths, bag.starting_time_ns, bag.duration_ns, bag.message_count
+        (['b_0.mcap', 'b_1.mcap'], 10, 10, 3)
+        >>> bag.topics[0].message_count
+        3
+    """
+    topics: dict[str, TopicMetadata] = {}
+    for part in parts:
+        for topic in part.topics:
+            known = topics.get(topic.name)
+            if known is None:
+                topics[topic.name] = replace(topic)
+            else:
+                known.message_count += topic.message_count
+    files = [info for part in parts for info in part.files]
+    with_messages = [f for f in files if f.message_count]
+    start = min((f.starting_time_ns for f in with_messages), default=0)
+    end = max((f.starting_time_ns + f.duration_ns for f in with_messages), default=0)
+    if custom_data is None:
+        custom_data = next((p.custom_data for p in parts if p.custom_data), {})
+    return BagMetadata(
+        topics=list(topics.values()),
+        files=files,
+        starting_time_ns=start,
+        duration_ns=end - start,
+        message_count=sum(f.message_count for f in files),
+        custom_data=dict(custom_data),
+    )
 
 
 _PLAIN_RE = re.compile(r"^[A-Za-z_/][A-Za-z0-9_/.\-]*$")

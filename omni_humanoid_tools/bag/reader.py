@@ -1,9 +1,11 @@
-"""Reading rosbag2 MCAP bags without rclpy: locating, decoding, and scanning damaged files.
+"""Reading rosbag2 MCAP bags without rclpy: locating their storage files, decoding messages.
 
 :class:`BagReader` reads a finished bag (a bag directory or a bare ``.mcap`` file) and decodes
-messages with ``mcap_ros2``'s decoder from the schemas stored in the file, so it needs neither
-ROS nor the installed message packages. :func:`scan_mcap` reads the complete records of an
-MCAP file whose writer died (no summary, no footer, maybe a torn last record).
+messages with ``mcap_ros2``'s decoder from the schemas stored in the files, so it needs neither
+ROS nor the installed message packages. A bag split into several storage files
+(``<name>_0.mcap``, ``<name>_1.mcap``, ...) reads as one: its messages come from every file,
+in log-time order across files. Files whose writer died are read by
+:func:`omni_humanoid_tools.bag.scan.scan_mcap`.
 
 Example:
     >>> import tempfile
@@ -20,73 +22,100 @@ Example:
 
 from __future__ import annotations
 
-import io
-import struct
+import heapq
+import re
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
-from mcap.exceptions import EndOfFile, McapError
-from mcap.opcode import Opcode
+import yaml
 from mcap.reader import SeekingReader, make_reader
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Metadata
 from mcap_ros2.decoder import DecoderFactory
 
+from omni_humanoid_tools.bag.mcap_file import ROSBAG2_METADATA_RECORD
 from omni_humanoid_tools.bag.metadata import (
     METADATA_FILE,
     BagMetadata,
     FileMetadata,
     TopicMetadata,
+    combine_files,
     read_metadata,
 )
+from omni_humanoid_tools.bag.scan import complete_length
 from omni_humanoid_tools.errors import NotABagError
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-_RECORD_HEADER = struct.Struct("<BQ")
+_INDEX_RE = re.compile(r"_(\d+)\.mcap$")
+
+
+def storage_order(name: str) -> tuple[int, str]:
+    """Sort key of storage file names: rosbag2's ``<bag>_<index>.mcap`` by index.
+
+    Example:
+        >>> sorted(["run_10.mcap", "run_2.mcap", "run_0.mcap"], key=storage_order)
+        ['run_0.mcap', 'run_2.mcap', 'run_10.mcap']
+    """
+    match = _INDEX_RE.search(name)
+    return (int(match[1]) if match else -1, name)
 
 
 @dataclass(frozen=True)
 class BagLocation:
-    """Where a bag's pieces are: its directory (None for a bare file) and MCAP file."""
+    """Where a bag's pieces are: its directory (None for a bare file) and MCAP files."""
 
     bag_dir: Path | None
-    mcap_path: Path
+    mcap_paths: tuple[Path, ...]  # in storage order
     metadata: BagMetadata | None
 
 
 def locate_bag(path: str | Path) -> BagLocation:
-    """Find the MCAP file of a bag directory (with or without metadata.yaml) or a bare file.
+    """Find the MCAP files of a bag directory (with or without metadata.yaml) or a bare file.
+
+    With metadata.yaml, the files it lists; without, every ``.mcap`` file of the directory in
+    rosbag2's order (as ``ros2 bag reindex`` finds them).
 
     Raises:
-        NotABagError: the path does not exist, or holds no single ``.mcap`` file.
+        NotABagError: the path does not exist, holds no ``.mcap`` file, or lacks a file its
+            metadata.yaml lists.
     """
     path = Path(path)
     if path.is_file():
         if path.suffix != ".mcap":
             raise NotABagError(f"{path} is not an .mcap file")
-        return BagLocation(None, path, None)
+        return BagLocation(None, (path,), None)
     if not path.is_dir():
         raise NotABagError(f"{path} does not exist")
     if (path / METADATA_FILE).is_file():
         meta = read_metadata(path)
         if meta.storage_identifier != "mcap":
             raise NotABagError(f"{path}: storage {meta.storage_identifier!r} is not mcap")
-        files = meta.relative_file_paths
-        if len(files) != 1:
-            raise NotABagError(f"{path}: expected one storage file, metadata lists {len(files)}")
-        mcap_path = path / Path(files[0]).name
-        if not mcap_path.is_file():
-            raise NotABagError(f"{path}: storage file {mcap_path.name} is missing")
-        return BagLocation(path, mcap_path, meta)
-    candidates = sorted(path.glob("*.mcap"))
-    if len(candidates) != 1:
-        raise NotABagError(
-            f"{path} is not a bag: no {METADATA_FILE} and {len(candidates)} .mcap files"
-        )
-    return BagLocation(path, candidates[0], None)
+        if not meta.relative_file_paths:
+            raise NotABagError(f"{path}: {METADATA_FILE} lists no storage file")
+        paths = tuple(path / Path(name).name for name in meta.relative_file_paths)
+        missing = [p.name for p in paths if not p.is_file()]
+        if missing:
+            raise NotABagError(f"{path}: storage file {', '.join(missing)} is missing")
+        return BagLocation(path, paths, meta)
+    candidates = sorted(path.glob("*.mcap"), key=lambda p: storage_order(p.name))
+    if not candidates:
+        raise NotABagError(f"{path} is not a bag: no {METADATA_FILE} and no .mcap file")
+    return BagLocation(path, tuple(candidates), None)
+
+
+def rosbag2_custom_data(records: Iterable[Metadata]) -> dict[str, str]:
+    """``custom_data`` of the last readable ``rosbag2`` metadata record of a file."""
+    for record in reversed(list(records)):
+        if record.name != ROSBAG2_METADATA_RECORD:
+            continue
+        try:
+            loaded = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
+        except yaml.YAMLError:
+            continue
+        if isinstance(loaded, dict):
+            return {str(k): str(v) for k, v in (loaded.get("custom_data") or {}).items()}
+    return {}
 
 
 @dataclass(frozen=True)
@@ -99,126 +128,35 @@ class BagMessage:
     message: Any
 
 
-def _complete_length(stream: IO[bytes], size: int) -> tuple[int, bool]:
-    """Bytes of ``stream`` made of whole records, and whether a footer (file end) was found."""
-    stream.seek(0)
-    if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-        raise NotABagError("not an MCAP file (bad magic)")
-    pos = len(MCAP_MAGIC)
-    while True:
-        head = stream.read(_RECORD_HEADER.size)
-        if len(head) < _RECORD_HEADER.size:
-            return pos, False
-        opcode, length = _RECORD_HEADER.unpack(head)
-        end = pos + _RECORD_HEADER.size + length
-        if end > size:
-            return pos, False
-        if opcode == Opcode.FOOTER:
-            stream.seek(end)
-            complete = stream.read(len(MCAP_MAGIC)) == MCAP_MAGIC
-            return (end + len(MCAP_MAGIC), True) if complete else (pos, False)
-        pos = end
-        stream.seek(pos)
-
-
-class _Prefix(io.RawIOBase):
-    """The first ``limit`` bytes of a binary file, as a readable stream."""
-
-    def __init__(self, stream: IO[bytes], limit: int) -> None:
-        super().__init__()
-        self._stream = stream
-        self._left = limit
-        stream.seek(0)
-
-    def readable(self) -> bool:
-        return True
-
-    def readinto(self, buffer: Any) -> int:
-        view = memoryview(buffer).cast("B")
-        wanted = min(len(view), self._left)
-        if wanted <= 0:
-            return 0
-        data = self._stream.read(wanted)
-        view[: len(data)] = data
-        self._left -= len(data)
-        return len(data)
-
-
-@dataclass
-class McapScan:
-    """What :func:`scan_mcap` could read from an MCAP file, in file order."""
-
-    schemas: dict[int, Schema] = field(default_factory=dict)
-    channels: dict[int, Channel] = field(default_factory=dict)
-    messages: list[Message] = field(default_factory=list)
-    metadata: list[Metadata] = field(default_factory=list)
-    complete: bool = False  # the file has its footer
-    readable_bytes: int = 0  # leading bytes holding whole, valid records
-    file_bytes: int = 0
-    problem: str = ""  # why reading stopped early, if it did
-
-
-def scan_mcap(path: Path) -> McapScan:
-    """Read every whole record of ``path``, even if the file lacks its summary and footer.
-
-    A torn last record (the writer was killed mid-write) is skipped; a chunk that fails its
-    CRC ends the scan there.
-
-    Raises:
-        NotABagError: the file is missing or not MCAP.
-    """
-    scan = McapScan()
-    try:
-        stream = open(path, "rb")  # noqa: SIM115 (closed below)
-    except OSError as exc:
-        raise NotABagError(f"cannot open {path}: {exc}") from None
-    with stream:
-        scan.file_bytes = path.stat().st_size
-        try:
-            length, scan.complete = _complete_length(stream, scan.file_bytes)
-        except NotABagError:
-            raise NotABagError(f"{path} is not an MCAP file (bad magic)") from None
-        reader = StreamReader(io.BufferedReader(_Prefix(stream, length)), validate_crcs=True)
-        try:
-            for record in reader.records:
-                if isinstance(record, Message):
-                    scan.messages.append(record)
-                elif isinstance(record, Channel):
-                    scan.channels[record.id] = record
-                elif isinstance(record, Schema):
-                    scan.schemas[record.id] = record
-                elif isinstance(record, Metadata):
-                    scan.metadata.append(record)
-        except EndOfFile:
-            pass
-        except (McapError, ValueError, struct.error) as exc:
-            scan.problem = f"stopped at a damaged record: {exc}"
-            scan.complete = False
-        scan.readable_bytes = length
-    return scan
-
-
 class BagReader:
     """A finished bag opened for reading; a context manager.
 
     Args:
-        path: a bag directory (metadata.yaml and one ``.mcap``) or a bare ``.mcap`` file.
+        path: a bag directory (metadata.yaml and its ``.mcap`` files) or a bare ``.mcap``
+            file.
 
     Raises:
-        NotABagError: not a bag, or the MCAP file lacks its summary (run ``recover``).
+        NotABagError: not a bag, or an MCAP file lacks its summary (run ``recover``).
     """
 
     def __init__(self, path: str | Path) -> None:
         self.location = locate_bag(path)
-        self._stream: IO[bytes] | None = None
-        self._reader: SeekingReader | None = None
+        self._files: list[tuple[IO[bytes], SeekingReader]] = []
 
     def open(self) -> BagReader:
-        """Open the MCAP file and read its summary."""
-        path = self.location.mcap_path
+        """Open every MCAP file of the bag and read their summaries."""
+        try:
+            for path in self.location.mcap_paths:
+                self._files.append(self._open_file(path))
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _open_file(self, path: Path) -> tuple[IO[bytes], SeekingReader]:
         stream = open(path, "rb")  # noqa: SIM115 (closed in close())
         try:
-            _, complete = _complete_length(stream, path.stat().st_size)
+            _, complete = complete_length(stream, path.stat().st_size)
         except NotABagError:
             stream.close()
             raise NotABagError(f"{path} is not an MCAP file (bad magic)") from None
@@ -232,8 +170,7 @@ class BagReader:
         stream.seek(0)
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         assert isinstance(reader, SeekingReader)
-        self._stream, self._reader = stream, reader
-        return self
+        return stream, reader
 
     def __enter__(self) -> BagReader:
         return self.open()
@@ -247,92 +184,119 @@ class BagReader:
         self.close()
 
     def close(self) -> None:
-        """Close the file."""
-        if self._stream is not None:
-            self._stream.close()
-        self._stream, self._reader = None, None
+        """Close the files."""
+        for stream, _reader in self._files:
+            stream.close()
+        self._files = []
 
     @property
-    def reader(self) -> SeekingReader:
-        """The underlying ``mcap`` reader.
+    def readers(self) -> list[SeekingReader]:
+        """The underlying ``mcap`` reader of each file, in storage order.
 
         Raises:
             NotABagError: the bag is not open.
         """
-        if self._reader is None:
-            raise NotABagError(f"{self.location.mcap_path} is not open")
-        return self._reader
+        if not self._files:
+            raise NotABagError(f"{self.location.mcap_paths[0]} is not open")
+        return [reader for _stream, reader in self._files]
 
     @property
     def name(self) -> str:
         """The bag's name: its directory name, or the file stem of a bare file."""
         if self.location.bag_dir is not None:
             return self.location.bag_dir.name
-        return self.location.mcap_path.stem
+        return self.location.mcap_paths[0].stem
 
     def topics(self) -> dict[str, str]:
-        """Topic name to ``pkg/msg/Type`` of every channel."""
-        summary = self.reader.get_summary()
-        assert summary is not None
-        return {
-            ch.topic: summary.schemas[ch.schema_id].name if ch.schema_id in summary.schemas else ""
-            for ch in summary.channels.values()
-        }
+        """Topic name to ``pkg/msg/Type`` of every channel of every file."""
+        topics: dict[str, str] = {}
+        for reader in self.readers:
+            summary = reader.get_summary()
+            assert summary is not None
+            for ch in summary.channels.values():
+                schema = summary.schemas.get(ch.schema_id)
+                topics.setdefault(ch.topic, schema.name if schema is not None else "")
+        return topics
 
     def message_counts(self) -> dict[str, int]:
-        """Topic name to number of messages, from the summary statistics."""
-        summary = self.reader.get_summary()
-        assert summary is not None
-        counts = {ch.topic: 0 for ch in summary.channels.values()}
-        if summary.statistics is not None:
-            for channel_id, count in summary.statistics.channel_message_counts.items():
-                counts[summary.channels[channel_id].topic] += count
+        """Topic name to number of messages in all files, from the summary statistics."""
+        counts: dict[str, int] = {}
+        for reader in self.readers:
+            for topic, count in _file_counts(reader).items():
+                counts[topic] = counts.get(topic, 0) + count
         return counts
 
     def metadata(self) -> BagMetadata:
-        """metadata.yaml if present, otherwise the same fields rebuilt from the MCAP summary."""
+        """metadata.yaml if present, otherwise the same fields rebuilt from the MCAP files:
+        their summaries, and ``custom_data`` from their ``rosbag2`` records."""
         if self.location.metadata is not None:
             return self.location.metadata
-        summary = self.reader.get_summary()
-        assert summary is not None
-        counts = self.message_counts()
-        topics = [
-            TopicMetadata(
-                ch.topic,
-                summary.schemas[ch.schema_id].name,
-                ch.metadata.get("offered_qos_profiles", ""),
-                ch.metadata.get("topic_type_hash", ""),
-                serialization_format=ch.message_encoding,
-                message_count=counts[ch.topic],
-            )
-            for ch in summary.channels.values()
-        ]
-        stats = summary.statistics
-        start = stats.message_start_time if stats else 0
-        duration = (stats.message_end_time - start) if stats else 0
-        total = stats.message_count if stats else 0
-        return BagMetadata(
-            topics=topics,
-            files=[FileMetadata(self.location.mcap_path.name, start, duration, total)],
-            starting_time_ns=start,
-            duration_ns=duration,
-            message_count=total,
-        )
+        return combine_files([
+            _file_metadata(path, reader)
+            for path, reader in zip(self.location.mcap_paths, self.readers, strict=True)
+        ])
 
     def raw_messages(
         self, topics: Iterable[str] | None = None
     ) -> Iterator[tuple[str, int, bytes]]:
         """(topic, log time ns, CDR bytes) of ``topics`` (all if None) in log-time order."""
         wanted = None if topics is None else list(topics)
-        for _schema, channel, message in self.reader.iter_messages(
-            topics=wanted, log_time_order=True
-        ):
-            yield channel.topic, message.log_time, message.data
+        per_file = [
+            ((channel.topic, message.log_time, message.data)
+             for _schema, channel, message in reader.iter_messages(
+                 topics=wanted, log_time_order=True))
+            for reader in self.readers
+        ]
+        yield from heapq.merge(*per_file, key=lambda item: item[1])
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
         """Decoded messages of ``topics`` (all if None) in log-time order."""
         wanted = None if topics is None else list(topics)
-        for _schema, channel, message, decoded in self.reader.iter_decoded_messages(
-            topics=wanted, log_time_order=True
-        ):
-            yield BagMessage(channel.topic, message.log_time, message.publish_time, decoded)
+        per_file = [
+            (BagMessage(channel.topic, message.log_time, message.publish_time, decoded)
+             for _schema, channel, message, decoded in reader.iter_decoded_messages(
+                 topics=wanted, log_time_order=True))
+            for reader in self.readers
+        ]
+        yield from heapq.merge(*per_file, key=lambda item: item.log_time_ns)
+
+
+def _file_counts(reader: SeekingReader) -> dict[str, int]:
+    """Topic name to number of messages of one file, from its summary statistics."""
+    summary = reader.get_summary()
+    assert summary is not None
+    counts = {ch.topic: 0 for ch in summary.channels.values()}
+    if summary.statistics is not None:
+        for channel_id, count in summary.statistics.channel_message_counts.items():
+            counts[summary.channels[channel_id].topic] += count
+    return counts
+
+
+def _file_metadata(path: Path, reader: SeekingReader) -> BagMetadata:
+    """The metadata of one complete MCAP file, from its summary and ``rosbag2`` records."""
+    summary = reader.get_summary()
+    assert summary is not None
+    counts = _file_counts(reader)
+    topics = [
+        TopicMetadata(
+            ch.topic,
+            summary.schemas[ch.schema_id].name,
+            ch.metadata.get("offered_qos_profiles", ""),
+            ch.metadata.get("topic_type_hash", ""),
+            serialization_format=ch.message_encoding,
+            message_count=counts[ch.topic],
+        )
+        for ch in summary.channels.values()
+    ]
+    stats = summary.statistics
+    total = stats.message_count if stats else 0
+    start = stats.message_start_time if stats and total else 0
+    duration = (stats.message_end_time - start) if stats and total else 0
+    return BagMetadata(
+        topics=topics,
+        files=[FileMetadata(path.name, start, duration, total)],
+        starting_time_ns=start,
+        duration_ns=duration,
+        message_count=total,
+        custom_data=rosbag2_custom_data(reader.iter_metadata()),
+    )

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 from omni_humanoid_ros.params import LockstepParam, ParameterError, param
 from omni_humanoid_ros.topics import ALL_TOPICS, Topic
-from omni_humanoid_tools.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE
+from omni_humanoid_tools.bag.mcap_file import COMPRESSIONS, DEFAULT_CHUNK_SIZE
+from omni_humanoid_tools.bag.writer import MIN_SPLIT_SIZE
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -31,6 +32,14 @@ class RecorderConfig(LockstepParam):
     compression: str = param("none", "MCAP chunk compression: none, lz4 or zstd")
     queue_depth: int = param(
         1000, "Subscription history depth of best-effort topics (messages)", 1, 1_000_000)
+    max_bag_size: int = param(
+        0, "Split the bag (ros2 bag record --max-bag-size): a message starts a new storage "
+        "file once the current one holds this many bytes (closed chunks); 0: no splitting, "
+        f"else at least {MIN_SPLIT_SIZE}", 0, 10**12)
+    max_bag_duration: int = param(
+        0, "Split the bag (ros2 bag record --max-bag-duration): a message logged more than "
+        "this many seconds after the current storage file's first starts a new file; 0: no "
+        "splitting by time", 0, 10**7)
     custom_data: str = param(
         "", "Free metadata as comma-separated key=value pairs, e.g. 'operator=ana,seed=0'",
         in_file=False)
@@ -45,6 +54,10 @@ class RecorderConfig(LockstepParam):
             raise ParameterError(
                 f"parameter 'compression' must be one of {sorted(COMPRESSIONS)}, "
                 f"got {self.compression!r}")
+        if 0 < self.max_bag_size < MIN_SPLIT_SIZE:
+            raise ParameterError(
+                f"parameter 'max_bag_size' must be 0 (no splitting) or at least "
+                f"{MIN_SPLIT_SIZE} bytes, got {self.max_bag_size}")
         select_topics(list(self.topics))
         parse_custom_data(self.custom_data)
 

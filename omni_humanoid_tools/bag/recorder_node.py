@@ -7,7 +7,9 @@ every message waiting on every subscription at once (about 40 us per message ins
 the 300-500 us of an executor callback), orders them by their receive time, and writes
 them. Every ``flush_period_s`` it closes the open chunk (so a SIGKILL loses at most that
 much); on SIGINT/SIGTERM it takes what is left and finishes the bag (summary, footer,
-metadata.yaml).
+metadata.yaml). With ``max_bag_size`` or ``max_bag_duration`` the bag is split into
+several storage files as ``ros2 bag record`` splits it
+(:class:`omni_humanoid_tools.bag.writer.BagWriter`).
 
 Times:
     * log time: with ``use_sim_time`` true (the default), the sim time at which the message
@@ -96,6 +98,8 @@ class RecorderNode(LeanNode):
             chunk_size=config.chunk_size_bytes,
             compression=config.compression,
             custom_data=config.all_custom_data,
+            max_bag_size=config.max_bag_size,
+            max_bag_duration_s=config.max_bag_duration,
         )
         try:
             self._bag.open()
@@ -117,9 +121,13 @@ class RecorderNode(LeanNode):
         self.every(config.flush_period_s, self._bag.flush)
         self.every(MATCH_CHECK_PERIOD_S, self._check_matches)
         self.every(1.0, self._publish_diagnostics)
+        limits = [f"{config.max_bag_size} bytes"] if config.max_bag_size else []
+        limits += [f"{config.max_bag_duration} s"] if config.max_bag_duration else []
+        split = f", a new file at {' or '.join(limits)}" if limits else ""
         self.get_logger().info(
             f"recording {len(topics)} topics to {self._bag.bag_dir} "
-            f"(poll every {config.poll_period_s} s, flush every {config.flush_period_s} s)")
+            f"(poll every {config.poll_period_s} s, flush every {config.flush_period_s} s"
+            f"{split})")
 
     def _subscribe(self, topic: Topic, qos: QoSProfile) -> None:
         batch, name = self._batch, topic.name
@@ -183,8 +191,10 @@ class RecorderNode(LeanNode):
         for early in self._pending:
             self._write(*early, 0)
         meta = self._bag.close()
-        trimmed = self._bag.file.trimmed_bytes
+        trimmed = self._bag.trimmed_bytes
+        files = len(meta.files)
         report = f"wrote {meta.message_count} messages to {self._bag.bag_dir}" + (
+            f" in {files} files" if files > 1 else "") + (
             f" ({trimmed} padding bytes removed)" if trimmed else ""
         )
         if self.context.ok():

@@ -1,12 +1,16 @@
 """Repairing a bag whose recorder died (SIGKILL, power loss) before finishing it.
 
-Such a bag's MCAP file has no summary or footer and may end in a torn record; its directory
-may lack metadata.yaml. :func:`recover` reads every whole record (:func:`scan_mcap`), writes a
-new MCAP file with the same schemas, channels (QoS metadata included), messages and times,
-plus a valid summary, and then writes metadata.yaml. ``custom_data`` comes from the
-``rosbag2`` metadata record the writer stores when it opens the file.
+Such a bag has no metadata.yaml, and the MCAP file being written has no summary or footer and
+may end in a torn record; in a split bag the files before it were finished and are complete.
+:func:`recover` takes every ``.mcap`` file of the directory in rosbag2's order
+(``<name>_0.mcap``, ``<name>_1.mcap``, ...). A complete file (footer present, every record
+whole and CRC-valid) is kept as it is. A damaged one is rewritten from its whole records
+(:func:`omni_humanoid_tools.bag.scan.scan_mcap`): the same schemas, channels (QoS metadata
+included), messages and times, plus a valid summary, and ``custom_data`` from the
+``rosbag2`` metadata record the writer stores when it opens a file. Then metadata.yaml is
+written, listing every file.
 
-The damaged file is first renamed to ``<name>.mcap.damaged`` and deleted only once the new file
+A damaged file is first renamed to ``<name>.mcap.damaged`` and deleted only once the new file
 is complete, so an interrupted recovery can simply be run again.
 """
 
@@ -16,11 +20,15 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
-from omni_humanoid_tools.bag.metadata import METADATA_FILE, BagMetadata, write_metadata
-from omni_humanoid_tools.bag.reader import BagReader, McapScan, locate_bag, scan_mcap
-from omni_humanoid_tools.bag.writer import ROSBAG2_METADATA_RECORD, McapBagFile
+from omni_humanoid_tools.bag.mcap_file import McapBagFile
+from omni_humanoid_tools.bag.metadata import (
+    METADATA_FILE,
+    BagMetadata,
+    combine_files,
+    write_metadata,
+)
+from omni_humanoid_tools.bag.reader import BagReader, rosbag2_custom_data, storage_order
+from omni_humanoid_tools.bag.scan import McapScan, scan_mcap
 from omni_humanoid_tools.errors import NotABagError
 
 DAMAGED_SUFFIX = ".damaged"
@@ -31,52 +39,45 @@ class RecoveryReport:
     """What :func:`recover` did."""
 
     bag_dir: Path
-    mcap_path: Path
-    was_complete: bool  # the MCAP file already had its footer; only metadata.yaml was written
+    mcap_paths: tuple[Path, ...]  # every storage file of the bag, in order
+    repaired: tuple[Path, ...]  # the files that were rewritten
     messages: int  # messages in the recovered bag
     discarded_bytes: int  # bytes of torn or damaged records dropped (bytes)
-    problem: str  # a damaged record that ended the scan early, if any
+    problem: str  # a damaged record that ended a scan early, if any
     metadata: BagMetadata
+
+    @property
+    def was_complete(self) -> bool:
+        """Every MCAP file already had its footer; only metadata.yaml was written."""
+        return not self.repaired
 
     def summary(self) -> str:
         """One line for the CLI."""
+        files = len(self.mcap_paths)
         if self.was_complete:
-            return f"{self.bag_dir}: MCAP file was complete; wrote {METADATA_FILE}"
+            what = "MCAP file was" if files == 1 else f"all {files} MCAP files were"
+            return f"{self.bag_dir}: {what} complete; wrote {METADATA_FILE}"
         extra = f" ({self.problem})" if self.problem else ""
+        where = "" if files == 1 else (
+            f" in {files} files (repaired {', '.join(p.name for p in self.repaired)})")
         return (
             f"{self.bag_dir}: recovered {self.messages} messages on "
-            f"{len(self.metadata.topics)} topics, dropped {self.discarded_bytes} bytes{extra}"
+            f"{len(self.metadata.topics)} topics{where}, "
+            f"dropped {self.discarded_bytes} bytes{extra}"
         )
 
 
-def _custom_data(scan: McapScan) -> dict[str, str]:
-    for record in reversed(scan.metadata):
-        if record.name != ROSBAG2_METADATA_RECORD:
-            continue
-        try:
-            loaded = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
-        except yaml.YAMLError:
-            continue
-        if isinstance(loaded, dict):
-            return {str(k): str(v) for k, v in (loaded.get("custom_data") or {}).items()}
-    return {}
+def _storage_paths(bag_dir: Path) -> list[Path]:
+    """The bag's ``.mcap`` files, in order; a ``.damaged`` one stands for its repaired file."""
+    names = {p.name for p in bag_dir.glob("*.mcap")}
+    names |= {p.name[: -len(DAMAGED_SUFFIX)] for p in bag_dir.glob(f"*.mcap{DAMAGED_SUFFIX}")}
+    if not names:
+        raise NotABagError(f"{bag_dir} is not a bag: it holds no .mcap file")
+    return [bag_dir / name for name in sorted(names, key=storage_order)]
 
 
-def _find_mcap(bag_dir: Path) -> Path:
-    damaged = sorted(bag_dir.glob(f"*.mcap{DAMAGED_SUFFIX}"))
-    if damaged:  # a previous recovery was interrupted: its source is the damaged file
-        return damaged[0].with_name(damaged[0].name[: -len(DAMAGED_SUFFIX)])
-    try:
-        return locate_bag(bag_dir).mcap_path
-    except NotABagError:
-        candidates = sorted(bag_dir.glob("*.mcap"))
-        if len(candidates) != 1:
-            raise
-        return candidates[0]  # metadata.yaml is there but unreadable: rebuild it
-
-
-def _rewrite(scan: McapScan, target: Path, custom_data: dict[str, str]) -> BagMetadata:
-    out = McapBagFile(target, custom_data=custom_data)
+def _rewrite(scan: McapScan, target: Path) -> BagMetadata:
+    out = McapBagFile(target, custom_data=rosbag2_custom_data(scan.metadata))
     try:
         topics: dict[int, str] = {}
         for channel_id, channel in sorted(scan.channels.items()):
@@ -102,6 +103,26 @@ def _rewrite(scan: McapScan, target: Path, custom_data: dict[str, str]) -> BagMe
     return meta
 
 
+def _repair(path: Path) -> McapScan | None:
+    """Make ``path`` a complete MCAP file; the scan of its damaged original, None if complete."""
+    damaged = path.with_name(path.name + DAMAGED_SUFFIX)
+    if not damaged.exists():
+        if scan_mcap(path, keep_messages=False).complete:
+            return None
+        os.replace(path, damaged)
+    elif path.exists():
+        path.unlink()  # the partial output of an interrupted recovery
+    scan = scan_mcap(damaged)
+    try:
+        _rewrite(scan, path)
+    except BaseException:
+        path.unlink(missing_ok=True)
+        os.replace(damaged, path)
+        raise
+    damaged.unlink()
+    return scan
+
+
 def recover(bag_dir: str | Path) -> RecoveryReport:
     """Make a bag whose recorder was killed readable again.
 
@@ -112,41 +133,28 @@ def recover(bag_dir: str | Path) -> RecoveryReport:
         What was recovered.
 
     Raises:
-        NotABagError: no such directory, or it holds no (single) MCAP file.
+        NotABagError: no such directory, or it holds no MCAP file.
     """
     bag_dir = Path(bag_dir)
     if not bag_dir.is_dir():
         raise NotABagError(f"{bag_dir} is not a directory")
-    mcap_path = _find_mcap(bag_dir)
-    damaged = mcap_path.with_name(mcap_path.name + DAMAGED_SUFFIX)
-    source = damaged if damaged.exists() else mcap_path
-    scan = scan_mcap(source)
-    if scan.complete and source == mcap_path:
-        with BagReader(mcap_path) as bag:
-            meta = bag.metadata()
-        meta.custom_data = _custom_data(scan)
-        write_metadata(bag_dir, meta)
-        return RecoveryReport(
-            bag_dir, mcap_path, True, meta.message_count, 0, "", meta
-        )
-    if source == mcap_path:
-        os.replace(mcap_path, damaged)
-    elif mcap_path.exists():
-        mcap_path.unlink()  # the partial output of an interrupted recovery
-    try:
-        meta = _rewrite(scan, mcap_path, _custom_data(scan))
-    except BaseException:
-        mcap_path.unlink(missing_ok=True)
-        os.replace(damaged, mcap_path)
-        raise
+    paths = _storage_paths(bag_dir)
+    repaired: list[Path] = []
+    discarded = 0
+    problems: list[str] = []
+    for path in paths:
+        scan = _repair(path)
+        if scan is not None:
+            repaired.append(path)
+            discarded += scan.file_bytes - scan.readable_bytes
+            problems += [f"{path.name}: {scan.problem}"] if scan.problem else []
+    parts = []
+    for path in paths:
+        with BagReader(path) as storage:
+            parts.append(storage.metadata())
+    meta = combine_files(parts)
     write_metadata(bag_dir, meta)
-    damaged.unlink()
     return RecoveryReport(
-        bag_dir,
-        mcap_path,
-        False,
-        meta.message_count,
-        scan.file_bytes - scan.readable_bytes,
-        scan.problem,
-        meta,
+        bag_dir, tuple(paths), tuple(repaired), meta.message_count, discarded,
+        "; ".join(problems), meta,
     )

@@ -1,299 +1,57 @@
-"""Writing rosbag2-compatible MCAP bags (no rclpy needed).
+"""Writing rosbag2-compatible MCAP bags (no rclpy needed), split into files like rosbag2.
 
-A bag is a directory holding ``metadata.yaml`` and one ``<dir name>_0.mcap`` file. The MCAP
-file uses the ``ros2`` profile, one ``ros2msg`` schema per message type (the full dependent
-text, as ``ros2 bag record`` writes it), ``cdr`` message encoding, and channel metadata
-``offered_qos_profiles`` (metadata.yaml's profile list as a YAML string) and
-``topic_type_hash``. Like rosbag2, the file ends with a ``rosbag2`` metadata record holding the
-serialized bag metadata; another one, written when the file is opened, carries
-``custom_data`` for :mod:`bag_recovery`.
+A bag is a directory holding ``metadata.yaml`` and its storage files ``<dir name>_0.mcap``,
+``<dir name>_1.mcap``, ... (:class:`omni_humanoid_tools.bag.mcap_file.McapBagFile`), each a
+complete MCAP file of its own. Without splitting there is one file. With
+``max_bag_size`` or ``max_bag_duration_s``, a message starts a new file, as in rosbag2's
+``SequentialWriter``, when the current file already holds ``max_bag_size`` bytes, or when
+its log time is more than ``max_bag_duration_s`` after the current file's earliest one
+(``ros2 bag record --max-bag-size`` / ``--max-bag-duration``). metadata.yaml lists every
+file with its start, duration and message count.
 
 Example:
     >>> import tempfile
     >>> from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
-    >>> with tempfile.TemporaryDirectory() as tmp, BagWriter(Path(tmp) / "bag") as bag:
-    ...     bag.add_topic("/chatter", "std_msgs/msg/String", qos_profiles_yaml([QosSpec()]))
-    ...     bag.write("/chatter", bytes.fromhex("000100000300000068690000"), 1_000, 1_000)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     with BagWriter(Path(tmp) / "bag", max_bag_duration_s=1.0) as bag:
+    ...         bag.add_topic("/chatter", "std_msgs/msg/String", qos_profiles_yaml([QosSpec()]))
+    ...         for second in range(4):
+    ...             bag.write("/chatter", bytes.fromhex("000100000300000068690000"),
+    ...                       second * 700_000_000)
     ...     meta = bag.close()
-    >>> meta.message_count, meta.topics[0].message_count
-    (1, 1)
+    >>> meta.message_count, [(f.path, f.message_count) for f in meta.files]
+    (4, [('bag_0.mcap', 2), ('bag_1.mcap', 2)])
 """
 
 from __future__ import annotations
 
-import logging
-import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import IO
 
-from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
-from mcap.writer import CompressionType, Writer
+from omni_humanoid_tools.bag.mcap_file import DEFAULT_CHUNK_SIZE, McapBagFile, compression_type
+from omni_humanoid_tools.bag.message_definitions import full_text, type_hash
+from omni_humanoid_tools.bag.metadata import BagMetadata, combine_files, write_metadata
+from omni_humanoid_tools.errors import BagError, BagExistsError, BagInputError
 
-from omni_humanoid_tools.bag.cdr_length import CdrMeasurer
-from omni_humanoid_tools.bag.message_definitions import full_text, parse_full_text, type_hash
-from omni_humanoid_tools.bag.metadata import (
-    BagMetadata,
-    FileMetadata,
-    TopicMetadata,
-    serialized_metadata,
-    write_metadata,
-)
-from omni_humanoid_tools.errors import (
-    BagError,
-    BagExistsError,
-    BagInputError,
-    CdrError,
-    MessageDefinitionError,
-)
-
-_LOG = logging.getLogger(__name__)
-
-#: rosbag2's MCAP chunk size (the C++ mcap library default), bytes.
-DEFAULT_CHUNK_SIZE = 768 * 1024
-COMPRESSIONS: dict[str, CompressionType] = {
-    "none": CompressionType.NONE,
-    "lz4": CompressionType.LZ4,
-    "zstd": CompressionType.ZSTD,
-}
-#: Name of the MCAP metadata record rosbag2 uses for the serialized bag metadata.
-ROSBAG2_METADATA_RECORD = "rosbag2"
-LIBRARY = "omni_humanoid_tools.bag.writer"
+#: The smallest ``max_bag_size`` rosbag2's MCAP storage accepts (bytes); 0 turns splitting off.
+MIN_SPLIT_SIZE = 1024
 
 
-def compression_type(name: str) -> CompressionType:
-    """The MCAP chunk compression named ``none``, ``lz4`` or ``zstd``.
+@dataclass(frozen=True)
+class _TopicSpec:
+    """What every storage file registers for a topic."""
 
-    Raises:
-        BagInputError: another name.
-    """
-    try:
-        return COMPRESSIONS[name]
-    except KeyError:
-        choices = ", ".join(COMPRESSIONS)
-        raise BagInputError(f"unknown compression {name!r} (choose from {choices})") from None
-
-
-@dataclass
-class _Channel:
-    id: int
-    topic: TopicMetadata
-    measurer: CdrMeasurer | None
-    sequence: int = 0
-    warned: bool = False
-
-
-@dataclass
-class _Stats:
-    message_count: int = 0
-    start_ns: int | None = None
-    end_ns: int = 0
-    trimmed_bytes: int = 0
-    per_topic: dict[str, int] = field(default_factory=dict)
-
-
-class McapBagFile:
-    """One MCAP storage file of a bag, written through the ``mcap`` library.
-
-    Not thread safe: call it from one thread (the recorder's writer thread).
-
-    Args:
-        path: the ``.mcap`` file to create (an existing file is refused).
-        chunk_size: chunk size in bytes before a chunk is closed (bytes).
-        compression: chunk compression, ``none`` (rosbag2's default), ``lz4`` or ``zstd``.
-        custom_data: free key/value strings for the bag metadata (e.g. ``controller``).
-
-    Raises:
-        BagExistsError: ``path`` exists.
-        BagInputError: unknown compression.
-    """
-
-    def __init__(
-        self,
-        path: Path,
-        *,
-        chunk_size: int = DEFAULT_CHUNK_SIZE,
-        compression: str = "none",
-        custom_data: Mapping[str, str] | None = None,
-    ) -> None:
-        compression_kind = compression_type(compression)
-        self.path = path
-        self.custom_data = dict(custom_data or {})
-        try:
-            self._stream: IO[bytes] = open(path, "xb")  # noqa: SIM115 (closed in close())
-        except FileExistsError:
-            raise BagExistsError(f"{path} already exists; refusing to overwrite it") from None
-        self._writer = Writer(
-            self._stream, chunk_size=chunk_size, compression=compression_kind
-        )
-        self._writer.start(profile=Profile.ROS2, library=LIBRARY)
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, _Channel] = {}
-        self._stats = _Stats()
-        self._closed = False
-        self._writer.add_metadata(
-            ROSBAG2_METADATA_RECORD, {"serialized_metadata": serialized_metadata(self.metadata())}
-        )
-        self._writer.flush()  # the magic, header and that record are on disk from the start
-
-    @property
-    def trimmed_bytes(self) -> int:
-        """Bytes cut from buffers past their CDR end so far (bytes)."""
-        return self._stats.trimmed_bytes
-
-    @property
-    def message_count(self) -> int:
-        """Messages written so far."""
-        return self._stats.message_count
-
-    def add_topic(
-        self,
-        name: str,
-        type_name: str,
-        offered_qos_profiles: str,
-        *,
-        schema_text: str | None = None,
-        type_description_hash: str | None = None,
-    ) -> None:
-        """Register a topic: its schema (once per type) and its channel.
-
-        Args:
-            name: topic name, e.g. ``/sim/ground_truth``.
-            type_name: ``pkg/msg/Type``.
-            offered_qos_profiles: the rosbag2 QoS YAML string
-                (:func:`omni_humanoid_tools.bag.metadata.qos_profiles_yaml`).
-            schema_text: the ``ros2msg`` full text; by default built from the installed
-                ``.msg`` files.
-            type_description_hash: ``RIHS01_...``; by default from the installed ``.json``.
-
-        Raises:
-            BagInputError: the topic is already registered.
-            MessageDefinitionError: no definition is given and none is installed.
-        """
-        if name in self._channels:
-            raise BagInputError(f"topic {name!r} is registered twice")
-        text = full_text(type_name) if schema_text is None else schema_text
-        digest = type_hash(type_name) if type_description_hash is None else type_description_hash
-        schema_id = self._schemas.get(type_name)
-        if schema_id is None:
-            schema_id = self._writer.register_schema(
-                name=type_name, encoding=SchemaEncoding.ROS2, data=text.encode("utf-8")
-            )
-            self._schemas[type_name] = schema_id
-        try:
-            measurer: CdrMeasurer | None = CdrMeasurer(type_name, parse_full_text(type_name, text))
-        except MessageDefinitionError as exc:
-            _LOG.warning("%s: messages are stored untrimmed: %s", name, exc)
-            measurer = None
-        channel_id = self._writer.register_channel(
-            topic=name,
-            message_encoding=MessageEncoding.CDR,
-            schema_id=schema_id,
-            metadata={
-                "offered_qos_profiles": offered_qos_profiles,
-                "topic_type_hash": digest,
-            },
-        )
-        topic = TopicMetadata(name, type_name, offered_qos_profiles, digest)
-        self._channels[name] = _Channel(channel_id, topic, measurer)
-        self._stats.per_topic[name] = 0
-
-    def write(
-        self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
-        sequence: int | None = None,
-    ) -> None:
-        """Append one serialized message, cut to its CDR length.
-
-        Args:
-            topic: a registered topic.
-            data: the CDR bytes as received (trailing padding is removed).
-            log_time_ns: receive time (ns, the recorder's clock).
-            publish_time_ns: send time (ns); defaults to ``log_time_ns``.
-            sequence: message counter; defaults to the count on this channel so far.
-
-        Raises:
-            BagInputError: the topic is not registered.
-        """
-        channel = self._channels.get(topic)
-        if channel is None:
-            raise BagInputError(f"topic {topic!r} is not registered")
-        if channel.measurer is not None:
-            try:
-                length = channel.measurer.length(data)
-            except CdrError as exc:
-                if not channel.warned:
-                    _LOG.warning("%s: storing a buffer as received: %s", topic, exc)
-                    channel.warned = True
-            else:
-                self._stats.trimmed_bytes += len(data) - length
-                data = data[:length]
-        channel.sequence += 1
-        self._writer.add_message(
-            channel_id=channel.id,
-            log_time=log_time_ns,
-            data=data,
-            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
-            sequence=(channel.sequence if sequence is None else sequence) & 0xFFFFFFFF,
-        )
-        stats = self._stats
-        stats.message_count += 1
-        stats.per_topic[topic] += 1
-        if stats.start_ns is None or log_time_ns < stats.start_ns:
-            stats.start_ns = log_time_ns
-        stats.end_ns = max(stats.end_ns, log_time_ns)
-
-    def flush(self) -> None:
-        """Close the open chunk and push everything written so far to the OS.
-
-        After a crash (SIGKILL) the file then holds every message written before this call.
-        """
-        self._writer.flush()
-
-    def metadata(self) -> BagMetadata:
-        """The bag metadata of what has been written so far."""
-        stats = self._stats
-        start = stats.start_ns or 0
-        duration = stats.end_ns - start if stats.message_count else 0
-        topics = []
-        for channel in self._channels.values():
-            entry = channel.topic
-            topics.append(TopicMetadata(
-                entry.name, entry.type, entry.offered_qos_profiles, entry.type_description_hash,
-                message_count=stats.per_topic[entry.name],
-            ))
-        return BagMetadata(
-            topics=topics,
-            files=[FileMetadata(self.path.name, start, duration, stats.message_count)],
-            starting_time_ns=start,
-            duration_ns=duration,
-            message_count=stats.message_count,
-            custom_data=dict(self.custom_data),
-        )
-
-    def close(self) -> BagMetadata:
-        """Write the ``rosbag2`` metadata record, the summary and the footer; close the file.
-
-        Returns the final metadata. Calling it again returns the same metadata.
-        """
-        meta = self.metadata()
-        if not self._closed:
-            self._closed = True
-            try:
-                self._writer.add_metadata(
-                    ROSBAG2_METADATA_RECORD, {"serialized_metadata": serialized_metadata(meta)}
-                )
-                self._writer.finish()
-                self._stream.flush()
-                os.fsync(self._stream.fileno())
-            finally:
-                self._stream.close()
-        return meta
+    name: str
+    type_name: str
+    offered_qos_profiles: str
+    schema_text: str
+    type_description_hash: str
 
 
 class BagWriter:
-    """A rosbag2 bag directory being written: ``metadata.yaml`` plus one MCAP file.
+    """A rosbag2 bag directory being written: ``metadata.yaml`` plus its MCAP files.
 
     Use it as a context manager, or call :meth:`open` and :meth:`close`. ``metadata.yaml`` is
     written by :meth:`close`; a bag whose writer died before that can be repaired with
@@ -305,6 +63,14 @@ class BagWriter:
         chunk_size: MCAP chunk size (bytes).
         compression: MCAP chunk compression: ``none``, ``lz4`` or ``zstd``.
         custom_data: free key/value strings stored in the metadata (e.g. ``controller``).
+        max_bag_size: start a new file once the current one holds this many bytes
+            (closed chunks, as rosbag2's MCAP storage counts them); 0: no split by size.
+        max_bag_duration_s: start a new file for a message logged more than this after the
+            current file's earliest message (s); 0: no split by time.
+
+    Raises:
+        BagInputError: unknown compression, a negative limit, or a ``max_bag_size`` below
+            :data:`MIN_SPLIT_SIZE`.
     """
 
     def __init__(
@@ -314,22 +80,40 @@ class BagWriter:
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         compression: str = "none",
         custom_data: Mapping[str, str] | None = None,
+        max_bag_size: int = 0,
+        max_bag_duration_s: float = 0.0,
     ) -> None:
         compression_type(compression)
+        if max_bag_size < 0 or 0 < max_bag_size < MIN_SPLIT_SIZE:
+            raise BagInputError(
+                f"max_bag_size must be 0 (no splitting) or at least {MIN_SPLIT_SIZE} bytes, "
+                f"got {max_bag_size}")
+        if max_bag_duration_s < 0:
+            raise BagInputError(f"max_bag_duration_s must not be negative: {max_bag_duration_s}")
         self.bag_dir = Path(bag_dir)
         self._chunk_size = chunk_size
         self._compression = compression
         self._custom_data = dict(custom_data or {})
+        self._max_size = max_bag_size
+        self._max_duration_ns = round(max_bag_duration_s * 1e9)
+        self._topics: dict[str, _TopicSpec] = {}
         self._file: McapBagFile | None = None
+        self._finished: list[BagMetadata] = []  # the closed files, in order
+        self._finished_messages = 0
+        self._finished_trimmed = 0
         self._metadata: BagMetadata | None = None
 
     @property
     def mcap_path(self) -> Path:
-        """The MCAP file: ``<bag_dir>/<bag_dir name>_0.mcap``, as rosbag2 names it."""
-        return self.bag_dir / f"{self.bag_dir.name}_0.mcap"
+        """The file being written: ``<bag_dir>/<bag_dir name>_<index>.mcap``, as rosbag2 names
+        them (``_0`` until the first split)."""
+        return self._storage_path(len(self._finished))
+
+    def _storage_path(self, index: int) -> Path:
+        return self.bag_dir / f"{self.bag_dir.name}_{index}.mcap"
 
     def open(self) -> BagWriter:
-        """Create the directory and the MCAP file.
+        """Create the directory and the first MCAP file.
 
         Raises:
             BagExistsError: the directory already exists.
@@ -344,13 +128,22 @@ class BagWriter:
             ) from None
         except OSError as exc:
             raise BagInputError(f"cannot create bag directory {self.bag_dir}: {exc}") from None
-        self._file = McapBagFile(
+        self._file = self._new_file()
+        return self
+
+    def _new_file(self) -> McapBagFile:
+        storage = McapBagFile(
             self.mcap_path,
             chunk_size=self._chunk_size,
             compression=self._compression,
             custom_data=self._custom_data,
         )
-        return self
+        for spec in self._topics.values():
+            storage.add_topic(
+                spec.name, spec.type_name, spec.offered_qos_profiles,
+                schema_text=spec.schema_text, type_description_hash=spec.type_description_hash,
+            )
+        return storage
 
     def __enter__(self) -> BagWriter:
         return self.open()
@@ -364,12 +157,7 @@ class BagWriter:
         self.close()
 
     @property
-    def file(self) -> McapBagFile:
-        """The open MCAP file.
-
-        Raises:
-            BagError: the bag is not open.
-        """
+    def _current(self) -> McapBagFile:
         if self._file is None:
             raise BagError(f"bag {self.bag_dir} is not open")
         return self._file
@@ -383,35 +171,96 @@ class BagWriter:
         schema_text: str | None = None,
         type_description_hash: str | None = None,
     ) -> None:
-        """Register a topic; see :meth:`McapBagFile.add_topic`."""
-        self.file.add_topic(
+        """Register a topic in the current file and every later one.
+
+        Args:
+            name: topic name, e.g. ``/sim/ground_truth``.
+            type_name: ``pkg/msg/Type``.
+            offered_qos_profiles: the rosbag2 QoS YAML string
+                (:func:`omni_humanoid_tools.bag.metadata.qos_profiles_yaml`).
+            schema_text: the ``ros2msg`` full text; by default built from the installed
+                ``.msg`` files.
+            type_description_hash: ``RIHS01_...``; by default from the installed ``.json``.
+
+        Raises:
+            BagError: the bag is not open.
+            BagInputError: the topic is already registered.
+            MessageDefinitionError: no definition is given and none is installed.
+        """
+        storage = self._current
+        if name in self._topics:
+            raise BagInputError(f"topic {name!r} is registered twice")
+        spec = _TopicSpec(
             name, type_name, offered_qos_profiles,
-            schema_text=schema_text, type_description_hash=type_description_hash,
+            full_text(type_name) if schema_text is None else schema_text,
+            type_hash(type_name) if type_description_hash is None else type_description_hash,
         )
+        storage.add_topic(
+            name, type_name, offered_qos_profiles,
+            schema_text=spec.schema_text, type_description_hash=spec.type_description_hash,
+        )
+        self._topics[name] = spec
 
     def write(
         self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
         sequence: int | None = None,
     ) -> None:
-        """Append one serialized message; see :meth:`McapBagFile.write`."""
-        self.file.write(topic, data, log_time_ns, publish_time_ns, sequence)
+        """Append one serialized message, first starting a new file if a limit is reached.
+
+        See :meth:`omni_humanoid_tools.bag.mcap_file.McapBagFile.write` for the arguments.
+        """
+        if self._should_split(log_time_ns):
+            self._split()
+        self._current.write(topic, data, log_time_ns, publish_time_ns, sequence)
+
+    def _should_split(self, log_time_ns: int) -> bool:
+        """rosbag2's rule, checked before each message; never for an empty file."""
+        storage = self._current
+        start = storage.start_ns
+        if start is None:
+            return False
+        if self._max_size and storage.size_bytes >= self._max_size:
+            return True
+        return bool(self._max_duration_ns) and log_time_ns - start > self._max_duration_ns
+
+    def _split(self) -> None:
+        """Finish the current file (its record holds the bag so far) and open the next."""
+        storage = self._current
+        finished = storage.close(self.metadata())
+        self._finished.append(finished)
+        self._finished_messages += finished.message_count
+        self._finished_trimmed += storage.trimmed_bytes
+        self._file = self._new_file()
 
     @property
     def message_count(self) -> int:
-        """Messages written so far."""
-        return self.file.message_count
+        """Messages written so far, in every file."""
+        return self._finished_messages + self._current.message_count
+
+    @property
+    def trimmed_bytes(self) -> int:
+        """Bytes cut from buffers past their CDR end so far, in every file (bytes)."""
+        return self._finished_trimmed + self._current.trimmed_bytes
+
+    def metadata(self) -> BagMetadata:
+        """The bag metadata of what has been written so far."""
+        return combine_files(
+            [*self._finished, self._current.metadata()], custom_data=self._custom_data)
 
     def flush(self) -> None:
-        """Push everything written so far to the OS; see :meth:`McapBagFile.flush`."""
-        self.file.flush()
+        """Push everything written so far to the OS; see
+        :meth:`omni_humanoid_tools.bag.mcap_file.McapBagFile.flush`. Earlier files are
+        already complete."""
+        self._current.flush()
 
     def close(self) -> BagMetadata:
-        """Finish the MCAP file and write ``metadata.yaml``; idempotent.
+        """Finish the current MCAP file and write ``metadata.yaml``; idempotent.
 
         Returns the final metadata.
         """
         if self._metadata is None:
-            meta = self.file.close()
+            meta = self.metadata()
+            self._current.close(meta)
             write_metadata(self.bag_dir, meta)
             self._metadata = meta
         return self._metadata
