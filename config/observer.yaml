@@ -44,6 +44,10 @@ fusion_observer:
     # Free-running: the longest wall time a sample waits for the other sensor (lockstep
     # waits without a limit). Range [0, 1].
     input_grace_s: 0.005
+    # An encoder sample implying a wheel speed above this times the motor limit (robot.yaml
+    # max_wheel_speed_rad_s) is rejected; samples continuing from such a jump are a counter
+    # reset and re-baseline the odometry. Range [1, 100].
+    encoder_rate_margin: 1.5
     # Samples between the three points of eq 19 for the published velocity (1 = consecutive;
     # 3 = 12 ms at 250 Hz, three times less quantisation noise). Range [1, 50].
     encoder_rate_stride: 3

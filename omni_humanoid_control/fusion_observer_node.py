@@ -9,17 +9,21 @@ and publishes for every stamp, stamped with it, while the encoders are fresh:
 * /observer/odom (nav_msgs/Odometry, ``odom`` -> ``base_link``): fused x, y, yaw, the
   body twist, and covariances.
 
-Samples with non-finite fields or out-of-order stamps are dropped (counted on
-/diagnostics). A stale sensor is reported on /diagnostics and its covariance entries are
-set to :data:`UNKNOWN_VARIANCE`. The math is ``observer.FusionObserver``.
+Samples with non-finite fields or out-of-order stamps are dropped, and so are encoder
+samples implying a wheel speed the motors cannot reach; a counter reset re-baselines the
+odometry (``core.sensor_checks``). An IMU field whose covariance is marked -1 (not
+provided) or has a negative variance is ignored, the rest of the sample used. Every
+rejection is counted by sensor and reason on /diagnostics (once per second of wall time,
+whatever the inputs do); a stale sensor is named there (level ERROR) and its covariance
+entries are set to :data:`UNKNOWN_VARIANCE`. The math is ``observer.FusionObserver``.
 """
 
 from __future__ import annotations
 
 import math
+import time
+from collections import Counter
 from functools import partial
-
-import numpy as np
 
 from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
 from omni_humanoid_control.core.kinematics import (
@@ -29,6 +33,7 @@ from omni_humanoid_control.core.kinematics import (
 )
 from omni_humanoid_control.core.observer import Estimate, FusionObserver, Sensor
 from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_control.core.sensor_checks import Verdict, imu_fields
 from omni_humanoid_control.core.sensor_merge import SampleMerge
 from omni_humanoid_control.core.ticks import NS_PER_S
 from omni_humanoid_control.core.yaw_fusion import FusionMode
@@ -73,13 +78,17 @@ class FusionObserverNode(LeanNode):
                 encoder_rate_stride=config.encoder_rate_stride,
                 odometry_correction=correction,
                 yaw_process_std_rad_sqrt_s=config.yaw_process_std_rad_sqrt_s,
-                bias_process_std_rad_s_sqrt_s=config.bias_process_std_rad_s_sqrt_s)
+                bias_process_std_rad_s_sqrt_s=config.bias_process_std_rad_s_sqrt_s,
+                max_wheel_rate_rad_s=config.encoder_rate_margin
+                * robot.base.max_wheel_speed_rad_s)
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.wheel_names = list(robot.base.wheel_names)
         self.merge = SampleMerge((Sensor.IMU.value, Sensor.ENCODERS.value),
                                  lockstep=config.lockstep, grace_s=config.input_grace_s)
-        self.rejected = {Sensor.ENCODERS: 0, Sensor.IMU: 0}
+        self.verdicts: Counter[tuple[Sensor, Verdict]] = Counter()
+        self._reported: Counter[tuple[Sensor, Verdict]] = Counter()
+        self._last_sample_wall = time.monotonic()
         self.stale: frozenset[Sensor] = frozenset()
         self.odom_pub = self.publisher(topics.OBSERVER_ODOM)
         self.accel_pub = self.publisher(topics.OBSERVER_ACCEL)
@@ -97,9 +106,11 @@ class FusionObserverNode(LeanNode):
             msg = (cdr.decode_imu(data) if stream == Sensor.IMU.value
                    else cdr.decode_joint_state(data))
         except ValueError:
-            self.rejected[Sensor(stream)] += 1
+            self.verdicts[Sensor(stream), Verdict.MALFORMED] += 1
             return
-        self.merge.push(stream, msg.stamp_ns, msg)
+        self._last_sample_wall = time.monotonic()
+        if not self.merge.push(stream, msg.stamp_ns, msg):
+            self.verdicts[Sensor(stream), Verdict.OUT_OF_ORDER] += 1
 
     def wake_at_s(self) -> float | None:
         return self.merge.wall_deadline()
@@ -119,20 +130,31 @@ class FusionObserverNode(LeanNode):
                 self._publish(estimate, released.stamp_ns)
 
     def _take_encoders(self, msg: cdr.JointStateData) -> None:
+        if not msg.position:  # a dropout: the sample of this stamp is lost
+            self._count(Sensor.ENCODERS, Verdict.DROPOUT)
+            return
         try:
             angles = named_values(msg.name, msg.position, self.wheel_names)
         except ValueError:
-            angles = np.full(4, math.nan)  # a dropout (no positions) or a bad sample
-        if not self.observer.update_encoders(msg.stamp_ns / NS_PER_S, angles):
-            self.rejected[Sensor.ENCODERS] += 1
+            self._count(Sensor.ENCODERS, Verdict.MALFORMED)
+            return
+        verdict = self.observer.update_encoders(msg.stamp_ns / NS_PER_S, angles)
+        self._count(Sensor.ENCODERS, verdict)
 
     def _take_imu(self, msg: cdr.ImuData) -> None:
         qx, qy, qz, qw = msg.orientation
-        accepted = self.observer.update_imu(
+        fields = imu_fields(msg.orientation_covariance, msg.angular_velocity_covariance,
+                            msg.linear_acceleration_covariance)
+        verdict = self.observer.update_imu(
             msg.stamp_ns / NS_PER_S, msg.angular_velocity[2],
-            float(yaw_from_quaternion(qx, qy, qz, qw)), msg.linear_acceleration[:2])
-        if not accepted:
-            self.rejected[Sensor.IMU] += 1
+            float(yaw_from_quaternion(qx, qy, qz, qw)), msg.linear_acceleration[:2], fields)
+        self._count(Sensor.IMU, verdict)
+
+    def _count(self, sensor: Sensor, verdict: Verdict) -> None:
+        if verdict is not Verdict.ACCEPTED:
+            self.verdicts[sensor, verdict] += 1
+        if verdict is Verdict.REBASELINED:
+            self.get_logger().warning("/encoders: counter reset detected; odometry re-baselined")
 
     def _publish(self, e: Estimate, stamp_ns: int) -> None:
         enc_stale = Sensor.ENCODERS in self.stale
@@ -149,19 +171,28 @@ class FusionObserverNode(LeanNode):
             planar_covariance(vel_var, vel_var, wz_var, UNKNOWN_VARIANCE)))
 
     def _publish_diagnostics(self) -> None:
+        silent_s = time.monotonic() - self._last_sample_wall
         stale = sorted(s.value for s in self.stale)
-        dropped = {s: self.rejected[s] + self.merge.dropped[s.value] for s in Sensor}
-        values = {
-            "fusion_mode": self.config.fusion_mode,
-            "stale_sensors": ",".join(stale),
-            "dropped_encoder_samples": str(dropped[Sensor.ENCODERS]),
-            "dropped_imu_samples": str(dropped[Sensor.IMU]),
-            "gyro_bias_rad_s": f"{self.observer.gyro_bias_rad_s:.6f}",
-        }
+        values = {"fusion_mode": self.config.fusion_mode, "stale_sensors": ",".join(stale),
+                  "sensors_silent_s": f"{silent_s:.1f}",
+                  "encoder_resets": str(self.observer.encoder_resets),
+                  "gyro_bias_rad_s": f"{self.observer.gyro_bias_rad_s:.6f}"}
+        values.update(sorted((f"{sensor.value}_{verdict.value}", str(n))
+                             for (sensor, verdict), n in self.verdicts.items()))
+        new = self.verdicts - self._reported
+        self._reported = self.verdicts.copy()
+        if stale or silent_s > 1.0:
+            level = Level.ERROR
+            message = (f"stale: {', '.join(stale)}" if stale
+                       else f"no sensor samples for {silent_s:.1f} s (wall)")
+        elif new:
+            level = Level.WARN
+            message = "in the last period: " + ", ".join(
+                f"{n} {sensor.value} {verdict.value}" for (sensor, verdict), n in new.items())
+        else:
+            level, message = Level.OK, "ok"
         self.diag_pub.publish(diagnostic_array(
-            self.get_name(), Level.ERROR if stale else Level.OK,
-            f"stale: {', '.join(stale)}" if stale else "ok", values,
-            ns_to_stamp(self.merge.released_ns or 0)))
+            self.get_name(), level, message, values, ns_to_stamp(self.merge.released_ns or 0)))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -53,6 +53,10 @@ class FusionObserverConfig(LockstepParam, RobotConfigParam):
     input_grace_s: float = param(
         0.005, "Free-running: the longest wall time a sample waits for the other sensor "
         "(lockstep waits without a limit).", 0.0, 1.0)
+    encoder_rate_margin: float = param(
+        1.5, "An encoder sample implying a wheel speed above this times the motor limit "
+        "(robot.yaml max_wheel_speed_rad_s) is rejected; samples continuing from such a jump "
+        "are a counter reset and re-baseline the odometry.", 1.0, 100.0)
     encoder_rate_stride: int = param(
         3, "Samples between the three points of eq 19 for the published velocity "
         "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",

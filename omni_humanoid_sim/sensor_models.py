@@ -109,6 +109,11 @@ class EncoderModel:
         # eq. (18): phi = 2 pi eta / R
         return self._count.astype(np.float64) * self.resolution_rad
 
+    def reset_counters(self) -> None:
+        """Zero the counters eta, as an encoder driver does when it restarts; the wheels'
+        motion from here on is counted from 0."""
+        self._count[:] = 0
+
 
 @dataclass(frozen=True)
 class ImuNoise:

@@ -17,6 +17,7 @@ import numpy.typing as npt
 from omni_humanoid_control.core.encoder_odometry import EncoderOdometry, OdometryCorrection
 from omni_humanoid_control.core.kinematics import rotation, wrap_angle
 from omni_humanoid_control.core.numerics import BackwardDerivative
+from omni_humanoid_control.core.sensor_checks import EncoderPlausibility, ImuFields, Verdict
 from omni_humanoid_control.core.yaw_fusion import (
     FusionMode,
     GyroYawIntegrator,
@@ -87,8 +88,14 @@ class FusionObserver:
     that it starts at the initial yaw, and the gyro yaw starts there.
 
     Rejection: a sample with a non-finite field, or a stamp not later than the previous
-    sample of the same sensor, is rejected: the update returns ``False`` and the state is
-    unchanged. A wrong array shape is a programming error and raises ValueError.
+    sample of the same sensor, is rejected, and so is an encoder sample whose implied
+    wheel speed exceeds ``max_wheel_rate_rad_s``; the update returns a false
+    :class:`~omni_humanoid_control.core.sensor_checks.Verdict` naming the reason and the
+    state is unchanged. When the encoder samples after such a jump continue from it (a
+    counter reset), the odometry is re-baselined (``sensor_checks.EncoderPlausibility``).
+    An IMU field the caller marks unusable (``ImuFields``, from the message's
+    covariances) is ignored and the rest of the sample used. A wrong array shape is a
+    programming error and raises ValueError.
 
     Not modelled: the variance of position and velocity, and the growth of the
     encoder and gyro yaw variances with distance and time (they are constants).
@@ -114,6 +121,8 @@ class FusionObserver:
         yaw_process_std_rad_sqrt_s, bias_process_std_rad_s_sqrt_s: FILTER mode only:
             the yaw filter's process noise of the yaw (gyro noise, rad/sqrt(s))
             and of the gyro bias (its random walk, rad/s/sqrt(s)).
+        max_wheel_rate_rad_s: the fastest plausible wheel speed (rad/s; the motor limit
+            with a margin); None checks no wheel speed.
 
     Raises:
         ValueError: for a bad forward matrix or non-finite initial pose.
@@ -135,6 +144,7 @@ class FusionObserver:
         odometry_correction: OdometryCorrection | None = None,
         yaw_process_std_rad_sqrt_s: float = 0.005,
         bias_process_std_rad_s_sqrt_s: float = 0.001,
+        max_wheel_rate_rad_s: float | None = None,
     ) -> None:
         self._fusion = make_fusion(
             mode, variances, bias_time_constant_s=gyro_bias_time_constant_s,
@@ -151,6 +161,8 @@ class FusionObserver:
         self._sources = YawSources()
         self._stamps: dict[Sensor, float] = {}
         self._accel_body = np.zeros(2)
+        self._plausibility = (None if max_wheel_rate_rad_s is None
+                              else EncoderPlausibility(max_wheel_rate_rad_s))
 
     @property
     def sources(self) -> YawSources:
@@ -162,13 +174,15 @@ class FusionObserver:
         """The gyro bias the fusion subtracts, rad/s."""
         return self._fusion.gyro_bias_rad_s
 
-    def _accept(self, sensor: Sensor, t: float, *fields: npt.ArrayLike) -> bool:
+    def _check(self, sensor: Sensor, t: float, *fields: npt.ArrayLike) -> Verdict:
         values = [np.asarray(f, dtype=np.float64) for f in (t, *fields)]
         if not all(np.all(np.isfinite(v)) for v in values):
-            return False
-        return sensor not in self._stamps or t > self._stamps[sensor]
+            return Verdict.NON_FINITE
+        if sensor in self._stamps and t <= self._stamps[sensor]:
+            return Verdict.OUT_OF_ORDER
+        return Verdict.ACCEPTED
 
-    def update_encoders(self, t: float, wheel_angles: npt.ArrayLike) -> bool:
+    def update_encoders(self, t: float, wheel_angles: npt.ArrayLike) -> Verdict:
         """Add a wheel-angle sample.
 
         Args:
@@ -176,8 +190,8 @@ class FusionObserver:
             wheel_angles: (4,) phi in rad, in the forward matrix's wheel order.
 
         Returns:
-            True if used; False if rejected (class docstring) or waiting for the
-            initial yaw.
+            The verdict: true if used; false if rejected (class docstring) or waiting
+            for the initial yaw.
 
         Raises:
             ValueError: if ``wheel_angles`` does not have shape (4,).
@@ -185,8 +199,16 @@ class FusionObserver:
         phi = np.asarray(wheel_angles, dtype=np.float64)
         if phi.shape != (4,):
             raise ValueError(f"wheel_angles must have shape (4,), got {phi.shape}")
-        if self._yaw0 is None or not self._accept(Sensor.ENCODERS, t, phi):
-            return False
+        if self._yaw0 is None:
+            return Verdict.WAITING
+        verdict = self._check(Sensor.ENCODERS, t, phi)
+        if verdict is Verdict.ACCEPTED and self._plausibility is not None:
+            verdict, checked = self._plausibility.check(t, phi)
+            if checked is None:
+                return verdict
+            phi = checked
+        if not verdict:
+            return verdict
         self._stamps[Sensor.ENCODERS] = t
         odometry = self._odometry
 
@@ -198,11 +220,17 @@ class FusionObserver:
         odometry.update(t, phi, self._yaw0, heading)
         self._sources.encoder_yaw_rad = odometry.yaw_rad
         self._sources.encoder_rate_rad_s = odometry.rate_rad_s
-        return True
+        return verdict
+
+    @property
+    def encoder_resets(self) -> int:
+        """Encoder counter resets re-baselined so far."""
+        return 0 if self._plausibility is None else self._plausibility.resets
 
     def update_imu(
-        self, t: float, gyro_z_rad_s: float, absolute_yaw_rad: float, accel_body: npt.ArrayLike
-    ) -> bool:
+        self, t: float, gyro_z_rad_s: float, absolute_yaw_rad: float, accel_body: npt.ArrayLike,
+        fields: ImuFields | None = None,
+    ) -> Verdict:
         """Add an IMU sample.
 
         Args:
@@ -211,9 +239,12 @@ class FusionObserver:
             absolute_yaw_rad: absolute yaw in ``odom`` (the paper's theta_l, PAPER_NOTES 11),
                 rad, wrapped or not.
             accel_body: (2,) accelerometer (ax, ay) in ``base_link``, m/s^2.
+            fields: which of the three may be used (default: all); the values of an
+                unusable field are ignored, also when they are not finite.
 
         Returns:
-            True if used; False if rejected (class docstring).
+            The verdict: true if used (``FIELD_IGNORED`` when a field was left out);
+            false if rejected (class docstring).
 
         Raises:
             ValueError: if ``accel_body`` does not have shape (2,).
@@ -221,28 +252,40 @@ class FusionObserver:
         accel = np.asarray(accel_body, dtype=np.float64)
         if accel.shape != (2,):
             raise ValueError(f"accel_body must have shape (2,), got {accel.shape}")
-        if not self._accept(Sensor.IMU, t, gyro_z_rad_s, absolute_yaw_rad, accel):
-            return False
+        use = fields or ImuFields(True, True, True)
+        used = [value for value, ok in ((gyro_z_rad_s, use.angular_velocity),
+                                        (absolute_yaw_rad, use.orientation),
+                                        (accel, use.linear_acceleration)) if ok]
+        verdict = self._check(Sensor.IMU, t, *used)
+        if not verdict:
+            return verdict
         previous_t = self._stamps.get(Sensor.IMU)
         self._stamps[Sensor.IMU] = t
+        absolute = self._take_absolute_yaw(t, float(absolute_yaw_rad)) if use.orientation else None
+        gyro = float(gyro_z_rad_s) if use.angular_velocity else None
+        at_rest = self._odometry.at_rest(self.REST_SPEED_M_S, self.REST_RATE_RAD_S)
+        self._fusion.observe_imu(t, previous_t, gyro, absolute, at_rest)
+        if gyro is not None:
+            corrected = gyro - self._fusion.gyro_bias_rad_s
+            self._sources.gyro_yaw_rad = self._gyro.update(t, corrected)  # Def. 3, eq. (25)
+            self._sources.gyro_rate_rad_s = corrected
+        if use.linear_acceleration:
+            self._accel_body = accel
+        return Verdict.ACCEPTED if use.complete else Verdict.FIELD_IGNORED
+
+    def _take_absolute_yaw(self, t: float, absolute_yaw_rad: float) -> float:
+        """The absolute yaw source and its rate; returns the unwrapped absolute yaw."""
         if self._yaw0 is None:
-            self._yaw0 = float(absolute_yaw_rad)
+            self._yaw0 = absolute_yaw_rad
             self._gyro.reset(self._yaw0)
         sources = self._sources
         if sources.absolute_yaw_rad is None:
-            sources.absolute_yaw_rad = float(absolute_yaw_rad)
+            sources.absolute_yaw_rad = absolute_yaw_rad
         else:  # unwrap, so that its derivative does not jump at +-pi
             sources.absolute_yaw_rad += wrap_angle(absolute_yaw_rad - sources.absolute_yaw_rad)
         rate = self._absolute_rate.update(t, sources.absolute_yaw_rad)  # d(theta_l)/dt, eq (27)
         sources.absolute_rate_rad_s = None if rate is None else float(rate)
-        at_rest = self._odometry.at_rest(self.REST_SPEED_M_S, self.REST_RATE_RAD_S)
-        self._fusion.observe_imu(t, previous_t, float(gyro_z_rad_s), sources.absolute_yaw_rad,
-                                 at_rest)
-        corrected = float(gyro_z_rad_s) - self._fusion.gyro_bias_rad_s
-        sources.gyro_yaw_rad = self._gyro.update(t, corrected)  # Def. 3, eq. (25)
-        sources.gyro_rate_rad_s = corrected
-        self._accel_body = accel
-        return True
+        return sources.absolute_yaw_rad
 
     def estimate(self) -> Estimate | None:
         """The current fused estimate, or None before the first accepted sample.

@@ -62,23 +62,30 @@ class YawBiasFilter:
         """The estimated gyro bias, rad/s."""
         return float(self._x[1])
 
-    def update(self, t: float, gyro_rad_s: float, absolute_yaw_rad: float,
+    def update(self, t: float, gyro_rad_s: float | None, absolute_yaw_rad: float | None,
                absolute_var_rad2: float) -> float:
         """Predict to ``t`` with the gyro, correct with the absolute yaw; return the yaw.
 
-        The first call has no interval to predict over: it only corrects.
+        The first call has no interval to predict over: it only corrects. A sample
+        without a usable gyro rate (None) predicts with the last one held; one without a
+        usable absolute yaw (None) only predicts.
         """
         if self._last is not None:
             t0, gyro0 = self._last
+            gyro = gyro0 if gyro_rad_s is None else gyro_rad_s
             dt = t - t0
             # Def. 3, eq (25): trapezoid of the bias-corrected rate over the interval
-            self._x[0] += dt * (0.5 * (gyro0 + gyro_rad_s) - self._x[1])
+            self._x[0] += dt * (0.5 * (gyro0 + gyro) - self._x[1])
             f = np.array([[1.0, -dt], [0.0, 1.0]])
             self._p = f @ self._p @ f.T + np.diag(self._q * dt)
-        self._last = (t, gyro_rad_s)
-        # eq (26) for the prediction and the absolute yaw by inverse variance (Kalman gain)
-        innovation = wrap_angle(absolute_yaw_rad - self._x[0])
-        gain = self._p[:, 0] / (self._p[0, 0] + absolute_var_rad2)
-        self._x += gain * innovation
-        self._p -= np.outer(gain, self._p[0, :])
+            self._last = (t, gyro)
+        elif gyro_rad_s is not None:
+            self._last = (t, gyro_rad_s)
+        if absolute_yaw_rad is not None:
+            # eq (26) for the prediction and the absolute yaw by inverse variance (Kalman
+            # gain)
+            innovation = wrap_angle(absolute_yaw_rad - self._x[0])
+            gain = self._p[:, 0] / (self._p[0, 0] + absolute_var_rad2)
+            self._x += gain * innovation
+            self._p -= np.outer(gain, self._p[0, :])
         return float(self._x[0])

@@ -210,9 +210,10 @@ class YawFusion(Protocol):
     #: The gyro bias (rad/s) subtracted before Def. 3's integral.
     gyro_bias_rad_s: float
 
-    def observe_imu(self, t: float, previous_t: float | None, gyro_rad_s: float,
-                    absolute_yaw_rad: float, at_rest: bool) -> None:
-        """Take one IMU sample (before the bias-corrected gyro is integrated)."""
+    def observe_imu(self, t: float, previous_t: float | None, gyro_rad_s: float | None,
+                    absolute_yaw_rad: float | None, at_rest: bool) -> None:
+        """Take one IMU sample (before the bias-corrected gyro is integrated); a field
+        the sample does not carry usably is None."""
 
     def yaw(self, sources: YawSources) -> tuple[float, float]:
         """The fused yaw in (-pi, pi] rad and its variance, rad^2."""
@@ -269,10 +270,11 @@ class WeightedFusion:
         self._bias_tau = bias_time_constant_s
         self.gyro_bias_rad_s = 0.0
 
-    def observe_imu(self, t: float, previous_t: float | None, gyro_rad_s: float,
-                    absolute_yaw_rad: float, at_rest: bool) -> None:
+    def observe_imu(self, t: float, previous_t: float | None, gyro_rad_s: float | None,
+                    absolute_yaw_rad: float | None, at_rest: bool) -> None:
         """Zero-velocity update: at rest the gyro reads its bias (first-order tracking)."""
-        if self._bias_tau > 0.0 and previous_t is not None and at_rest:
+        if (self._bias_tau > 0.0 and previous_t is not None and at_rest
+                and gyro_rad_s is not None):
             weight = min(1.0, (t - previous_t) / self._bias_tau)
             self.gyro_bias_rad_s += weight * (float(gyro_rad_s) - self.gyro_bias_rad_s)
 
@@ -306,14 +308,16 @@ class FilterFusion:
         self._filter: YawBiasFilter | None = None
         self.gyro_bias_rad_s = 0.0
 
-    def observe_imu(self, t: float, previous_t: float | None, gyro_rad_s: float,
-                    absolute_yaw_rad: float, at_rest: bool) -> None:
-        """Predict with the gyro and correct with the absolute yaw; the first sample starts it."""
+    def observe_imu(self, t: float, previous_t: float | None, gyro_rad_s: float | None,
+                    absolute_yaw_rad: float | None, at_rest: bool) -> None:
+        """Predict with the gyro and correct with the absolute yaw; the first sample with an
+        absolute yaw starts it."""
         if self._filter is None:
+            if absolute_yaw_rad is None:
+                return
             self._filter = YawBiasFilter(absolute_yaw_rad, self._variances.yaw_absolute_rad2,
                                          *self._noise)
-        self._filter.update(t, float(gyro_rad_s), absolute_yaw_rad,
-                            self._variances.yaw_absolute_rad2)
+        self._filter.update(t, gyro_rad_s, absolute_yaw_rad, self._variances.yaw_absolute_rad2)
         self.gyro_bias_rad_s = self._filter.bias_rad_s
 
     def yaw(self, sources: YawSources) -> tuple[float, float]:
