@@ -21,6 +21,7 @@ This base class:
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable
 from typing import Any, Generic, TypeVar
 
@@ -74,6 +75,8 @@ class LoopNode(LeanNode, Generic[C]):
         self._trigger = trigger
         self.fault = ""
         self.converged = False
+        self.rejected: Counter[tuple[str, str]] = Counter()
+        self._reported: Counter[tuple[str, str]] = Counter()
         self._last_input_wall = time.monotonic()
         self._diag_pub = self.publisher(topics.DIAGNOSTICS)
         self.every(1.0, self._publish_diagnostics)
@@ -92,13 +95,16 @@ class LoopNode(LeanNode, Generic[C]):
             try:
                 decoded = decode(data)
             except ValueError as exc:
+                self.rejected[topic.name, "malformed"] += 1
                 self.get_logger().warning(f"{topic.name} ignored: {exc}",
                                           throttle_duration_sec=1.0)
                 return
             if decoded is None:
+                self.rejected[topic.name, "non_finite"] += 1
                 return
             self._last_input_wall = time.monotonic()
-            self.scheduler.offer(name, decoded[0], decoded[1])
+            if not self.scheduler.offer(name, decoded[0], decoded[1]):
+                self.rejected[topic.name, "out_of_order"] += 1
 
         sub = self.subscribe(topic, callback, polled=name != self._trigger, raw=True)
         self._inputs[name] = sub
@@ -137,7 +143,9 @@ class LoopNode(LeanNode, Generic[C]):
         for name, value in tick.inputs.items():
             if value is not None:
                 self.freshness.mark(name, value[0] / NS_PER_S)
-        stale = self.freshness.stale(tick.t_s)
+        # An input without a message at the tick (a restarted schedule) is stale too.
+        stale = sorted(set(self.freshness.stale(tick.t_s))
+                       | {name for name, value in tick.inputs.items() if value is None})
         if stale:
             fault = f"stale inputs: {', '.join(stale)}"
             if fault != self.fault:
@@ -178,14 +186,23 @@ class LoopNode(LeanNode, Generic[C]):
             "achieved_rate_hz": number(self.monitor.achieved_rate_hz()),
             "jitter_p99_ms": number(self.monitor.jitter_p99_ms()),
             "missed_ticks": str(self.scheduler.missed),
+            "schedule_restarts": str(self.scheduler.restarts),
+            "clock_jumps_ignored": str(self.scheduler.ignored_times),
             "waiting_for": ",".join(waiting),
             "inputs_silent_s": f"{silent_s:.1f}",
             "converged": str(self.converged).lower(),
             "fault": self.fault,
         }
+        values.update(sorted((f"{topic} {reason}", str(n))
+                             for (topic, reason), n in self.rejected.items()))
+        new = self.rejected - self._reported
+        self._reported = self.rejected.copy()
         fault = self.fault or (f"no input for {silent_s:.1f} s (wall)" if silent_s > 1.0
                                else "")
-        level = Level.ERROR if fault else Level.OK
-        message = fault or ("converged" if self.converged else "running")
+        level = Level.ERROR if fault else Level.WARN if new else Level.OK
+        message = fault or (
+            "rejected since the last report: " + ", ".join(
+                f"{n} {topic} {reason}" for (topic, reason), n in sorted(new.items()))
+            if new else "converged" if self.converged else "running")
         self._diag_pub.publish(diagnostic_array(self.get_name(), level, message, values,
                                                 self.get_clock().now().to_msg()))

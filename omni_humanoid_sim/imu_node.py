@@ -13,6 +13,8 @@ Subscribes /sim/ground_truth (the plant publishes it at 250 Hz, so the IMU can r
 Covariances are diagonal from the configured noise (at least :data:`VARIANCE_FLOOR`, since
 an all-zero matrix means "unknown" in sensor_msgs/Imu). Defaults are the "default sensor
 noise" of config/sensors.yaml; ``noise_free:=true`` zeroes every noise and the bias.
+/diagnostics (every second of wall time): samples published, the input's silence and
+rejected inputs.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2
 from omni_humanoid_control.core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import BODY_FRAME
+from omni_humanoid_ros.diagnostics import HealthReporter
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import LockstepParam, param
 from omni_humanoid_ros.runtime import LeanNode
@@ -90,17 +93,31 @@ class ImuNode(LeanNode):
         )
         self.pub = self.publisher(topics.IMU)
         self.subscribe(topics.GROUND_TRUTH, self._on_truth, raw=True)
+        self.published = 0
+        self.last_stamp_ns = 0
+        self.diagnostics = HealthReporter(self, [topics.GROUND_TRUTH.name],
+                                          lambda: self.last_stamp_ns,
+                                          lambda: {"published": str(self.published)})
         self.get_logger().info(f"imu: {self.config.rate_hz} Hz, {n}")
 
     def _on_truth(self, data: bytes) -> None:
         # Every truth sample feeds the model (the accelerometer differences velocities);
         # only the due ones are published.
-        truth = cdr.decode_odometry(data)
+        name = topics.GROUND_TRUTH.name
+        self.diagnostics.received(name)
+        try:
+            truth = cdr.decode_odometry(data)
+        except ValueError as exc:
+            self.diagnostics.rejected(name, "malformed")
+            self.get_logger().warning(f"bad {name}: {exc}", throttle_duration_sec=1.0)
+            return
         t = truth.stamp_ns / NS_PER_S
         pose, twist = truth.pose, truth.twist
         sample = self.model.measure(t, pose[3:], twist[:3], twist[3:])
         if sample is not None and self.decimator.due(t):
             self.pub.publish(self._imu_bytes(sample, truth.stamp_ns))
+            self.last_stamp_ns = truth.stamp_ns
+            self.published += 1
 
     def _imu_bytes(self, sample: ImuSample, stamp_ns: int) -> bytes:
         gyro_var, accel_var, yaw_var = self.variances

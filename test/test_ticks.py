@@ -101,6 +101,20 @@ def test_out_of_order_and_restarted_stamps() -> None:
     assert sched.next_tick_ns == 0
 
 
+def test_a_clock_far_ahead_of_the_data_runs_no_backlog() -> None:
+    """A /clock 30 s ahead of every input (a bogus or jumping clock) is ignored; a clock
+    within a second of the data still lets a dead producer go stale."""
+    sched = TickScheduler(50.0, {"odom": 250.0})
+    sched.offer("odom", 1000 * MS, None)
+    sched.offer_time(31_000 * MS)
+    assert sched.ignored_times == 1 and sched.time_ns == 1000 * MS
+    assert [t.t_ns for t in sched.due(0.0)] == [1000 * MS]
+    sched.offer_time(1500 * MS)  # the producer went silent; the clock goes on
+    ticks = [t for k in range(200) for t in sched.due(1.0 + 0.01 * k)]  # each after a grace
+    assert ticks[-1].t_ns == 1500 * MS and sched.ignored_times == 1
+    assert ticks[-1].inputs["odom"] == (1000 * MS, None)  # 0.5 s old: stale for the node
+
+
 def test_grid_helpers() -> None:
     assert period_ns(250.0) == 4 * MS and last_due_ns(39 * MS, 20 * MS) == 20 * MS
     with pytest.raises(ValueError, match="rate_hz"):

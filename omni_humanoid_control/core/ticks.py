@@ -67,6 +67,11 @@ class InputHistory:
         """The newest stamp received, ns; None before the first message."""
         return self._items[-1][0] if self._items else None
 
+    @property
+    def newest(self) -> tuple[int, Any] | None:
+        """The newest message: (stamp ns, value), or None before the first."""
+        return self._items[-1] if self._items else None
+
     def add(self, stamp_ns: int, value: Any) -> bool:
         """Keep a message; False (dropped) if its stamp is not after the newest one."""
         if self._items and stamp_ns <= self._items[-1][0]:
@@ -146,6 +151,7 @@ class TickScheduler:
         self.missed = 0
         self.restarts = 0
         self.rejected = 0
+        self.ignored_times = 0
         self._start()
 
     def _start(self) -> None:
@@ -177,7 +183,17 @@ class TickScheduler:
         return True
 
     def offer_time(self, t_ns: int) -> None:
-        """Sim time has reached ``t_ns`` (a /clock message): ticks up to it become due."""
+        """Sim time has reached ``t_ns`` (a /clock message): ticks up to it become due.
+
+        A time more than ``restart_after_s`` beyond the newest input is ignored: a clock
+        jumping ahead of the data must not run a backlog of ticks on stale inputs (a dead
+        producer still goes stale, well within that margin).
+        """
+        newest = max((h.newest_ns for h in self.inputs.values() if h.newest_ns is not None),
+                     default=None)
+        if newest is not None and t_ns > newest + self._restart_ns:
+            self.ignored_times += 1
+            return
         if self.time_ns is None or t_ns > self.time_ns:
             self.time_ns = t_ns
         if self._next_ns is None:
