@@ -152,6 +152,10 @@ class MecanumPlant:
         # No artificial air drag on any link: losses come from contacts and the motors.
         for link in range(-1, c.getNumJoints(self._body)):
             c.changeDynamics(self._body, link, linearDamping=0.0, angularDamping=0.0)
+        # The motor limit holds the wheel speed itself, not only the command: without it a
+        # +-1000 rad/s command peaked at 36 rad/s (the solver overshoots the target).
+        for wheel in self._wheels:
+            c.changeDynamics(self._body, wheel, maxJointVelocity=base.max_wheel_speed_rad_s)
         for link in rollers:
             c.changeDynamics(
                 self._body, link, lateralFriction=base.roller_friction, rollingFriction=0.0,

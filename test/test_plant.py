@@ -84,6 +84,20 @@ def test_wheel_rates_are_clipped_and_validated(plant: MecanumPlant) -> None:
     assert rate == pytest.approx(CFG.base.max_wheel_speed_rad_s, rel=0.02)
 
 
+def test_wheel_speed_never_exceeds_the_motor_limit(plant: MecanumPlant) -> None:
+    """The clamp holds the speed, not only the command (it peaked at 36 rad/s before)."""
+    plant.reset((0.0, 0.0, 0.0))
+    limit = CFG.base.max_wheel_speed_rad_s
+    peak = 0.0
+    for command in ([1000.0, -1000.0, 1000.0, -1000.0], [1000.0] * 4,
+                    [-1000.0, -1000.0, 1000.0, 1000.0], [-1000.0] * 4):
+        plant.set_wheel_rates(command)
+        for _ in range(500):
+            plant.step()
+            peak = max(peak, float(np.max(np.abs(plant.state().joint_velocities_rad_s[:4]))))
+    assert limit - 0.5 < peak <= limit + 1e-6
+
+
 def test_arm_targets_are_tracked_and_clipped(plant: MecanumPlant) -> None:
     plant.reset((0.0, 0.0, 0.0))
     plant.set_arm_targets({"left_arm_shoulder": 0.5, "right_arm_elbow": 99.0})
