@@ -57,8 +57,9 @@ velocity_loop:
 acceleration_loop:
   ros__parameters:
     # Relaxation of step 3's successive approximation (eq 44); 1 is literal. Low, because
-    # the accelerometer feedback carries the rollers' vibration. Range [0.001, 1].
-    accel_gain: 0.05
+    # the accelerometer feedback carries the rollers' vibration; the acceleration follows
+    # its reference with a time constant of about 4 ms / gain. Range [0.001, 1].
+    accel_gain: 0.1
 pid_baseline:
   ros__parameters:
     # PID tick rate in sim time (Hz). Range [5, 1000].

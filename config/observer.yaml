@@ -30,8 +30,10 @@ fusion_observer:
     position_std_m: 0.01
     # Reported vx/vy std (m/s). Range [1e-06, 10].
     velocity_std_m_s: 0.01
-    # A sensor silent this long (sim time) is stale. Range [0.01, 5].
-    stale_timeout_s: 0.2
+    # A sensor silent this long (sim time) is stale; without fresh encoders no odometry is
+    # published, so the loops stop the robot (12 samples at 250 Hz: a single dropout is not
+    # a fault). Range [0.01, 5].
+    stale_timeout_s: 0.05
     # Zero-velocity update of the gyro bias while the encoders show the base at rest (time
     # constant, s), in fusion modes variance and paper (filter estimates the bias itself); 0
     # integrates the raw gyro as the paper does. Range [0, 100].

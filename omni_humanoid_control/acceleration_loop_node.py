@@ -38,8 +38,9 @@ class AccelerationLoopConfig(LoopConfig):
     """acceleration_loop's parameters (its own and the shared loop ones)."""
 
     accel_gain: float = param(
-        0.05, "Relaxation of step 3's successive approximation (eq 44); 1 is literal. "
-        "Low, because the accelerometer feedback carries the rollers' vibration.",
+        0.1, "Relaxation of step 3's successive approximation (eq 44); 1 is literal. "
+        "Low, because the accelerometer feedback carries the rollers' vibration; the "
+        "acceleration follows its reference with a time constant of about 4 ms / gain.",
         0.001, 1.0)
 
     @property

@@ -12,6 +12,7 @@ The rules are ``core.goals.GoalFollower``'s; this module wires them to the topic
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from builtin_interfaces.msg import Time
@@ -70,12 +71,14 @@ class GoalInterface:
 
     Args:
         heading_ref: the heading to hold (rad); None holds the first observed yaw.
+        on_route_change: called after a /goal_path replaced the route (empty or not).
     """
 
-    def __init__(self, node: Node, config: GoalConfig, heading_ref: float | None = None
-                 ) -> None:
+    def __init__(self, node: Node, config: GoalConfig, heading_ref: float | None = None,
+                 on_route_change: Callable[[], None] | None = None) -> None:
         self._node = node
         self.heading_ref = heading_ref
+        self._on_route_change = on_route_change
         self.follower = GoalFollower(config.goal_workspace, config.criterion)
         self._reached_pub = node.create_publisher(
             PointStamped, topics.GOAL_REACHED.name, profile_for(topics.GOAL_REACHED.qos))
@@ -139,3 +142,5 @@ class GoalInterface:
             self._node.get_logger().info("empty /goal_path: goals cancelled, stopping")
         else:
             self._node.get_logger().info(f"/goal_path: queue replaced by {len(goals)} goals")
+        if self._on_route_change is not None:
+            self._on_route_change()

@@ -39,7 +39,9 @@ class FusionObserverConfig(LockstepParam, RobotConfigParam):
         0.01, "Reported x/y std (m); position variance is not modelled.", 1e-6, 10.0)
     velocity_std_m_s: float = param(0.01, "Reported vx/vy std (m/s).", 1e-6, 10.0)
     stale_timeout_s: float = param(
-        0.2, "A sensor silent this long (sim time) is stale.", 0.01, 5.0)
+        0.05, "A sensor silent this long (sim time) is stale; without fresh encoders no "
+        "odometry is published, so the loops stop the robot (12 samples at 250 Hz: a single "
+        "dropout is not a fault).", 0.01, 5.0)
     gyro_bias_time_constant_s: float = param(
         1.0, "Zero-velocity update of the gyro bias while the encoders show the base at "
         "rest (time constant, s), in fusion modes variance and paper (filter estimates "

@@ -1,7 +1,9 @@
 """position_loop: Prop. 5, the slowest loop. Holds the goal queue (goal_interface.py).
 
 With no goal (at start, or after an empty /goal_path cancels the queue) it keeps station
-at the pose it had then; after the last goal it holds that goal (``core.route``).
+at the pose it had then; after the last goal it holds that goal. A route replaced while
+the robot moves (pre-emption or cancel) first brakes it to rest: the wheel-rate
+reference is zero, so the velocity loop decelerates at max_acceleration (``core.route``).
 
 Subscribes /observer/odom (fused pose); publishes /cascade/wheel_rate_ref (JointState:
 position = the wheel-angle step Phi_{t+1} - Phi_hat_t of step 1, eq 33; velocity = the
@@ -26,7 +28,11 @@ from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
 from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_ros import topics
-from omni_humanoid_ros.conversions import decode_pose, joint_state_bytes, quaternion_from_yaw
+from omni_humanoid_ros.conversions import (
+    decode_pose_velocity,
+    joint_state_bytes,
+    quaternion_from_yaw,
+)
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import param
 
@@ -68,13 +74,15 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         self.loop = PositionLoop(self.kinematics, self.limits, config.horizon_s,
                                  config.decel_fraction, config.cross_track_horizon_s or None)
         self.goals = GoalInterface(
-            self, config, None if config.hold_initial_heading else config.heading_ref_rad)
+            self, config, None if config.hold_initial_heading else config.heading_ref_rad,
+            on_route_change=self._brake_now)
         self.route = RouteTracker()
         self.wheel_names = list(self.robot.base.wheel_names)
         self._started = False
+        self._last_published_ns = -1
         self.pub = self.publisher(topics.WHEEL_RATE_REF)
         self.prediction_pub = self.publisher(topics.PREDICTED_POSE)
-        self.input("odom", topics.OBSERVER_ODOM, decode_pose)
+        self.input("odom", topics.OBSERVER_ODOM, decode_pose_velocity)
 
     def ready(self) -> bool:
         # Lockstep: the run starts with the first goal (docs/lockstep.md).
@@ -82,10 +90,16 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         return self._started
 
     def step(self, tick: Tick) -> None:
-        pose: FloatArray = self.value(tick, "odom")
+        pose, velocity = self.value(tick, "odom")
         heading_ref = self.goals.heading(pose)
         self.goals.check_reached(pose[:2], self.stamp(tick))
-        drive = self.route.update(self.goals.target(), pose[:2])
+        drive = self.route.update(self.goals.target(), pose[:2], velocity[:2],
+                                  self.goals.follower.route_id)
+        if drive.braking:
+            self.converged = False
+            self._publish(tick, np.zeros(4), np.zeros(4))
+            self._publish_prediction(tick, pose)
+            return
         goal = np.array([drive.goal_xy[0], drive.goal_xy[1], heading_ref])
         # Phi_hat = 0: step 1 is published as the increment Phi_{t+1} - Phi_hat_t (eq 33),
         # so the loop needs no raw sensor data (only the observer reads the encoders).
@@ -95,19 +109,43 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         if warning is not None:
             self.get_logger().warning(warning, throttle_duration_sec=1.0)
         self._publish(tick, out.wheel_angle_goal, out.wheel_rate_ref)
+        self._publish_prediction(tick, out.predicted_pose)
+
+    def _publish_prediction(self, tick: Tick, pose: FloatArray) -> None:
         prediction = PoseStamped()
         prediction.header.stamp = self.stamp(tick)
         prediction.header.frame_id = "odom"
-        prediction.pose.position.x, prediction.pose.position.y = out.predicted_pose[:2]
-        prediction.pose.orientation = quaternion_from_yaw(float(out.predicted_pose[2]))
+        prediction.pose.position.x, prediction.pose.position.y = pose[:2]
+        prediction.pose.orientation = quaternion_from_yaw(float(pose[2]))
         self.prediction_pub.publish(prediction)
+
+    def _brake_now(self) -> None:
+        """A route replaced while moving brakes at once, not at the next 10 Hz tick (up to
+        40 mm later at 0.4 m/s): zero reference stamped with the newest odometry."""
+        newest = self.scheduler.inputs["odom"].newest
+        if newest is None or self.fault:
+            return
+        # After the newest odometry, or just after a tick that used it (stamps increase).
+        stamp, (pose, velocity) = max(newest[0], self._last_published_ns + 1), newest[1]
+        drive = self.route.update(self.goals.target(), pose[:2], velocity[:2],
+                                  self.goals.follower.route_id)
+        if drive.braking:
+            self.pub.publish(joint_state_bytes(stamp, self.wheel_names,
+                                               position=np.zeros(4), velocity=np.zeros(4)))
+            self._last_published_ns = stamp
+            self.get_logger().info(
+                f"route replaced at {float(np.hypot(*velocity[:2])):.3f} m/s: braking from "
+                f"{stamp / 1e9:.3f} s")
 
     def on_stale(self, tick: Tick) -> None:
         self._publish(tick, np.zeros(4), np.zeros(4))
 
     def _publish(self, tick: Tick, angle_step: FloatArray, rate_ref: FloatArray) -> None:
+        if tick.t_ns <= self._last_published_ns:
+            return  # an immediate brake went out with a newer stamp
         self.pub.publish(joint_state_bytes(tick.t_ns, self.wheel_names, position=angle_step,
                                            velocity=rate_ref))
+        self._last_published_ns = tick.t_ns
 
 
 def main(args: list[str] | None = None) -> int:

@@ -21,10 +21,13 @@ from omni_humanoid_ros.topics import QosKind
 #: Sensor streams (/encoders, /imu, /sim/joint_states): best effort, keep last 5.
 SENSOR_QOS: QoSProfile = qos_profile_sensor_data
 
-#: Commands, references and state between nodes: reliable, keep last 10.
+#: Commands, references and state between nodes: reliable, keep last 100. The depth is
+#: what a reliable publisher can still resend to a reader that stalled: at 250 Hz, 10
+#: samples were 40 ms, and a recorder starved for 80 ms lost 20 /wheel_cmd
+#: (test_faults.py cases 22-24); 100 are 0.4 s.
 COMMAND_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

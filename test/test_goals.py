@@ -107,6 +107,45 @@ def test_route_keeps_station_and_starts_each_segment_at_the_previous_goal() -> N
     assert route.update(None, [1.0, 1.9]).goal_xy.tolist() == [1.0, 1.9]  # cancelled here
 
 
+def test_a_replaced_route_brakes_to_rest_then_holds_or_starts_from_there() -> None:
+    route = RouteTracker(rest_speed_m_s=0.02)
+    first = Goal(2.0, 0.0)
+    assert not route.update(first, [0.0, 0.0], [0.0, 0.0], route_id=0).braking
+    assert not route.update(first, [0.5, 0.0], [0.4, 0.0], route_id=0).braking
+    # Cancel (an empty path) at 0.4 m/s: brake while moving...
+    for x, v in ((0.55, 0.4), (0.6, 0.2), (0.62, 0.021)):
+        drive = route.update(None, [x, 0.0], [v, 0.0], route_id=1)
+        assert drive.braking and drive.goal_xy.tolist() == [x, 0.0]
+    # ...then hold where it came to rest, not where the cancel came.
+    held = route.update(None, [0.63, 0.0], [0.01, 0.0], route_id=1)
+    assert not held.braking and held.goal_xy.tolist() == [0.63, 0.0]
+    assert route.update(None, [0.631, 0.0], [0.0, 0.0], route_id=1).goal_xy.tolist() == [
+        0.63, 0.0]
+    # A pre-empting path while moving: brake, then its first segment starts at rest.
+    route.update(first, [0.63, 0.0], [0.0, 0.0], route_id=2)
+    route.update(first, [1.0, 0.0], [0.4, 0.0], route_id=2)
+    other = Goal(0.0, 1.0)
+    assert route.update(other, [1.05, 0.0], [0.35, 0.0], route_id=3).braking
+    drive = route.update(other, [1.1, 0.0], [0.0, 0.0], route_id=3)
+    assert not drive.braking and drive.segment_start.tolist() == [1.1, 0.0]
+    assert drive.goal_xy.tolist() == [0.0, 1.0]
+    # Replaced at rest: no braking at all.
+    assert not route.update(first, [1.1, 0.0], [0.0, 0.0], route_id=4).braking
+
+
+def test_each_accepted_path_is_a_new_route() -> None:
+    follower = GoalFollower(Workspace(-10, 10, -10, 10), ConvergenceCriterion(0.0, 0.005))
+    assert follower.route_id == 0
+    follower.queue.append(1.0, 0.0, "odom")
+    assert follower.route_id == 0  # appending continues the route
+    follower.replace([(1.0, 1.0, "odom")])
+    follower.replace([])
+    assert follower.route_id == 2
+    with pytest.raises(GoalRejectedError):
+        follower.replace([(math.nan, 0.0, "odom")])
+    assert follower.route_id == 2  # a rejected path changes nothing
+
+
 @pytest.mark.parametrize(("error_deg", "warned"), [(4.9, False), (-5.1, True), (365.0, False)])
 def test_heading_warning_beyond_five_degrees(error_deg: float, warned: bool) -> None:
     assert (heading_warning(math.radians(error_deg)) is not None) is warned

@@ -202,6 +202,8 @@ class GoalFollower:
         self.criterion = criterion
         #: The last goal reached, held until a new goal or a cancel.
         self.hold: Goal | None = None
+        #: Counts the replaced routes (each accepted path, empty or not).
+        self.route_id = 0
 
     def target(self) -> Goal | None:
         """The goal to drive to: the current one, else the held last goal."""
@@ -219,6 +221,7 @@ class GoalFollower:
     def replace(self, points: Iterable[tuple[float, float, str]]) -> tuple[Goal, ...]:
         """A new path (validated whole); an empty one cancels and releases the hold."""
         goals = self.queue.replace(points)
+        self.route_id += 1
         if not goals:
             self.hold = None
         return goals

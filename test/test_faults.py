@@ -1,0 +1,693 @@
+"""The fault-injection suite (docs/faults.md): one test per case of the table.
+
+Faults are injected as a user or a failing component would: over the topics, with
+signals, with bad files. Cases 1-14, 16-17 and 19-23 share one running cascade stack
+(default sensor noise, free-running at real time, as on a robot: a fault arrives when it
+arrives), in the order of this file; the kills come last. Cases 15, 18, 24 and 25 are
+harness runs. Every result is measured on the plant's ground truth, or read from the
+node's own /diagnostics where the case is about what a node reports.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from fault_support import WHEELS, Watch, stamp_ns
+
+from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_ros import cdr, topics
+from omni_humanoid_tools.bag.metadata import read_metadata
+from omni_humanoid_tools.bag.reader import BagReader
+from omni_humanoid_tools.bag.recorder_node import PUBLISHERS_KEY
+from omni_humanoid_tools.harness.processes import ProcessGroup
+from omni_humanoid_tools.harness.scenario import load_scenario
+from omni_humanoid_tools.harness.stack import node_overrides, node_set, params_files_for
+
+pytestmark = pytest.mark.integration
+
+REPO = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "omni_humanoid_tools.harness.cli"]
+ROBOT = load_robot_config()
+MOTOR_LIMIT = ROBOT.base.max_wheel_speed_rad_s
+#: The braking distance's deceleration: decel_fraction * max_acceleration (cascade.yaml).
+CONFIGURED_DECEL = 0.7 * 0.8
+#: Station keeping at rest (a few mm of dither: encoder quantisation, accelerometer noise).
+AT_REST_M = 0.003
+
+
+def domain(offset: int) -> str:
+    """A ROS_DOMAIN_ID of this module (170-199; FastDDS allows at most 232), different per
+    use. The ranges of the test modules overlap, but their stacks never run at once."""
+    return str(170 + (os.getpid() * 5 + offset) % 30)
+
+
+class Stack:
+    """The running cascade stack and its probe."""
+
+    def __init__(self, tmp: Path) -> None:
+        scenario_path = tmp / "faults.yaml"
+        scenario_path.write_text(yaml.safe_dump({
+            "name": "faults", "goals": [[0.1, 0.0]], "tolerance": 0.01, "timeout": 60.0,
+            "seed": 7, "sensor_noise": "default"}))
+        self.scenario = load_scenario(scenario_path)
+        self.tmp = tmp
+        self.dom = domain(0)
+        env = dict(os.environ, ROS_DOMAIN_ID=self.dom, PYTHONUNBUFFERED="1",
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        self.group = ProcessGroup(env, tmp)
+        self.overrides = node_overrides(self.scenario, tmp / "unused_bag", 1.0)
+        for name in node_set("cascade"):
+            self.start(name)
+        self.watch = Watch(int(self.dom))
+
+    def start(self, name: str, **params: Any) -> None:
+        overrides = {**self.overrides.get(name, {}), **params}
+        self.group.start(name, params_files_for(name, overrides, self.tmp))
+
+    def close(self) -> None:
+        self.watch.close()
+        self.group.stop(list(self.group.procs))
+        self.group.close_logs()
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+    s = Stack(tmp_path_factory.mktemp("faults"))
+    try:
+        w = s.watch
+        w.wait_until(lambda: w.sim_time() > 2.0 and len(w.probe.odom) > 0
+                     and w.probe.pubs[topics.GOAL_POINT.name].get_subscription_count() >= 1,
+                     90.0, "the stack")
+        yield s
+    finally:
+        s.close()
+
+
+def still(stack: Stack, seconds: float = 1.0) -> float:
+    """Largest true displacement (m) from the position at the start of ``seconds``."""
+    w = stack.watch
+    t0, start = w.sim_time(), w.position()
+    w.spin_sim(seconds)
+    return max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
+
+
+def plant_rejections(stack: Stack, reason: str) -> int:
+    return int(stack.watch.diagnostic("plant")[2].get(f"rejected_wheel_{reason}", "0"))
+
+
+def inject_wheel_commands(stack: Stack, rates: list[float], offset_s: float,
+                          count: int = 20, exact_stamp_ns: int | None = None) -> None:
+    """Send ``count`` wheel commands, one per 10 ms of wall time, then wait 0.3 s of sim."""
+    w = stack.watch
+    for _ in range(count):
+        stamp = stamp_ns(w, offset_s) if exact_stamp_ns is None else exact_stamp_ns
+        w.probe.send_wheels(rates, stamp)
+        w.spin_wall(0.01)
+    w.spin_sim(0.3)
+
+
+# -- commands into the plant ------------------------------------------------------------
+def test_02_stale_wheel_command_is_ignored(stack: Stack) -> None:
+    before = plant_rejections(stack, "stale")
+    start = stack.watch.position()
+    inject_wheel_commands(stack, [10.0] * 4, offset_s=-1.0)
+    moved = float(np.linalg.norm(stack.watch.position() - start))
+    after = plant_rejections(stack, "stale")
+    print(f"\nstale: {after - before} rejected, moved {moved * 1e3:.2f} mm")
+    assert after - before == 20
+    assert moved < AT_REST_M
+
+
+def test_03_future_stamped_wheel_command_is_ignored(stack: Stack) -> None:
+    before = plant_rejections(stack, "future")
+    start = stack.watch.position()
+    inject_wheel_commands(stack, [10.0] * 4, offset_s=+1.0)
+    moved = float(np.linalg.norm(stack.watch.position() - start))
+    after = plant_rejections(stack, "future")
+    print(f"\nfuture: {after - before} rejected, moved {moved * 1e3:.2f} mm")
+    assert after - before == 20
+    assert moved < AT_REST_M
+
+
+def test_04_wheel_command_stamped_zero_means_now(stack: Stack) -> None:
+    """As documented (docs/plant.md, commands.py): a zero stamp is "now" (hand-typed)."""
+    diag = stack.watch.diagnostic("plant")[2]
+    rejected_before = int(diag["rejected_commands"])
+    inject_wheel_commands(stack, [0.0] * 4, offset_s=0.0, exact_stamp_ns=0)
+    rejected_after = int(stack.watch.diagnostic("plant")[2]["rejected_commands"])
+    print(f"\nstamp 0: {rejected_after - rejected_before} of 20 rejected")
+    assert rejected_after == rejected_before
+
+
+@pytest.mark.parametrize(("case", "value"), [("05_nan", math.nan), ("06_plus_inf", math.inf),
+                                              ("06_minus_inf", -math.inf)])
+def test_05_06_non_finite_wheel_command_is_ignored(stack: Stack, case: str,
+                                                   value: float) -> None:
+    before = plant_rejections(stack, "non_finite")
+    start = stack.watch.position()
+    inject_wheel_commands(stack, [10.0, value, 10.0, 10.0], offset_s=0.0)
+    moved = float(np.linalg.norm(stack.watch.position() - start))
+    after = plant_rejections(stack, "non_finite")
+    print(f"\n{case}: {after - before} rejected, moved {moved * 1e3:.2f} mm")
+    assert after - before == 20
+    assert moved < AT_REST_M
+
+
+def test_07_huge_wheel_command_is_clamped_at_the_motor_limit(stack: Stack) -> None:
+    w = stack.watch
+    t0 = w.sim_time()
+    inject_wheel_commands(stack, [1000.0, -1000.0, 1000.0, -1000.0], offset_s=0.0, count=40)
+    w.spin_sim(2.0)  # the loops take the robot back to its station
+    peak = max(float(np.max(np.abs(r))) for t, r in w.probe.wheel_rates if t >= t0)
+    print(f"\nhuge: peak wheel speed {peak:.3f} rad/s (limit {MOTOR_LIMIT})")
+    assert peak <= MOTOR_LIMIT + 1e-6
+
+
+# -- sensor samples into the observer ---------------------------------------------------
+def observer_counts(stack: Stack) -> dict[str, int]:
+    values = stack.watch.diagnostic("fusion_observer")[2]
+    return {k: int(v) for k, v in values.items() if k.startswith(("encoders_", "imu_"))
+            and v.isdigit()}
+
+
+@contextmanager
+def world_paused(stack: Stack) -> Iterator[int]:
+    """Stop the plant (SIGSTOP), the source of every sensor sample and of sim time; yields
+    the newest sensor stamp published (ns). Samples stamped just after it are then in
+    order for the observer, and the real streams resume after them: an injection does
+    not race the sensors, and no timeout runs meanwhile (sim time stands still)."""
+    plant = stack.group.procs["plant"]
+    plant.send_signal(signal.SIGSTOP)
+    try:
+        stack.watch.spin_wall(0.05)  # what was in flight arrives
+        yield max(stack.watch.probe.sensor_stamp_ns.values())
+        stack.watch.spin_wall(0.05)
+    finally:
+        plant.send_signal(signal.SIGCONT)
+    stack.watch.spin_sim(0.3)
+
+
+def inject(stack: Stack, topic: str, samples: list[Callable[[int], bytes]]) -> None:
+    """Publish ``samples`` (each made from its stamp, ns) with the world paused, stamped
+    0.5 ms apart after the newest sensor sample (the sensors' own are 4 ms apart)."""
+    with world_paused(stack) as last_ns:
+        for k, make in enumerate(samples, start=1):
+            stack.watch.probe.publish_raw(topic, make(last_ns + k * 500_000))
+
+
+def encoder_sample(positions: tuple[float, ...], names: tuple[str, ...] = WHEELS
+                   ) -> Callable[[int], bytes]:
+    return lambda stamp: cdr.encode_joint_state(cdr.JointStateData(stamp, names, positions))
+
+
+def test_08_bad_encoder_samples_are_rejected_and_nothing_moves(stack: Stack) -> None:
+    w = stack.watch
+    before = observer_counts(stack)
+    start, t0 = w.position(), w.sim_time()
+    error_before = w.estimate_error()
+    inject(stack, topics.ENCODERS.name, [
+        encoder_sample((0.0, math.nan, 0.0, 0.0)),
+        encoder_sample((0.0, 0.0, math.inf, 0.0)),
+        encoder_sample((0.0, 0.0, 0.0), WHEELS[:3]),  # mismatched
+        encoder_sample((20.0, -20.0, 20.0, -20.0)),  # one sample 20 rad off: a glitch
+    ])
+    w.spin_sim(1.0)
+    after = observer_counts(stack)
+    moved = max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
+    error = w.estimate_error()
+    delta = {k: after.get(k, 0) - before.get(k, 0) for k in after}
+    print(f"\nencoders: {delta}, moved {moved * 1e3:.2f} mm, estimate error "
+          f"{error_before * 1e3:.2f} -> {error * 1e3:.2f} mm")
+    assert delta.get("encoders_malformed", 0) == 3  # NaN, inf, mismatched
+    assert delta.get("encoders_implausible_jump", 0) == 1
+    assert moved < AT_REST_M
+    # The estimate did not take the 20 rad glitch (that would be ~1 m): the error the
+    # earlier cases left (a few mm of odometry drift) stays what it was.
+    assert abs(error - error_before) < 0.002
+
+
+def test_08_encoder_counter_reset_while_driving_is_re_baselined(stack: Stack) -> None:
+    """The hazard: a counter reset drove the robot 0.12-0.78 m. Issue limit: < 10 mm."""
+    w = stack.watch
+    start = w.position()
+    resets_before = int(w.diagnostic("fusion_observer")[2]["encoder_resets"])
+    goal = start + np.array([0.4, 0.0])
+    reached = len(w.probe.reached)
+    t0 = w.sim_time()
+    w.probe.send_goal(float(goal[0]), float(goal[1]))
+    w.wait_until(lambda: w.position()[0] > start[0] + 0.15, 30.0, "the robot to drive")
+    w.reset_encoders()
+    w.wait_until(lambda: len(w.probe.reached) > reached, 30.0, "the goal")
+    w.spin_sim(1.0)
+    path = np.array([s.xy for s in w.truth_since(t0)])
+    deviation = float(np.max(np.abs(path[:, 1] - start[1])))
+    overshoot = float(np.max(path[:, 0]) - goal[0])
+    final = float(np.linalg.norm(w.position() - goal))
+    resets = int(w.diagnostic("fusion_observer")[2]["encoder_resets"]) - resets_before
+    print(f"\nreset while driving: {resets} reset(s), cross-track {deviation * 1e3:.2f} mm, "
+          f"overshoot {overshoot * 1e3:.2f} mm, final error {final * 1e3:.2f} mm")
+    assert resets == 1
+    assert deviation < 0.010 and overshoot < 0.010 and final < 0.010
+
+
+def imu_sample(gyro: float = 0.0, accel: tuple[float, float] = (0.0, 0.0),
+               yaw_quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
+               orientation_cov: tuple[float, ...] = (1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
+               accel_cov: tuple[float, ...] = (1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4),
+               ) -> Callable[[int], bytes]:
+    good = (1e-4, 0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 0.0, 1e-4)
+    return lambda stamp: cdr.encode_imu(cdr.ImuData(
+        stamp, "base_link", yaw_quat, orientation_cov, (0.0, 0.0, gyro), good,
+        (accel[0], accel[1], 9.81), accel_cov))
+
+
+def test_09_bad_imu_values_and_covariances_move_nothing(stack: Stack) -> None:
+    w = stack.watch
+    before = observer_counts(stack)
+    start, t0 = w.position(), w.sim_time()
+    yaw_error_before = w.yaw_estimate_error()
+    garbage_yaw = (0.0, 0.0, math.sin(1.5), math.cos(1.5))  # 3 rad
+    inject(stack, topics.IMU.name, [
+        imu_sample(gyro=math.nan),
+        imu_sample(accel=(math.inf, 0.0)),
+        imu_sample(yaw_quat=garbage_yaw, orientation_cov=(-1.0,) + (0.0,) * 8),
+        imu_sample(accel=(100.0, 0.0), accel_cov=(1e-4, 0, 0, 0, -1.0, 0, 0, 0, 1e-4)),
+    ])
+    w.spin_sim(1.0)
+    after = observer_counts(stack)
+    delta = {k: after.get(k, 0) - before.get(k, 0) for k in after}
+    moved = max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
+    yaw_error = w.yaw_estimate_error()
+    yaw_change = abs(yaw_error - yaw_error_before)
+    print(f"\nimu: {delta}, moved {moved * 1e3:.2f} mm, yaw estimate error "
+          f"{yaw_error_before * 1e3:.2f} -> {yaw_error * 1e3:.2f} mrad")
+    assert delta.get("imu_non_finite", 0) == 2
+    assert delta.get("imu_field_ignored", 0) == 2
+    assert moved < AT_REST_M
+    assert yaw_change < 0.002
+
+
+def test_10_out_of_order_sensor_stamps_are_dropped(stack: Stack) -> None:
+    w = stack.watch
+    before = observer_counts(stack)
+    start, t0 = w.position(), w.sim_time()
+    with world_paused(stack) as last_ns:
+        w.probe.publish_raw(topics.ENCODERS.name,
+                            encoder_sample((0.0,) * 4)(last_ns - 100_000_000))
+        w.probe.publish_raw(topics.IMU.name, imu_sample(gyro=1.0)(last_ns - 100_000_000))
+    after = observer_counts(stack)
+    delta = {k: after.get(k, 0) - before.get(k, 0) for k in after}
+    moved = max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
+    print(f"\nout of order: {delta}, moved {moved * 1e3:.2f} mm")
+    assert delta.get("encoders_out_of_order", 0) == 1
+    assert delta.get("imu_out_of_order", 0) == 1
+    assert moved < AT_REST_M
+
+
+# -- /clock faults ----------------------------------------------------------------------
+def no_lurch(stack: Stack, inject_clock: list[int], seconds: float = 1.5) -> tuple[float, float]:
+    """Inject /clock stamps; returns (largest true speed m/s, displacement m) meanwhile."""
+    w = stack.watch
+    start, t0 = w.position(), w.sim_time()
+    n_cmds = len(w.probe.wheel_cmds)
+    for ns in inject_clock:
+        w.probe.publish_raw(topics.CLOCK.name, cdr.encode_clock(ns))
+        w.spin_wall(0.01)
+    w.spin_sim(seconds)
+    samples = w.truth_since(t0)
+    commands = np.array([c for _, c in w.probe.wheel_cmds[n_cmds:]])
+    assert commands.size > 0 and np.all(np.isfinite(commands)), "NaN in /wheel_cmd"
+    return (max(s.speed for s in samples),
+            max(float(np.linalg.norm(s.xy - start)) for s in samples))
+
+
+def test_12_clock_jumping_back_causes_no_lurch(stack: Stack) -> None:
+    now = stamp_ns(stack.watch)
+    speed, moved = no_lurch(stack, [now - 5 * 10**9, now - 5 * 10**9 + 20_000_000])
+    print(f"\nclock back: peak speed {speed * 1e3:.1f} mm/s, moved {moved * 1e3:.2f} mm")
+    assert speed < 0.02 and moved < AT_REST_M
+
+
+def test_13_clock_jumping_forward_causes_no_lurch(stack: Stack) -> None:
+    now = stamp_ns(stack.watch)
+    speed, moved = no_lurch(stack, [now + 30 * 10**9, now + 30 * 10**9 + 20_000_000])
+    print(f"\nclock forward: peak speed {speed * 1e3:.1f} mm/s, moved {moved * 1e3:.2f} mm")
+    assert speed < 0.02 and moved < AT_REST_M
+
+
+def test_16_repeated_clock_stamp_causes_no_lurch(stack: Stack) -> None:
+    now = stamp_ns(stack.watch)
+    speed, moved = no_lurch(stack, [now] * 10)
+    print(f"\nrepeated clock: peak speed {speed * 1e3:.1f} mm/s, moved {moved * 1e3:.2f} mm")
+    assert speed < 0.02 and moved < AT_REST_M
+
+
+def test_14_clock_stalling_then_resuming_causes_no_lurch(stack: Stack) -> None:
+    """The plant (the clock's source) stops for 2 s of wall time (SIGSTOP), then goes on."""
+    w = stack.watch
+    start, t0 = w.position(), w.sim_time()
+    plant = stack.group.procs["plant"]
+    plant.send_signal(signal.SIGSTOP)
+    try:
+        end = time.monotonic() + 2.0
+        w.wait_until(lambda: time.monotonic() > end, 3.0, "the stall")
+    finally:
+        plant.send_signal(signal.SIGCONT)
+    level, message, _ = w.diagnostic("acceleration_loop")
+    w.spin_sim(1.5)
+    samples = w.truth_since(t0)
+    speed = max(s.speed for s in samples)
+    moved = max(float(np.linalg.norm(s.xy - start)) for s in samples)
+    print(f"\nclock stall: peak speed {speed * 1e3:.1f} mm/s, moved {moved * 1e3:.2f} mm; "
+          f"acceleration_loop said '{message}' (level {level})")
+    # On resuming, the free-running plant takes one catch-up batch (25 steps, 50 ms of
+    # sim time) on the last command before the loops see the new time: measured peak
+    # 35 mm/s, 1.7 mm moved. A lurch would be the loops acting on the 2 s gap.
+    assert speed < 0.05 and moved < AT_REST_M
+
+
+# -- goals ------------------------------------------------------------------------------
+def test_17_invalid_goals_are_rejected_and_nothing_moves(stack: Stack) -> None:
+    w = stack.watch
+    start, t0 = w.position(), w.sim_time()
+    w.probe.send_goal(math.nan, 1.0)
+    w.probe.send_goal(50.0, 0.0)  # outside the +-10 m workspace
+    w.probe.send_goal(0.5, 0.5, frame="map")
+    w.probe.send_path([(0.5, 0.5), (0.5, math.inf)])
+    w.spin_sim(1.5)
+    moved = max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
+    log = (stack.tmp / "position_loop.log").read_text()
+    print(f"\ninvalid goals: moved {moved * 1e3:.2f} mm")
+    assert moved < AT_REST_M
+    assert "non-finite" in log and "outside the workspace" in log and "'map'" in log
+    assert "/goal_path rejected" in log
+
+
+def braking_distance(speed: float) -> float:
+    return speed**2 / (2.0 * CONFIGURED_DECEL)
+
+
+def drive_to_speed(stack: Stack, dx: float) -> tuple[np.ndarray, float]:
+    """Send a goal dx ahead; wait for cruise speed; returns (position, speed) then."""
+    w = stack.watch
+    goal = w.position() + np.array([dx, 0.0])
+    w.probe.send_goal(float(goal[0]), float(goal[1]))
+    w.wait_until(lambda: w.probe.truth[-1].speed > 0.38, 30.0, "cruise speed")
+    return w.position(), w.probe.truth[-1].speed
+
+
+def run_on(stack: Stack, since: float, origin: np.ndarray, direction: np.ndarray) -> float:
+    return max(float((s.xy - origin) @ direction) for s in stack.watch.truth_since(since))
+
+
+def test_19_pre_emption_stops_within_the_braking_distance(stack: Stack) -> None:
+    w = stack.watch
+    t0 = w.sim_time()
+    at, speed = drive_to_speed(stack, 1.0)
+    behind = at - np.array([0.3, 0.0])
+    w.probe.send_path([(float(behind[0]), float(behind[1]))])
+    w.wait_until(lambda: w.position()[0] < behind[0] + 0.05, 30.0, "the new goal")
+    distance = run_on(stack, t0, at, np.array([1.0, 0.0]))
+    limit = 1.1 * braking_distance(speed)
+    print(f"\npre-emption at {speed:.3f} m/s: ran on {distance * 1e3:.1f} mm "
+          f"(braking distance {braking_distance(speed) * 1e3:.1f} mm, limit {limit * 1e3:.1f})")
+    assert distance <= limit
+    w.wait_until(lambda: w.probe.truth[-1].speed < 0.01, 30.0, "rest")
+
+
+def test_19_cancel_stops_within_the_braking_distance_and_holds_there(stack: Stack) -> None:
+    w = stack.watch
+    t0 = w.sim_time()
+    at, speed = drive_to_speed(stack, 1.0)
+    w.probe.send_path([])
+    w.wait_until(lambda: w.probe.truth[-1].speed < 0.005, 30.0, "rest")
+    rest = w.position()
+    distance = run_on(stack, t0, at, np.array([1.0, 0.0]))
+    drift = still(stack, 3.0)
+    limit = 1.1 * braking_distance(speed)
+    print(f"\ncancel at {speed:.3f} m/s: ran on {distance * 1e3:.1f} mm (limit "
+          f"{limit * 1e3:.1f}); then moved {drift * 1e3:.2f} mm in 3 s; rest at {rest}")
+    assert distance <= limit
+    assert drift < AT_REST_M  # holds where it came to rest: no drive back
+
+
+def test_20_goal_at_the_tolerance_edge_is_reached_once_without_flapping(stack: Stack) -> None:
+    w = stack.watch
+    edge = 0.5 * stack.scenario.tolerance  # the announce threshold (reach_fraction 0.5)
+    start = w.position()
+    reached = len(w.probe.reached)
+    t0 = w.sim_time()
+    w.probe.send_goal(float(start[0] + edge), float(start[1]))
+    w.spin_sim(4.0)
+    announced = len(w.probe.reached) - reached
+    moved = max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
+    print(f"\ngoal {edge * 1e3:.1f} mm away: announced {announced}x, moved {moved * 1e3:.2f} mm")
+    assert announced == 1
+    assert moved < 2 * edge
+
+
+def test_station_keeping_drifts_at_most_3_mm_also_while_a_node_starts(stack: Stack) -> None:
+    """At rest for 5 s while the recorder starts (it once made station keeping drift
+    10-18 mm, starving the loops of CPU)."""
+    w = stack.watch
+    t0, start = w.sim_time(), w.position()
+    stack.start("recorder", output=str(stack.tmp / "bag_station"))
+    w.spin_sim(5.0)
+    stop_recorder(stack, signal.SIGINT)
+    drift = max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
+    print(f"\nstation keeping: {drift * 1e3:.2f} mm in 5 s, the recorder starting")
+    assert drift < AT_REST_M
+
+
+# -- the recorder on the live stack -----------------------------------------------------
+def record(stack: Stack, name: str, seconds: float, **params: Any
+           ) -> tuple[Path, float, float]:
+    """Record every topic for ``seconds`` of wall time from when the recorder reports every
+    publisher matched (what the harness waits for before it sends a goal); returns (bag
+    dir, sim time when ready, sim time at the end)."""
+    bag = stack.tmp / name
+    stack.start("recorder", output=str(bag), **params)
+    w = stack.watch
+
+    def matched() -> bool:
+        report = w.probe.diagnostics.get("recorder")
+        if report is None:
+            return False
+        counts = {k.removeprefix(PUBLISHERS_KEY): int(v) for k, v in report[2].items()
+                  if k.startswith(PUBLISHERS_KEY)}
+        return all(counts.get(t, 0) >= w.probe.count_publishers(t)
+                   for t in (topics.WHEEL_CMD.name, topics.ACCEL_REF.name))
+
+    w.probe.diagnostics.pop("recorder", None)
+    w.wait_until(matched, 30.0, "the recorder to match every publisher")
+    ready = w.sim_time()
+    w.spin_wall(seconds)
+    return bag, ready, w.sim_time()
+
+
+def stop_recorder(stack: Stack, sig: signal.Signals) -> tuple[int, float]:
+    proc = stack.group.procs["recorder"]
+    started = time.monotonic()
+    proc.send_signal(sig)
+    code = proc.wait(timeout=30)
+    return code, time.monotonic() - started
+
+
+def stamps(bag: Path, topic: str) -> np.ndarray:
+    with BagReader(bag) as reader:
+        return np.array(sorted(cdr.header_stamp_ns(d) for _t, _l, d in reader.raw_messages(
+            [topic])))
+
+
+def assert_contiguous(bag: Path, topic: str, period_ns: int, since_s: float) -> int:
+    """Every tick of a single-publisher reliable topic from ``since_s`` (the recorder
+    ready) to the last recorded message is there once: nothing was lost. Returns the
+    count; prints how many the recorder missed before it was ready."""
+    got = stamps(bag, topic)
+    early = got[got < since_s * 1e9]
+    got = got[got >= since_s * 1e9]
+    assert got.size > 10, (topic, got.size)
+    steps = np.diff(got)
+    assert np.all(steps == period_ns), (topic, sorted(set(steps.tolist()))[:5])
+    if early.size:
+        missing = round((got[0] - early[0]) / period_ns) - early.size
+        print(f"  {topic}: {missing} missing among the {early.size} recorded before ready")
+    return int(got.size)
+
+
+def test_22_recorder_sigterm_finishes_a_complete_bag(stack: Stack) -> None:
+    bag, ready, _ = record(stack, "bag22", 3.0)
+    code, elapsed = stop_recorder(stack, signal.SIGTERM)
+    meta = read_metadata(bag)
+    wheel = assert_contiguous(bag, topics.WHEEL_CMD.name, 4_000_000, ready)
+    refs = assert_contiguous(bag, topics.ACCEL_REF.name, 20_000_000, ready)
+    print(f"\nrecorder SIGTERM: exit {code} after {elapsed:.2f} s; {meta.message_count} "
+          f"messages; /wheel_cmd {wheel} and /cascade/accel_ref {refs}, none missing")
+    assert code == 0 and elapsed <= 5.0
+    assert meta.message_count == sum(t.message_count for t in meta.topics)
+
+
+def test_23_recorder_sigkill_then_recover_loses_at_most_the_unflushed_period(
+        stack: Stack) -> None:
+    bag, ready, killed_sim = record(stack, "bag23", 3.0)
+    code, _ = stop_recorder(stack, signal.SIGKILL)
+    result = subprocess.run([*CLI, "recover", str(bag)], capture_output=True, text=True,
+                            timeout=60, check=False)
+    assert result.returncode == 0, result.stderr
+    wheel = assert_contiguous(bag, topics.WHEEL_CMD.name, 4_000_000, ready)
+    lost_s = killed_sim - stamps(bag, topics.WHEEL_CMD.name)[-1] / 1e9
+    print(f"\nrecorder SIGKILL (exit {code}): recovered {wheel} /wheel_cmd, contiguous; the "
+          f"last is {lost_s:.2f} s of sim time before the kill (flush period 1 s)")
+    # flush_period_s 1.0 of wall time at real time, plus the 20 ms poll
+    assert lost_s <= 1.0 + 0.1
+
+
+def test_24_split_bag_counts_add_up(stack: Stack) -> None:
+    bag, ready, _ = record(stack, "bag24", 4.0, max_bag_size=262_144)
+    code, _ = stop_recorder(stack, signal.SIGINT)
+    meta = read_metadata(bag)
+    files = meta.files
+    wheel = assert_contiguous(bag, topics.WHEEL_CMD.name, 4_000_000, ready)
+    print(f"\nsplit bag: exit {code}, {len(files)} files of "
+          f"{[f.message_count for f in files]} messages, total {meta.message_count}; "
+          f"/wheel_cmd {wheel} contiguous across the files")
+    assert code == 0 and len(files) >= 2
+    assert sum(f.message_count for f in files) == meta.message_count
+    assert sum(t.message_count for t in meta.topics) == meta.message_count
+    assert [f.path for f in files] == [f"bag24_{k}.mcap" for k in range(len(files))]
+
+
+# -- kills (last: each restarts what it killed) -----------------------------------------
+def kill_while_driving(stack: Stack, node: str, sig: signal.Signals) -> tuple[float, float]:
+    """Kill ``node`` at cruise speed; returns (time to zero wheel commands from the last
+    /cascade/accel_ref or kill, time to rest), both s of sim time; restarts the node."""
+    w = stack.watch
+    drive_to_speed(stack, 1.5)
+    killed_at = w.sim_time()
+    stack.group.procs[node].send_signal(sig)
+    w.wait_until(lambda: w.probe.truth[-1].speed < 0.01, 30.0, "rest")
+    rest_at = w.probe.truth[-1].t
+    if node == "velocity_loop":
+        killed_at = w.probe.accel_ref_stamps[-1]  # its last output: the kill came after
+    zero_at = next((t for t, c in w.probe.wheel_cmds
+                    if t > killed_at and np.all(c == 0.0)), math.inf)
+    stack.group.procs[node].wait(timeout=10)
+    stack.start(node)
+    w.spin_sim(3.0)  # the restarted node takes over; the robot holds its station
+    return zero_at - killed_at, rest_at - killed_at
+
+
+def test_01_upstream_loop_killed_gives_zero_output_then_rest(stack: Stack) -> None:
+    zero_s, rest_s = kill_while_driving(stack, "velocity_loop", signal.SIGKILL)
+    print(f"\nvelocity_loop killed: /wheel_cmd zero after {zero_s:.3f} s, at rest after "
+          f"{rest_s:.3f} s (sim)")
+    assert zero_s <= 0.2 + 0.02  # the stale timeout, plus one tick of the velocity loop
+    assert rest_s <= 0.5
+
+
+def test_21_node_sigkill_gives_a_safe_stop(stack: Stack) -> None:
+    """The wheel commander dies: the plant's command timeout (0.2 s) stops the wheels."""
+    _, rest_s = kill_while_driving(stack, "acceleration_loop", signal.SIGKILL)
+    print(f"\nacceleration_loop SIGKILLed: at rest after {rest_s:.3f} s (sim)")
+    assert rest_s <= 0.5
+
+
+def test_11_sensor_node_killed_gives_a_safe_stop_and_a_truthful_diagnostic(
+        stack: Stack) -> None:
+    w = stack.watch
+    drive_to_speed(stack, 1.5)
+    killed_at = w.sim_time()
+    stack.group.procs["encoders"].send_signal(signal.SIGKILL)
+    w.wait_until(lambda: w.probe.truth[-1].speed < 0.01, 30.0, "rest")
+    rest_s = w.probe.truth[-1].t - killed_at
+    level, message, values = w.diagnostic("fusion_observer", newer_than_s=1.0)
+    loop_level, loop_message, _ = w.diagnostic("position_loop")
+    print(f"\nencoders killed: at rest after {rest_s:.3f} s; fusion_observer: level {level} "
+          f"'{message}'; position_loop: level {loop_level} '{loop_message}'")
+    assert rest_s <= 0.5
+    assert level == 2 and "encoders" in message and "encoders" in values["stale_sensors"]
+    assert loop_level == 2 and "stale" in loop_message
+
+
+
+# -- harness runs -----------------------------------------------------------------------
+def run_cli(tmp: Path, offset: int, scenario: dict[str, Any], *extra: str
+            ) -> tuple[int, str, dict[str, Any] | None]:
+    path = tmp / f"{scenario['name']}.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=domain(offset))
+    proc = subprocess.run([*CLI, "run", str(path), "--out", str(tmp / "out"), *extra],
+                          env=env, capture_output=True, text=True, timeout=300, check=False)
+    runs = sorted((tmp / "out").glob(f"{scenario['name']}_*"))
+    metrics_path = runs[-1] / "metrics.json" if runs else None
+    metrics = (json.loads(metrics_path.read_text())
+               if metrics_path is not None and metrics_path.exists() else None)
+    return proc.returncode, proc.stdout + proc.stderr, metrics
+
+
+SHORT = {"goals": [[0.5, 0.25]], "tolerance": 0.01, "seed": 1, "sensor_noise": "default"}
+
+
+def test_15_clock_slower_than_a_loop_is_reported_and_the_loops_keep_their_rate(
+        tmp_path: Path) -> None:
+    """/clock at 5 Hz, below the position loop's 10 Hz: the loops still tick on their own
+    grids (they wake less often and run the due ticks), and the run reports the rates."""
+    code, out, metrics = run_cli(tmp_path, 10, {
+        **SHORT, "name": "slow_clock", "timeout": 30.0,
+        "params": {"plant": {"clock_rate_hz": 5.0}}}, "--lockstep", "--rtf", "0")
+    assert code == 0, out[-2000:]
+    assert metrics is not None
+    loops = metrics["loops"]
+    rates = {n: (v["achieved_rate_hz"], v["missed_ticks"]) for n, v in loops.items()}
+    print(f"\n/clock at 5 Hz: achieved rates and missed ticks {rates}")
+    for name, loop in loops.items():
+        assert loop["achieved_rate_hz"] == pytest.approx(loop["configured_rate_hz"]), name
+        assert loop["missed_ticks"] == 0 and loop["duplicate_ticks"] == 0, name
+
+
+def test_18_goal_unreachable_in_time_exits_1_with_the_reason(tmp_path: Path) -> None:
+    code, out, _ = run_cli(tmp_path, 11, {
+        **SHORT, "name": "too_far", "goals": [[4.0, 0.0]], "timeout": 3.0},
+        "--lockstep", "--rtf", "0")
+    print(f"\nunreachable in time: exit {code}; " + " / ".join(
+        line for line in out.splitlines() if "timeout" in line or "goals reached" in line))
+    assert code == 1
+    assert "timeout: 3 s of sim time passed" in out and "0/1 goals reached" in out
+
+
+def test_25_cpu_overload_beside_a_route_reaches_the_goals_and_reports_the_deviation(
+        tmp_path: Path) -> None:
+    """Free-running at real time with a CPU-bound process beside it (lockstep runs are
+    identical under load: test_lockstep.py)."""
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        code, out, metrics = run_cli(tmp_path, 12, {
+            **SHORT, "name": "overload", "goals": [[1.0, 0.5], [2.0, 2.0]], "timeout": 60.0})
+    finally:
+        burner.kill()
+        burner.wait()
+    assert code == 0, out[-2000:]
+    assert metrics is not None
+    worst, deviation = metrics["max_final_error_m"], metrics["max_deviation_m"]
+    rates = {n: round(v["achieved_rate_hz"], 2) for n, v in metrics["loops"].items()}
+    print(f"\nCPU overload: {metrics['reached_count']}/2 goals, worst final error "
+          f"{worst * 1e3:.1f} mm, max cross-track {deviation * 1e3:.1f} mm, loop rates {rates}")
+    assert metrics["all_reached"]
+    assert worst < 0.02  # the route's 2 cm target holds
+    # The deviation is the issue's "reported", bounded only as a sanity check: the stack
+    # needs about 1.5 cores free-running, the burner leaves it one, and a starved loop
+    # zeroes its output (stale inputs) which bends the segment. Measured 2.4-35.7 mm.
+    assert deviation < 0.1
