@@ -6,7 +6,8 @@ ground truth (:data:`OBSERVER_METRICS`) and each loop's timing (:data:`LOOP_METR
 Computing (:func:`compute_metrics`), the summary (:func:`format_metrics`), the comparison
 table (``comparison.py``) and the docs table (:func:`metrics_markdown`, checked against
 docs/recording.md) all read these tables, so a metric is named once. All of them come
-from ``/sim/ground_truth`` and recorded stamps, never from the controller's own estimate.
+from ``/sim/ground_truth`` and recorded stamps, never from the controller's own estimate
+(the time-optimal bound also from the run's limits, :func:`run_data.run_limits`).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from omni_humanoid_control.core.goals import SAME_GOAL_M
 from omni_humanoid_control.core.kinematics import wrap_angle
 from omni_humanoid_ros.topics import LOOP_OUTPUT_TOPICS
 from omni_humanoid_tools.analysis.run_data import RunData, Track, nearest_indices
+from omni_humanoid_tools.analysis.time_bound import time_optimal_bound_s
 from omni_humanoid_tools.analysis.timeline import GoalRecord, Segment, goal_timeline, segments
 
 #: The loops whose output is /wheel_cmd: pid_baseline shares it with acceleration_loop.
@@ -303,6 +305,36 @@ class RunContext:
         parts = [c.deviation_m for c in self.goals if c.segment is not None]
         return np.concatenate(parts) if parts else np.empty(0)
 
+    @property
+    def total_time_s(self) -> float | None:
+        """Last reach time minus the start (s); None if no goal was reached."""
+        if not self.reached:
+            return None
+        return max(float(g.reached_s or 0.0) for g in self.reached) - self.start_s
+
+    @property
+    def time_bound_s(self) -> float | None:
+        """The time-optimal bound (s) through the reached goals, in the order reached.
+
+        From the ground-truth position at the start (the first reached goal's segment
+        start) with the heading held at ``yaw0``, under the run's limits; None if no goal
+        was reached or the run has no limits.
+        """
+        limits = self.run.limits
+        route = sorted((c.segment for c in self.goals
+                        if c.segment is not None and c.goal.reached_s is not None),
+                       key=lambda s: s.t1_s)
+        if limits is None or not route:
+            return None
+        return time_optimal_bound_s(route[0].start_xy, [(s.goal.x, s.goal.y) for s in route],
+                                    self.yaw0, limits.max_velocity, limits.max_acceleration)
+
+    @property
+    def time_ratio(self) -> float | None:
+        """``total_time_s / time_bound_s``; None if either is None or the bound is 0."""
+        total, bound = self.total_time_s, self.time_bound_s
+        return None if total is None or not bound else total / bound
+
 
 def run_context(run: RunData) -> RunContext:
     """The goals replayed, their segments and the start of the run."""
@@ -333,8 +365,29 @@ RUN_METRICS: tuple[Metric[RunContext], ...] = (
     Metric("start_time_s", "s", "send time of the first goal (stamp clock)",
            lambda c: c.start_s),
     Metric("total_time_s", "s", "last reach time minus `start_time_s` (null if none reached)",
-           lambda c: max(float(g.reached_s or 0.0) for g in c.reached) - c.start_s
-           if c.reached else None, "time to finish", 2),
+           lambda c: c.total_time_s, "time to finish", 2),
+    Metric("time_optimal_bound_s", "s",
+           "least time for the route through the reached goals (the whole route when "
+           "`all_reached`), stopping at each, heading held at the yaw at `start_time_s`: per "
+           "segment (the first from the ground-truth position at `start_time_s`) and body "
+           "axis the rest-to-rest trapezoid d/v + v/a (2 sqrt(d/a) when d < v²/a) under "
+           "`bound_max_velocity` and `bound_max_acceleration`, the slowest axis, summed over "
+           "the segments (null if none reached)",
+           lambda c: c.time_bound_s, "time-optimal bound", 2),
+    Metric("time_ratio", "", "`total_time_s` / `time_optimal_bound_s` (null if either is null)",
+           lambda c: c.time_ratio, "time / bound", 2),
+    Metric("bound_limits_source", "", "where the bound's limits come from: `params.yaml` "
+           "(the run directory's record of every node's parameters, written by `omni-humanoid "
+           "run`), else `config/cascade.yaml` (the shipped `/**` defaults: a bag without the "
+           "record, e.g. recorded by hand); null if neither has them",
+           lambda c: c.run.limits_source),
+    Metric("bound_max_velocity", "m/s, m/s, rad/s", "the bound's per-axis (x, y, yaw) "
+           "max_velocity: the smallest of the controller's loops (position, velocity and "
+           "acceleration loop; pid_baseline)",
+           lambda c: None if c.run.limits is None else list(c.run.limits.max_velocity)),
+    Metric("bound_max_acceleration", "m/s², m/s², rad/s²", "the bound's per-axis (x, y, yaw) "
+           "max_acceleration, taken like `bound_max_velocity`",
+           lambda c: None if c.run.limits is None else list(c.run.limits.max_acceleration)),
     Metric("duration_s", "s", "span of the ground-truth stamps",
            lambda c: float(c.run.truth.t_s[-1] - c.run.truth.t_s[0])),
     Metric("max_final_error_m", "m", "largest `final_error_m` of the reached goals",

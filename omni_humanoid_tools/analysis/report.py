@@ -76,7 +76,10 @@ def format_metrics(metrics: dict[str, Any]) -> str:
         return value_text(RUN[key], metrics[key], digits=digits)
 
     lines = [f"{metrics['bag']}: {metrics['reached_count']}/{metrics['goal_count']} goals "
-             f"reached, total time {run('total_time_s', 2)}"]
+             f"reached, total time {run('total_time_s', 2)}",
+             f"  time-optimal bound {run('time_optimal_bound_s', 2)} (limits from "
+             f"{metrics['bound_limits_source'] or 'n/a'}), time / bound "
+             f"{run('time_ratio', 2)}"]
     for goal in metrics["goals"]:
         state = "reached" if goal["reached"] else ("cancelled" if goal["cancelled"] else "NOT")
         lines.append(

@@ -2,7 +2,9 @@
 
 :func:`load_run` reads the topics the metrics and figures need into a :class:`RunData`:
 tracks of ground truth and observer, the goal messages as :class:`GoalEvent`, the loops'
-output stamps, their configured rates (from /diagnostics), and the cascade references.
+output stamps, their configured rates (from /diagnostics), and the cascade references;
+and, from the run directory around the bag, the per-axis limits the controller ran with
+(:func:`run_limits`: the harness's ``params.yaml`` record, else config/cascade.yaml).
 
 Clocks: every time is on the header-stamp clock (sim time in a simulated run), in seconds.
 A goal message's send time is its log time mapped onto that clock through the ground-truth
@@ -13,15 +15,19 @@ recorder ran on sim time or on the system clock.
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from numpy.typing import NDArray
 
 from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.kinematics import rotate_planar, yaw_from_quaternion
+from omni_humanoid_control.core.limits import AxisLimits
+from omni_humanoid_control.core.robot_config import default_robot_config_path
 from omni_humanoid_ros.conversions import stamp_to_s
 from omni_humanoid_ros.topics import (
     ACCEL_REF,
@@ -40,6 +46,13 @@ from omni_humanoid_tools.errors import BagInputError
 
 #: Frames in which a twist or acceleration is already expressed in the world frame.
 WORLD_FRAMES = ("", "odom", "map", "world")
+#: The run directory's record of every node's parameters (written by ``omni-humanoid run``).
+RUN_PARAMS_FILE = "params.yaml"
+#: The shipped parameter file whose ``/**`` block holds the default limits.
+DEFAULT_LIMITS_FILE = "cascade.yaml"
+#: The nodes whose max_velocity and max_acceleration limit each controller's motion.
+LIMIT_NODES = {"cascade": ("position_loop", "velocity_loop", "acceleration_loop"),
+               "pid": ("pid_baseline",)}
 _STAMP = struct.Struct("<iI")
 _STAMP_BE = struct.Struct(">iI")
 
@@ -125,6 +138,88 @@ class RunData:
     wheel_cmd_max_radps: float | None = None
     velocity_ref: Reference | None = None
     accel_ref: Reference | None = None
+    limits: AxisLimits | None = None  # per-axis limits the controller ran with
+    limits_source: str | None = None  # where they come from (see run_limits)
+
+
+def node_parameters(params_file: Any, node: str) -> dict[str, Any]:
+    """A node's parameters in a parsed ROS 2 parameter file: the ``/**`` block, then its own.
+
+    Example:
+        >>> node_parameters({"/**": {"ros__parameters": {"a": 1, "b": 2}},
+        ...                  "n": {"ros__parameters": {"b": 3}}}, "n")
+        {'a': 1, 'b': 3}
+    """
+    params: dict[str, Any] = {}
+    if isinstance(params_file, dict):
+        for key in ("/**", node):
+            block = params_file.get(key)
+            values = block.get("ros__parameters") if isinstance(block, dict) else None
+            if isinstance(values, dict):
+                params.update(values)
+    return params
+
+
+def limits_of_nodes(params_file: Any, nodes: Sequence[str]) -> AxisLimits | None:
+    """Per axis, the smallest max_velocity and max_acceleration that ``nodes`` are given.
+
+    Nodes that set neither are left out; None when none sets both, or a value is malformed
+    (the nodes would have refused it).
+
+    Example:
+        >>> data = {"/**": {"ros__parameters": {"max_velocity": [0.4, 0.4, 1.0],
+        ...                                     "max_acceleration": [0.8, 0.8, 2.0]}},
+        ...         "b": {"ros__parameters": {"max_acceleration": [0.5, 0.9, 2.0]}}}
+        >>> limits_of_nodes(data, ["a", "b"]).max_acceleration
+        (0.5, 0.8, 2.0)
+    """
+    velocity: list[FloatArray] = []
+    acceleration: list[FloatArray] = []
+    for node in nodes:
+        params = node_parameters(params_file, node)
+        if "max_velocity" in params and "max_acceleration" in params:
+            try:
+                v = np.asarray(params["max_velocity"], dtype=float).reshape(3)
+                a = np.asarray(params["max_acceleration"], dtype=float).reshape(3)
+            except (TypeError, ValueError):
+                return None
+            velocity.append(v)
+            acceleration.append(a)
+    if not velocity:
+        return None
+    v, a = np.min(velocity, axis=0), np.min(acceleration, axis=0)
+    try:
+        return AxisLimits((float(v[0]), float(v[1]), float(v[2])),
+                          (float(a[0]), float(a[1]), float(a[2])))
+    except ValueError:
+        return None
+
+
+def _read_params_file(path: Path) -> Any:
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError):
+        return None
+
+
+def run_limits(run_dir: str | Path, controller: str) -> tuple[AxisLimits | None, str | None]:
+    """The per-axis limits a run's controller used, and where they come from.
+
+    The run directory's ``params.yaml`` (every node's parameters as ``omni-humanoid run``
+    gave them) if it sets them for the controller's nodes (:data:`LIMIT_NODES`; the
+    cascade's three loops, smallest per axis; any of them for an unknown controller);
+    else the ``/**`` defaults of the shipped config/cascade.yaml. Returns (limits,
+    ``"params.yaml"`` or ``"config/cascade.yaml"``), or (None, None) if neither has them.
+    """
+    nodes = LIMIT_NODES.get(controller) or tuple(n for ns in LIMIT_NODES.values() for n in ns)
+    recorded = Path(run_dir) / RUN_PARAMS_FILE
+    if recorded.is_file():
+        limits = limits_of_nodes(_read_params_file(recorded), nodes)
+        if limits is not None:
+            return limits, RUN_PARAMS_FILE
+    shipped = default_robot_config_path().parent / DEFAULT_LIMITS_FILE
+    limits = limits_of_nodes(_read_params_file(shipped), nodes)
+    return (limits, f"config/{DEFAULT_LIMITS_FILE}") if limits is not None else (None, None)
 
 
 
@@ -231,6 +326,8 @@ def load_run(bag_dir: str | Path) -> RunData:
                         rates[node] = float(pair.value)
                     except ValueError:
                         continue
+    path = Path(bag_dir)
+    limits, limits_source = run_limits(path if path.is_dir() else path.parent, controller)
     wheel_max = None
     speeds = [abs(v) for _log, m in by_topic[WHEEL_CMD.name] for v in m.velocity]
     if speeds:
@@ -246,4 +343,6 @@ def load_run(bag_dir: str | Path) -> RunData:
         wheel_cmd_max_radps=wheel_max,
         velocity_ref=_reference([m for _, m in by_topic[VELOCITY_REF.name]], "twist", truth),
         accel_ref=_reference([m for _, m in by_topic[ACCEL_REF.name]], "accel", truth),
+        limits=limits,
+        limits_source=limits_source,
     )

@@ -4,7 +4,8 @@ It starts every node as its own process on a fresh ROS_DOMAIN_ID with localhost-
 discovery, waits for the graph, sends the goals on /goal_point, prints progress, stops
 every process (SIGINT, then SIGTERM after 5 s, then SIGKILL after 5 s more) and
 analyses the bag. Each run leaves ``OUT/<name>_<controller>_<UTC stamp>/``: the rosbag2
-bag (metadata.yaml and the .mcap), metrics.json, figures/ and logs/ (one file per node).
+bag (metadata.yaml and the .mcap), params.yaml (every node's parameters as the run set
+them), metrics.json, figures/ and logs/ (one file per node).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 
 from omni_humanoid_tools.analysis.report import analyze as analyze_bag
 from omni_humanoid_tools.analysis.report import format_metrics
+from omni_humanoid_tools.analysis.run_data import RUN_PARAMS_FILE
 from omni_humanoid_tools.errors import BagInputError, RunError
 from omni_humanoid_tools.harness.monitor import RunMonitor
 from omni_humanoid_tools.harness.processes import ProcessGroup
@@ -31,6 +33,7 @@ from omni_humanoid_tools.harness.stack import (
     node_set,
     params_files_for,
     params_files_for_nodes,
+    write_params_record,
 )
 
 GRAPH_TIMEOUT_S = 90.0
@@ -238,6 +241,8 @@ def run_scenario(
         progress("stopped: " + ", ".join(f"{n} ({o})" for n, o in outcome.items()))
         if bag_dir.is_dir():
             shutil.copytree(log_dir, bag_dir / "logs", dirs_exist_ok=True)
+            write_params_record(bag_dir / RUN_PARAMS_FILE,
+                                ["recorder", *node_set(scenario.controller)], overrides)
         shutil.rmtree(work, ignore_errors=True)
     wall = time.monotonic() - wall0
     sim_time = route.sim_s if route is not None else 0.0

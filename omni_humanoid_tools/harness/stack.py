@@ -15,6 +15,7 @@ import yaml
 from omni_humanoid_control.core.robot_config import default_robot_config_path
 from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.pid_baseline_node import PidBaselineConfig
+from omni_humanoid_tools.analysis.run_data import node_parameters
 from omni_humanoid_tools.harness.scenario import Scenario
 
 #: The nodes that take the ``lockstep`` parameter (every node: its topics' QoS changes).
@@ -78,9 +79,8 @@ def params_files_for(node: str, overrides: dict[str, Any], work: Path) -> list[P
     return params_files_for_nodes([node], {node: overrides}, work)
 
 
-def params_files_for_nodes(nodes: list[str], overrides: dict[str, dict[str, Any]],
-                           work: Path) -> list[Path]:
-    """The parameter files of several nodes in one process (their blocks are node-named)."""
+def shipped_params_files(nodes: list[str]) -> list[Path]:
+    """The shipped config files that name one of ``nodes`` (or ``/**``), in name order."""
     files = []
     for path in sorted(config_dir().glob("*.yaml")):
         if path.name == "robot.yaml":
@@ -88,7 +88,39 @@ def params_files_for_nodes(nodes: list[str], overrides: dict[str, dict[str, Any]
         data = yaml.safe_load(path.read_text()) or {}
         if isinstance(data, dict) and ("/**" in data or any(n in data for n in nodes)):
             files.append(path)
+    return files
+
+
+def params_files_for_nodes(nodes: list[str], overrides: dict[str, dict[str, Any]],
+                           work: Path) -> list[Path]:
+    """The parameter files of several nodes in one process (their blocks are node-named)."""
+    files = shipped_params_files(nodes)
     for node in nodes:
         if overrides.get(node):
             files.append(write_params(work / f"{node}.params.yaml", node, overrides[node]))
     return files
+
+
+def resolved_params(nodes: list[str], overrides: dict[str, dict[str, Any]]
+                    ) -> dict[str, dict[str, Any]]:
+    """Each node's parameters as its files set them (declared defaults of keys no file sets
+    are not included): the shipped files in order, each file's ``/**`` block then the
+    node's own block, then the run's overrides."""
+    resolved = {}
+    for node in nodes:
+        params: dict[str, Any] = {}
+        for path in shipped_params_files([node]):
+            params.update(node_parameters(yaml.safe_load(path.read_text()), node))
+        params.update(overrides.get(node, {}))
+        resolved[node] = params
+    return resolved
+
+
+def write_params_record(path: Path, nodes: list[str],
+                        overrides: dict[str, dict[str, Any]]) -> Path:
+    """Write the run's record of :func:`resolved_params`: one ROS 2 parameter file with a
+    block per node (``analyze`` reads the limits from it)."""
+    record = {node: {"ros__parameters": params}
+              for node, params in resolved_params(nodes, overrides).items()}
+    path.write_text(yaml.safe_dump(record, sort_keys=True), encoding="utf-8")
+    return path
