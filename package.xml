@@ -22,11 +22,12 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- pybullet, mcap and mcap-ros2-support have no rosdep keys: install them with
+  <!-- pybullet, mcap, mcap-ros2-support and ruckig have no rosdep keys: install them with
        pip (exact versions in requirements.lock). -->
 
   <test_depend>python3-pytest</test_depend>

@@ -19,6 +19,18 @@
     max_velocity: [0.4, 0.4, 1.0]
     # Per-axis acceleration limits (x m/s^2, y m/s^2, yaw rad/s^2).
     max_acceleration: [0.8, 0.8, 2.0]
+    # Drive along a time-optimal, jerk-limited reference per segment (Ruckig), its velocity
+    # and acceleration fed forward to the inner loops; false: the paper's goal error alone
+    # (Table 1 as printed).
+    reference_trajectory: false
+    # Per-axis jerk limits of the reference (x m/s^3, y m/s^3, yaw rad/s^3).
+    max_jerk: [8.0, 8.0, 20.0]
+    # Share of max_velocity and max_acceleration the reference plans with, so that the loops
+    # have headroom to close a tracking error. Range [0.1, 1].
+    reference_fraction: 0.9
+    # A tracking error beyond this re-plans the reference from the estimate. Range [0.005,
+    # 1].
+    replan_error_m: 0.05
     # An input older than this (sim time) is stale: outputs go to zero. Range [0.01, 5].
     stale_timeout_s: 0.2
     # Rate of /observer/odom and /observer/accel in sim time: the sensors' rate
@@ -42,6 +54,9 @@ position_loop:
     # tau_position: feedback 1 asks to close the pose error over this time. Range [0.05,
     # 10].
     horizon_s: 0.8
+    # tau_position with a reference (reference_trajectory): the error to the reference's
+    # pose is closed over this time. Range [0.05, 10].
+    reference_horizon_s: 0.3
     # Share of max_acceleration the approach profile brakes with. Range [0.05, 1].
     decel_fraction: 0.7
     # Close the error across the straight segment over this time (0: off, the paper's plain

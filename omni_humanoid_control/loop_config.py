@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -29,6 +30,19 @@ class LoopConfig(LockstepParam, RobotConfigParam):
         (0.4, 0.4, 1.0), "Per-axis velocity limits (x m/s, y m/s, yaw rad/s).")
     max_acceleration: tuple[float, ...] = param(
         (0.8, 0.8, 2.0), "Per-axis acceleration limits (x m/s^2, y m/s^2, yaw rad/s^2).")
+    reference_trajectory: bool = param(
+        False, "Drive along a time-optimal, jerk-limited reference per segment (Ruckig), its "
+        "velocity and acceleration fed forward to the inner loops; false: the paper's goal "
+        "error alone (Table 1 as printed).")
+    max_jerk: tuple[float, ...] = param(
+        (8.0, 8.0, 20.0), "Per-axis jerk limits of the reference (x m/s^3, y m/s^3, yaw "
+        "rad/s^3).")
+    reference_fraction: float = param(
+        0.9, "Share of max_velocity and max_acceleration the reference plans with, so that "
+        "the loops have headroom to close a tracking error.", 0.1, 1.0)
+    replan_error_m: float = param(
+        0.05, "A tracking error beyond this re-plans the reference from the estimate.",
+        0.005, 1.0)
     stale_timeout_s: float = param(
         0.2, "An input older than this (sim time) is stale: outputs go to zero.", 0.01, 5.0)
     observer_rate_hz: float = param(
@@ -45,7 +59,7 @@ class LoopConfig(LockstepParam, RobotConfigParam):
         except ValueError:
             raise ParameterError("kinematics_mode must be 'physical' or 'paper', got "
                                  f"{self.kinematics_mode!r}") from None
-        _ = self.limits  # validates the limits at start-up
+        _ = self.limits, self.jerk  # validates the limits at start-up
 
     @property
     def mode(self) -> KinematicsMode:
@@ -61,6 +75,26 @@ class LoopConfig(LockstepParam, RobotConfigParam):
                 max_acceleration=_triple(self.max_acceleration))
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
+
+    @property
+    def reference_limits(self) -> AxisLimits:
+        """The limits the reference plans with: ``reference_fraction`` of the limits."""
+        share = self.reference_fraction
+        limits = self.limits
+        return AxisLimits(
+            max_velocity=_triple([share * v for v in limits.max_velocity]),
+            max_acceleration=_triple([share * a for a in limits.max_acceleration]))
+
+    @property
+    def jerk(self) -> tuple[float, float, float]:
+        """The per-axis jerk limits; ParameterError unless three positive finite values."""
+        try:
+            jerk = _triple(self.max_jerk)
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        if not all(math.isfinite(j) and j > 0.0 for j in jerk):
+            raise ParameterError(f"max_jerk must be three positive finite limits, got {jerk}")
+        return jerk
 
     @property
     def loop_rate_hz(self) -> float:

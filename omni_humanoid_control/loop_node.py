@@ -46,17 +46,21 @@ class LoopNode(LeanNode, Generic[C]):
     Args:
         name: node name (also the /diagnostics status name).
         config_type: the node's config class; its parameters are declared here.
-        producer_rate_params: per input name, the config field of its producer's rate.
+        producer_rate_params: per input name, the config field of its producer's rate (or
+            a function of the config giving them, for inputs that depend on it).
         trigger: the input whose messages wake the loop; None wakes it on /clock (the
             slower loops: one wake per clock tick instead of per 250 Hz message).
         check_cascade_rates: refuse rates that break the cascade's order.
     """
 
-    def __init__(self, name: str, config_type: type[C], producer_rate_params: dict[str, str],
+    def __init__(self, name: str, config_type: type[C],
+                 producer_rate_params: dict[str, str] | Callable[[C], dict[str, str]],
                  *, trigger: str | None = None, check_cascade_rates: bool = True) -> None:
         super().__init__(name)
         self.config: C = config_type.declare(self)
         config = self.config
+        if callable(producer_rate_params):
+            producer_rate_params = producer_rate_params(config)
         self.lockstep = config.lockstep
         if check_cascade_rates:
             config.check_rate_order()

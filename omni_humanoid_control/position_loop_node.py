@@ -5,9 +5,14 @@ at the pose it had then; after the last goal it holds that goal. A route replace
 the robot moves (pre-emption or cancel) first brakes it to rest: the wheel-rate
 reference is zero, so the velocity loop decelerates at max_acceleration (``core.route``).
 
+With ``reference_trajectory`` (off by default) each segment gets a time-optimal, jerk-limited
+reference (``core.reference``): the loop closes the error to the reference's pose now,
+with its velocity fed forward, instead of the error to the goal.
+
 Subscribes /observer/odom (fused pose); publishes /cascade/wheel_rate_ref (JointState:
 position = the wheel-angle step Phi_{t+1} - Phi_hat_t of step 1, eq 33; velocity = the
-wheel-rate reference dPhi_{t+1}/dt of feedback 1) for the velocity loop,
+wheel-rate reference dPhi_{t+1}/dt of feedback 1) and /cascade/reference (the reference
+over the next period, on the velocity loop's grid) for the velocity loop,
 /cascade/predicted_pose (step 6, eq 34: the pose one period ahead) and /goal_reached.
 The math is ``cascade.PositionLoop``.
 """
@@ -22,6 +27,11 @@ from geometry_msgs.msg import PoseStamped
 
 from omni_humanoid_control.core.cascade import PositionLoop
 from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_control.core.reference import (
+    ReferenceGenerator,
+    ReferenceSamples,
+    ReferenceState,
+)
 from omni_humanoid_control.core.route import RouteTracker, heading_warning
 from omni_humanoid_control.core.ticks import Tick
 from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
@@ -35,6 +45,7 @@ from omni_humanoid_ros.conversions import (
 )
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import param
+from omni_humanoid_ros.reference_msg import reference_bytes
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,6 +55,9 @@ class PositionLoopConfig(GoalConfig, LoopConfig):
     horizon_s: float = param(
         0.8, "tau_position: feedback 1 asks to close the pose error over this time.",
         0.05, 10.0)
+    reference_horizon_s: float = param(
+        0.3, "tau_position with a reference (reference_trajectory): the error to the "
+        "reference's pose is closed over this time.", 0.05, 10.0)
     decel_fraction: float = param(
         0.7, "Share of max_acceleration the approach profile brakes with.", 0.05, 1.0)
     cross_track_horizon_s: float = param(
@@ -71,17 +85,25 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
     def __init__(self) -> None:
         super().__init__("position_loop", PositionLoopConfig, {"odom": "observer_rate_hz"})
         config = self.config
-        self.loop = PositionLoop(self.kinematics, self.limits, config.horizon_s,
+        horizon_s = config.reference_horizon_s if config.reference_trajectory else config.horizon_s
+        self.loop = PositionLoop(self.kinematics, self.limits, horizon_s,
                                  config.decel_fraction, config.cross_track_horizon_s or None)
         self.goals = GoalInterface(
             self, config, None if config.hold_initial_heading else config.heading_ref_rad,
             on_route_change=self._brake_now)
         self.route = RouteTracker()
+        self.reference = (ReferenceGenerator(config.reference_limits, config.jerk,
+                                             config.replan_error_m)
+                          if config.reference_trajectory else None)
+        # The reference is published on the velocity loop's grid over one period.
+        self._reference_spacing_s = 1.0 / config.velocity_rate_hz
+        self._reference_count = round(config.velocity_rate_hz / config.position_rate_hz) + 1
         self.wheel_names = list(self.robot.base.wheel_names)
         self._started = False
         self._last_published_ns = -1
         self.pub = self.publisher(topics.WHEEL_RATE_REF)
         self.prediction_pub = self.publisher(topics.PREDICTED_POSE)
+        self.reference_pub = self.publisher(topics.REFERENCE)
         self.input("odom", topics.OBSERVER_ODOM, decode_pose_velocity)
 
     def ready(self) -> bool:
@@ -97,19 +119,33 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
                                   self.goals.follower.route_id)
         if drive.braking:
             self.converged = False
-            self._publish(tick, np.zeros(4), np.zeros(4))
+            if self.reference is not None:
+                self.reference.reset()
+            self._publish(tick, np.zeros(4), np.zeros(4), self._at_rest(pose))
             self._publish_prediction(tick, pose)
             return
         goal = np.array([drive.goal_xy[0], drive.goal_xy[1], heading_ref])
+        target, feed_forward, samples = goal, None, None
+        if self.reference is not None:
+            now = self.reference.update(tick.t_s, goal, pose, velocity, heading=heading_ref)
+            target, feed_forward = now.pose, now.velocity
+            samples = ReferenceSamples(self._reference_spacing_s, tuple(
+                self.reference.sample(tick.t_s + k * self._reference_spacing_s)
+                for k in range(self._reference_count)))
         # Phi_hat = 0: step 1 is published as the increment Phi_{t+1} - Phi_hat_t (eq 33),
         # so the loop needs no raw sensor data (only the observer reads the encoders).
-        out = self.loop.update(goal, pose, np.zeros(4), tick.dt_s, drive.segment_start)
+        out = self.loop.update(target, pose, np.zeros(4), tick.dt_s, drive.segment_start,
+                               feed_forward)
         self.converged = not self.goals.active
         warning = heading_warning(float(out.error_world[2]))
         if warning is not None:
             self.get_logger().warning(warning, throttle_duration_sec=1.0)
-        self._publish(tick, out.wheel_angle_goal, out.wheel_rate_ref)
+        self._publish(tick, out.wheel_angle_goal, out.wheel_rate_ref, samples)
         self._publish_prediction(tick, out.predicted_pose)
+
+    def _at_rest(self, pose: FloatArray) -> ReferenceSamples:
+        """A reference standing at ``pose`` (braking, stale inputs)."""
+        return ReferenceSamples(self._reference_spacing_s, (ReferenceState.at_rest(pose),))
 
     def _publish_prediction(self, tick: Tick, pose: FloatArray) -> None:
         prediction = PoseStamped()
@@ -132,19 +168,29 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         if drive.braking:
             self.pub.publish(joint_state_bytes(stamp, self.wheel_names,
                                                position=np.zeros(4), velocity=np.zeros(4)))
+            if self.reference is not None:  # the velocity loop takes both of one stamp
+                self.reference.reset()
+                self.reference_pub.publish(reference_bytes(stamp, self._at_rest(pose)))
             self._last_published_ns = stamp
             self.get_logger().info(
                 f"route replaced at {float(np.hypot(*velocity[:2])):.3f} m/s: braking from "
                 f"{stamp / 1e9:.3f} s")
 
     def on_stale(self, tick: Tick) -> None:
-        self._publish(tick, np.zeros(4), np.zeros(4))
+        if self.reference is not None:
+            self.reference.reset()
+        odom = tick.inputs["odom"] or self.scheduler.inputs["odom"].newest
+        pose = np.zeros(3) if odom is None else odom[1][0]
+        self._publish(tick, np.zeros(4), np.zeros(4), self._at_rest(pose))
 
-    def _publish(self, tick: Tick, angle_step: FloatArray, rate_ref: FloatArray) -> None:
+    def _publish(self, tick: Tick, angle_step: FloatArray, rate_ref: FloatArray,
+                 samples: ReferenceSamples | None = None) -> None:
         if tick.t_ns <= self._last_published_ns:
             return  # an immediate brake went out with a newer stamp
         self.pub.publish(joint_state_bytes(tick.t_ns, self.wheel_names, position=angle_step,
                                            velocity=rate_ref))
+        if self.reference is not None and samples is not None:
+            self.reference_pub.publish(reference_bytes(tick.t_ns, samples))
         self._last_published_ns = tick.t_ns
 
 

@@ -39,9 +39,13 @@ IMU = Topic("/imu", "sensor_msgs/msg/Imu", QosKind.SENSOR)
 OBSERVER_ODOM = Topic("/observer/odom", "nav_msgs/msg/Odometry", QosKind.COMMAND)
 OBSERVER_ACCEL = Topic("/observer/accel", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
 # Cascade references (README "Cascade topics"), in Table 1's order:
-# position_loop -> WHEEL_RATE_REF (steps 1, 1->2) -> velocity_loop -> VELOCITY_REF (step 2)
+# position_loop -> WHEEL_RATE_REF (steps 1, 1->2) and REFERENCE (the segment's reference
+# over the next period, whose velocity and acceleration are fed forward)
+# -> velocity_loop -> VELOCITY_REF (step 2)
 # and ACCEL_REF (2->3) -> acceleration_loop -> ACCEL_CMD (steps 3-4) and WHEEL_CMD (4->5, 5).
 WHEEL_RATE_REF = Topic("/cascade/wheel_rate_ref", "sensor_msgs/msg/JointState", QosKind.COMMAND)
+REFERENCE = Topic("/cascade/reference", "trajectory_msgs/msg/MultiDOFJointTrajectory",
+                  QosKind.COMMAND)
 PREDICTED_POSE = Topic("/cascade/predicted_pose", "geometry_msgs/msg/PoseStamped",
                        QosKind.COMMAND)
 VELOCITY_REF = Topic("/cascade/velocity_ref", "geometry_msgs/msg/TwistStamped", QosKind.COMMAND)
@@ -58,7 +62,7 @@ DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QosKi
 #: The recorder's default list: every topic above.
 ALL_TOPICS: tuple[Topic, ...] = (
     CLOCK, GROUND_TRUTH, SIM_JOINT_STATES, ENCODERS, IMU, OBSERVER_ODOM, OBSERVER_ACCEL,
-    WHEEL_RATE_REF, PREDICTED_POSE, VELOCITY_REF, ACCEL_REF, ACCEL_CMD, WHEEL_CMD,
+    WHEEL_RATE_REF, REFERENCE, PREDICTED_POSE, VELOCITY_REF, ACCEL_REF, ACCEL_CMD, WHEEL_CMD,
     ARM_TARGET, ARM_CMD, GOAL_POINT, GOAL_PATH, GOAL_REACHED, DIAGNOSTICS,
 )
 

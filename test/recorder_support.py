@@ -90,6 +90,20 @@ def make_message(topic: Topic, index: int) -> Any:
             pose.pose.position.x = value + k
             pose.pose.orientation.w = 1.0
             msg.poses.append(pose)
+    elif kind == "MultiDOFJointTrajectory":
+        point_cls = message_class("trajectory_msgs/msg/MultiDOFJointTrajectoryPoint")
+        msg.joint_names = ["base_link"]
+        for k in range(index % 3 + 1):
+            point = point_cls()
+            point.transforms = [message_class("geometry_msgs/msg/Transform")()]
+            point.transforms[0].translation.x = value + k
+            point.transforms[0].rotation.w = 1.0
+            point.velocities = [message_class("geometry_msgs/msg/Twist")()]
+            point.velocities[0].linear.y = -value
+            point.accelerations = [message_class("geometry_msgs/msg/Twist")()]
+            point.accelerations[0].angular.z = 0.5 * k
+            point.time_from_start.nanosec = 20_000_000 * k
+            msg.points.append(point)
     elif kind == "DiagnosticArray":
         status_cls = message_class("diagnostic_msgs/msg/DiagnosticStatus")
         pair_cls = message_class("diagnostic_msgs/msg/KeyValue")

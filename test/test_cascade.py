@@ -256,3 +256,31 @@ def test_convergence_criterion_eq46_with_floor() -> None:
 def test_wrap_angle() -> None:
     assert wrap_angle(math.radians(181.0)) == pytest.approx(math.radians(-179.0))
     assert wrap_angle(-math.pi) == pytest.approx(math.pi)
+
+
+def test_position_loop_on_the_reference_passes_its_velocity_through() -> None:
+    # At the reference's pose the feedback is zero, so the loop asks for the reference's
+    # velocity exactly, even where the approach limit would have braked (0.01 m from it).
+    loop = PositionLoop(KIN, LIMITS, horizon_s=0.3)
+    feed_forward = np.array([0.3, -0.1, 0.0])
+    pose = np.array([0.99, 0.0, 0.0])
+    out = loop.update(pose, pose, np.zeros(4), 0.1, feed_forward=feed_forward)
+    assert_allclose(out.velocity_ref_world, feed_forward, atol=1e-12)
+    # 5 mm behind the reference: 5 mm / 0.3 s = 16.7 mm/s more along x.
+    out = loop.update(pose + np.array([0.005, 0.0, 0.0]), pose, np.zeros(4), 0.1,
+                      feed_forward=feed_forward)
+    assert_allclose(out.velocity_ref_world, feed_forward + np.array([0.005 / 0.3, 0, 0]),
+                    atol=1e-12)
+
+
+def test_velocity_loop_adds_the_reference_feed_forward() -> None:
+    loop = VelocityLoop(KIN, LIMITS, horizon_s=0.15)
+    v_hat = np.array([0.2, 0.0, 0.0])
+    rate_ref = KIN.inverse(v_hat)  # the position loop asks for what the robot does
+    velocity_ref, accel_ref = loop.update(rate_ref, v_hat, 0.0, np.array([0.01, 0, 0]),
+                                          np.array([0.5, 0.0, 0.0]))
+    assert_allclose(velocity_ref, [0.21, 0.0, 0.0], atol=1e-12)
+    assert_allclose(accel_ref, [0.5 + 0.01 / 0.15, 0.0, 0.0], atol=1e-12)
+    plain_v, plain_a = loop.update(rate_ref, v_hat, 0.0)
+    assert_allclose(plain_v, v_hat, atol=1e-12)
+    assert_allclose(plain_a, np.zeros(3), atol=1e-12)

@@ -87,6 +87,9 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any]]:
                             "initial_pose": {"x": 0.0, "y": 0.0, "yaw": math.radians(30.0)}},
                   LOCKSTEP),
         "free_running": ("four_points_free", {"sensor_noise": "default"}, ()),
+        "reference": ("four_points_reference", {"sensor_noise": "default", "params": {
+            node: {"reference_trajectory": True} for node in ("position_loop",
+                                                               "velocity_loop")}}, LOCKSTEP),
     }
     results = {}
     for i, (key, (name, changes, extra)) in enumerate(variants.items()):
@@ -186,6 +189,22 @@ def test_free_running_route_keeps_real_time_and_its_rates(runs: dict[str, dict[s
     for node, loop in m["loops"].items():
         assert loop["achieved_rate_hz"] >= 0.99 * loop["configured_rate_hz"], (node, loop)
         assert loop["duplicate_ticks"] == 0, (node, loop)
+
+
+def test_reference_trajectory_finishes_within_1_12x_the_time_optimal_bound(
+        runs: dict[str, dict[str, Any]]) -> None:
+    """The Ruckig reference (reference_trajectory, off by default), against the per-axis
+    trapezoid bound of analyze. Lockstep, default noise: 18.66 s for a 17.00 s bound
+    (1.10x; 23.16 s, 1.36x without it), final errors 4.4 / 6.4 / 2.2 / 2.8 mm, but up to
+    19 mm off the segment where each one starts (the issue's targets are 1.15x, 5 mm and
+    10 mm: the last two are not met yet)."""
+    m = runs["reference"]["metrics"]
+    assert m["reached_count"] == m["goal_count"] == 4
+    assert m["time_optimal_bound_s"] == pytest.approx(17.0, abs=0.01)
+    assert m["time_ratio"] <= 1.12
+    assert m["time_ratio"] < runs["cascade_noisy"]["metrics"]["time_ratio"] - 0.2
+    assert max(g["final_error_m"] for g in m["goals"]) <= 0.007
+    assert m["max_deviation_m"] <= 0.02
 
 
 def test_rotated_start_still_drives_straight_segments(runs: dict[str, dict[str, Any]]) -> None:

@@ -116,13 +116,16 @@ class PositionLoop:
 
     def update(
         self, goal: ArrayLike, pose_hat: ArrayLike, wheel_angles_hat: ArrayLike, dt: float,
-        segment_start: ArrayLike | None = None,
+        segment_start: ArrayLike | None = None, feed_forward: ArrayLike | None = None,
     ) -> PositionOutput:
         """One tick: goal (3,) and estimated pose (3,) in odom, measured wheel angles (4,).
 
         ``dt`` is this loop's period, used by step 6's one-period prediction.
         ``segment_start`` (2,): where the straight segment to the goal began (the previous
         goal, or the start), for the cross-track term.
+        ``feed_forward`` (3,): with a reference (``core.reference``), ``goal`` is its pose
+        now and this its velocity in odom, added to feedback 1; the reference is feasible,
+        so the approach limit is not applied (only the velocity limits).
         """
         goal_v = finite_vector(goal, 3, "goal")
         pose = finite_vector(pose_hat, 3, "pose_hat")
@@ -138,7 +141,11 @@ class PositionLoop:
         # observed angle to the goal over the horizon tau_position.
         rate_unlimited = (wheel_angle_goal - phi_hat) / self.horizon_s
         velocity_world = rotate_body_to_world(self.kinematics.forward(rate_unlimited), yaw)
-        budget = self._approach_limit(error)
+        if feed_forward is None:
+            budget = self._approach_limit(error)
+        else:
+            velocity_world += finite_vector(feed_forward, 3, "feed_forward")
+            budget = np.asarray(self.limits.max_velocity, dtype=np.float64)
         cross = np.zeros(3)
         if segment_start is not None and self.cross_track_horizon_s is not None:
             across = self._across_segment(
@@ -205,7 +212,9 @@ class VelocityLoop:
             raise ValueError(f"horizon_s must be positive, got {self.horizon_s}")
 
     def update(
-        self, wheel_rate_ref: ArrayLike, velocity_hat_world: ArrayLike, yaw_hat: float
+        self, wheel_rate_ref: ArrayLike, velocity_hat_world: ArrayLike, yaw_hat: float,
+        velocity_feed_forward: ArrayLike | None = None,
+        accel_feed_forward: ArrayLike | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """One tick. Returns ``(velocity_ref_world, accel_ref_world)``, each (3,).
 
@@ -213,6 +222,10 @@ class VelocityLoop:
             wheel_rate_ref: (4,) rad/s, dPhi_{t+1}/dt from the position loop.
             velocity_hat_world: (3,) observed (vx, vy, wz) in odom.
             yaw_hat: fused yaw, rad.
+            velocity_feed_forward: (3,) with a reference: how much its velocity changed
+                since the position loop's tick (the position loop runs 5x slower).
+            accel_feed_forward: (3,) with a reference: its acceleration now, added to
+                feedback 2.
         """
         rate_ref = finite_vector(wheel_rate_ref, 4, "wheel_rate_ref")
         v_hat = finite_vector(velocity_hat_world, 3, "velocity_hat_world")
@@ -223,10 +236,14 @@ class VelocityLoop:
         velocity_ref = v_hat + rotate_body_to_world(
             self.kinematics.forward(rate_ref - rate_hat), yaw_hat
         )
+        if velocity_feed_forward is not None:
+            velocity_ref += finite_vector(velocity_feed_forward, 3, "velocity_feed_forward")
         velocity_ref = scale_to_limits(velocity_ref, self.limits.max_velocity)
         # Table 1 feedback 2 (step 2 -> 3): u''_{t+1} = d/dt u'_{t+1}, backward difference
         # from the observed velocity to the prediction over tau_velocity.
         accel_ref = (velocity_ref - v_hat) / self.horizon_s
+        if accel_feed_forward is not None:
+            accel_ref += finite_vector(accel_feed_forward, 3, "accel_feed_forward")
         return velocity_ref, scale_to_limits(accel_ref, self.limits.max_acceleration)
 
 

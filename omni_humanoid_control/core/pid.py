@@ -52,8 +52,14 @@ class PidPositionController:
         self.previous_pose = None
         self.velocity_cmd = np.zeros(3)
 
-    def update(self, goal: ArrayLike, pose_hat: ArrayLike, dt: float) -> FloatArray:
-        """One step: goal and estimated pose (3,) in odom, dt in s; returns (3,) velocity."""
+    def update(self, goal: ArrayLike, pose_hat: ArrayLike, dt: float,
+               feed_forward: ArrayLike | None = None) -> FloatArray:
+        """One step: goal and estimated pose (3,) in odom, dt in s; returns (3,) velocity.
+
+        With a reference (``core.reference``), ``goal`` is its pose now and
+        ``feed_forward`` (3,) its velocity, added to the PID's output: the baseline then
+        tracks the same reference as the cascade, with a PID correction.
+        """
         goal_v = finite_vector(goal, 3, "goal")
         pose = finite_vector(pose_hat, 3, "pose_hat")
         check_dt(dt)
@@ -68,7 +74,12 @@ class PidPositionController:
             delta[2] = wrap_angle(float(delta[2]))
             pose_rate = delta / dt
         self.previous_pose = pose
-        raw = self.gains.kp * error + self.gains.ki * self.integral - self.gains.kd * pose_rate
+        reference_rate = (np.zeros(3) if feed_forward is None
+                          else finite_vector(feed_forward, 3, "feed_forward"))
+        # The derivative of the error is reference_rate - pose_rate: with a fixed goal
+        # (no reference) it is on the measurement alone, so a new goal gives no kick.
+        raw = (reference_rate + self.gains.kp * error + self.gains.ki * self.integral
+               + self.gains.kd * (reference_rate - pose_rate))
         target = scale_to_limits(raw, self.limits.max_velocity)
         step = scale_to_limits(
             target - self.velocity_cmd, np.asarray(self.limits.max_acceleration) * dt)
