@@ -9,10 +9,11 @@ node counts and reports on /diagnostics:
   is a *reset*: the odometry is re-baselined instead of integrating it. The wheel angles
   it is given then continue from the last accepted ones, advanced by the last accepted
   rate over the rejected interval.
-* :func:`imu_fields`: which fields of a sensor_msgs/Imu sample to use. As in
-  robot_localization, a covariance whose first element is -1 marks the field as not
-  provided, and a field with a negative variance on its diagonal is invalid; either way
-  the field is ignored and the rest of the sample is used.
+* :func:`imu_fields`: which fields of a sensor_msgs/Imu sample to use. A covariance
+  whose first element is -1 marks the field as not provided (the sensor_msgs/Imu
+  convention, which robot_localization follows), and a field with a negative variance on
+  its diagonal is invalid here (robot_localization takes the absolute value instead);
+  either way the field is ignored and the rest of the sample is used.
 
 Non-finite values and stamps that do not increase are the observer's own checks
 (``observer.FusionObserver``); :class:`Verdict` names every outcome.
