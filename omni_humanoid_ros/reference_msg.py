@@ -56,6 +56,7 @@ def decode_reference(data: bytes) -> tuple[int, ReferenceSamples] | None:
                          or len(p.accelerations) != 1 for p in points):
         raise ValueError("a reference needs points of one transform, velocity and acceleration")
     offsets = [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec for p in points]
+    # One point (the PID's): its spacing is not in the message, and only k = 0 exists.
     spacing_ns = offsets[1] - offsets[0] if len(points) > 1 else 1
     if spacing_ns <= 0 or offsets != [k * spacing_ns for k in range(len(points))]:
         raise ValueError(f"reference points must be evenly spaced from 0, got {offsets}")

@@ -159,3 +159,19 @@ class Probe:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+def live_processes_on_domain(dom: str) -> list[int]:
+    """The pids (other than this process) whose environment has ROS_DOMAIN_ID=``dom``:
+    what a run on that domain left alive."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"ROS_DOMAIN_ID={dom}".encode() in environ:
+            pids.append(int(entry.name))
+    return pids

@@ -31,6 +31,7 @@ from nav_msgs.msg import Path as PathMsg
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from sim_graph_support import live_processes_on_domain
 
 from omni_humanoid_control.core.arm_kinematics import forward_kinematics
 from omni_humanoid_control.core.kinematics import BaseKinematics
@@ -226,20 +227,6 @@ def test_bad_scenario_exits_2_naming_the_key(tmp_path: Path) -> None:
                           timeout=60, check=False)
     assert proc.returncode == 2
     assert "tolerance" in proc.stderr
-
-
-def live_processes_on_domain(dom: str) -> list[int]:
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            environ = (entry / "environ").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if f"ROS_DOMAIN_ID={dom}".encode() in environ:
-            pids.append(int(entry.name))
-    return pids
 
 
 def test_sigint_stops_every_node_and_exits_1(tmp_path: Path) -> None:

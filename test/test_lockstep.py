@@ -20,6 +20,7 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from sim_graph_support import live_processes_on_domain
 
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import joint_state_bytes
@@ -92,20 +93,6 @@ def test_lockstep_runs_are_identical_under_load_and_composed(tmp_path: Path) -> 
                                      if x != y), None)
             assert first_difference is None, (
                 f"{topic} of {other.name} differs from message {first_difference} on")
-
-
-def live_processes_on_domain(dom: str) -> list[int]:
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            environ = (entry / "environ").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if f"ROS_DOMAIN_ID={dom}".encode() in environ:
-            pids.append(int(entry.name))
-    return pids
 
 
 def test_killing_a_loop_in_lockstep_ends_the_run_with_an_error(tmp_path: Path) -> None:
