@@ -19,6 +19,13 @@
     max_velocity: [0.4, 0.4, 1.0]
     # Per-axis acceleration limits (x m/s^2, y m/s^2, yaw rad/s^2).
     max_acceleration: [0.8, 0.8, 2.0]
+    # How the limits apply: 'scale' shrinks the whole vector (its direction is kept), 'clip'
+    # saturates each axis, 'none' applies no limit (Table 1 as printed).
+    limit_mode: scale
+    # Feedbacks 1 (position_loop) and 2 (velocity_loop): 'horizon' is (prediction -
+    # observation) / horizon_s; 'printed' is Table 1's (3 x_t - 4 x_{t-1} + x_{t-2}) / dt of
+    # the observations alone.
+    feedback_form: horizon
     # Drive along a time-optimal, jerk-limited reference per segment (Ruckig), its velocity
     # and acceleration fed forward to the inner loops; false: the paper's goal error alone
     # (Table 1 as printed).
@@ -42,8 +49,13 @@
     # A goal is reached when the estimated position is this close (eq 46 floor). Range
     # [0.0001, 1].
     goal_tolerance_m: 0.01
-    # Relative term of eq 46: reached when |e| < tol + eps_rel |goal|. Range [0, 0.1].
+    # Relative term of eq 46: reached when |e| < tol + eps_rel |goal| (0: off, the absolute
+    # floor alone). Range [0, 0.1].
     convergence_eps_rel: 0.0
+    # Eq 46 with its absolute floor, reach_fraction x goal_tolerance_m (PAPER_NOTES 9);
+    # false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, which never holds for a
+    # goal at the origin.
+    convergence_floor: true
     # Announce a goal reached when the estimate is within this fraction of goal_tolerance_m,
     # leaving the rest of the tolerance to the observer's error. Range [0.05, 1].
     reach_fraction: 0.5
@@ -57,7 +69,8 @@ position_loop:
     # tau_position with a reference (reference_trajectory): the error to the reference's
     # pose is closed over this time. Range [0.05, 10].
     reference_horizon_s: 0.3
-    # Share of max_acceleration the approach profile brakes with. Range [0.05, 1].
+    # Share of max_acceleration the approach profile brakes with (0: no approach profile,
+    # the paper's). Range [0, 1].
     decel_fraction: 0.7
     # Close the error across the straight segment over this time (0: off, the paper's plain
     # goal error). Range [0, 10].
@@ -75,6 +88,10 @@ acceleration_loop:
     # the accelerometer feedback carries the rollers' vibration; the acceleration follows
     # its reference with a time constant of about 4 ms / gain. Range [0.001, 1].
     accel_gain: 0.1
+    # u''_hat of step 3 (eq 44) for yaw, which the IMU does not measure (/observer/accel's
+    # yaw is 0): 'command' takes the loop's own previous command, 'measured' the published 0
+    # (Table 1 as printed: the integrator never closes).
+    yaw_acceleration_feedback: command
 pid_baseline:
   ros__parameters:
     # PID tick rate in sim time (Hz). Range [5, 1000].

@@ -26,11 +26,10 @@ from omni_humanoid_ros.conversions import (
     planar_bytes,
 )
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import param
+from omni_humanoid_ros.params import ParameterError, param
 
-#: Which of (x, y, yaw) /observer/accel measures: the IMU's accelerometer gives no yaw
-#: acceleration, so the loop takes its own previous command there (cascade.AccelerationLoop).
-MEASURED_AXES = (True, True, False)
+#: The values of ``yaw_acceleration_feedback``.
+YAW_ACCELERATION_FEEDBACK = ("command", "measured")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -42,6 +41,16 @@ class AccelerationLoopConfig(LoopConfig):
         "Low, because the accelerometer feedback carries the rollers' vibration; the "
         "acceleration follows its reference with a time constant of about 4 ms / gain.",
         0.001, 1.0)
+    yaw_acceleration_feedback: str = param(
+        "command", "u''_hat of step 3 (eq 44) for yaw, which the IMU does not measure "
+        "(/observer/accel's yaw is 0): 'command' takes the loop's own previous command, "
+        "'measured' the published 0 (Table 1 as printed: the integrator never closes).")
+
+    def __post_init__(self) -> None:
+        if self.yaw_acceleration_feedback not in YAW_ACCELERATION_FEEDBACK:
+            raise ParameterError("yaw_acceleration_feedback must be 'command' or 'measured', "
+                                 f"got {self.yaw_acceleration_feedback!r}")
+        super().__post_init__()
 
     @property
     def loop_rate_hz(self) -> float:
@@ -56,8 +65,9 @@ class AccelerationLoopNode(LoopNode[AccelerationLoopConfig]):
         super().__init__("acceleration_loop", AccelerationLoopConfig,
                          {"accel_ref": "velocity_rate_hz", "accel": "observer_rate_hz",
                           "odom": "observer_rate_hz"}, trigger="odom")
+        yaw_measured = self.config.yaw_acceleration_feedback == "measured"
         self.loop = AccelerationLoop(self.kinematics, self.limits, self.config.accel_gain,
-                                     measured_axes=MEASURED_AXES)
+                                     measured_axes=(True, True, yaw_measured))
         self.wheel_names = list(self.robot.base.wheel_names)
         self.was_stale = True
         self.cmd_pub = self.publisher(topics.WHEEL_CMD)

@@ -36,7 +36,12 @@ class GoalConfig(NodeConfig):
         0.01, "A goal is reached when the estimated position is this close (eq 46 floor).",
         1e-4, 1.0)
     convergence_eps_rel: float = param(
-        0.0, "Relative term of eq 46: reached when |e| < tol + eps_rel |goal|.", 0.0, 0.1)
+        0.0, "Relative term of eq 46: reached when |e| < tol + eps_rel |goal| (0: off, the "
+        "absolute floor alone).", 0.0, 0.1)
+    convergence_floor: bool = param(
+        True, "Eq 46 with its absolute floor, reach_fraction x goal_tolerance_m "
+        "(PAPER_NOTES 9); false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, "
+        "which never holds for a goal at the origin.")
     reach_fraction: float = param(
         0.5, "Announce a goal reached when the estimate is within this fraction of "
         "goal_tolerance_m, leaving the rest of the tolerance to the observer's error.",
@@ -47,6 +52,9 @@ class GoalConfig(NodeConfig):
 
     def __post_init__(self) -> None:
         _ = self.goal_workspace  # validates the bounds at start-up
+        if not self.convergence_floor and self.convergence_eps_rel == 0.0:
+            raise ParameterError("convergence_floor false (eq 46 as printed) needs "
+                                 "convergence_eps_rel > 0: no goal could be reached")
 
     @property
     def goal_workspace(self) -> Workspace:
@@ -61,9 +69,9 @@ class GoalConfig(NodeConfig):
 
     @property
     def criterion(self) -> ConvergenceCriterion:
-        """Eq (46) with the announced fraction of the tolerance as its floor."""
-        return ConvergenceCriterion(eps_rel=self.convergence_eps_rel,
-                                    eps_abs=self.goal_tolerance_m * self.reach_fraction)
+        """Eq (46) with the announced fraction of the tolerance as its floor (or none)."""
+        floor = self.goal_tolerance_m * self.reach_fraction if self.convergence_floor else 0.0
+        return ConvergenceCriterion(eps_rel=self.convergence_eps_rel, eps_abs=floor)
 
 
 class GoalInterface:

@@ -6,8 +6,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from omni_humanoid_control.core.cascade import FeedbackForm
 from omni_humanoid_control.core.kinematics import KinematicsMode
-from omni_humanoid_control.core.limits import AxisLimits
+from omni_humanoid_control.core.limits import AxisLimits, LimitMode
 from omni_humanoid_ros.params import LockstepParam, ParameterError, RobotConfigParam, param
 
 MIN_ACCELERATION_RATE_HZ = 200.0
@@ -30,6 +31,13 @@ class LoopConfig(LockstepParam, RobotConfigParam):
         (0.4, 0.4, 1.0), "Per-axis velocity limits (x m/s, y m/s, yaw rad/s).")
     max_acceleration: tuple[float, ...] = param(
         (0.8, 0.8, 2.0), "Per-axis acceleration limits (x m/s^2, y m/s^2, yaw rad/s^2).")
+    limit_mode: str = param(
+        "scale", "How the limits apply: 'scale' shrinks the whole vector (its direction is "
+        "kept), 'clip' saturates each axis, 'none' applies no limit (Table 1 as printed).")
+    feedback_form: str = param(
+        "horizon", "Feedbacks 1 (position_loop) and 2 (velocity_loop): 'horizon' is "
+        "(prediction - observation) / horizon_s; 'printed' is Table 1's (3 x_t - 4 x_{t-1} "
+        "+ x_{t-2}) / dt of the observations alone.")
     reference_trajectory: bool = param(
         False, "Drive along a time-optimal, jerk-limited reference per segment (Ruckig), its "
         "velocity and acceleration fed forward to the inner loops; false: the paper's goal "
@@ -54,11 +62,14 @@ class LoopConfig(LockstepParam, RobotConfigParam):
         0.0, 1.0)
 
     def __post_init__(self) -> None:
-        try:
-            KinematicsMode(self.kinematics_mode)
-        except ValueError:
-            raise ParameterError("kinematics_mode must be 'physical' or 'paper', got "
-                                 f"{self.kinematics_mode!r}") from None
+        for name, enum in (("kinematics_mode", KinematicsMode), ("limit_mode", LimitMode),
+                           ("feedback_form", FeedbackForm)):
+            value = getattr(self, name)
+            try:
+                enum(value)
+            except ValueError:
+                choices = " or ".join(repr(member.value) for member in enum)
+                raise ParameterError(f"{name} must be {choices}, got {value!r}") from None
         _ = self.limits, self.jerk  # validates the limits at start-up
 
     @property
@@ -67,12 +78,18 @@ class LoopConfig(LockstepParam, RobotConfigParam):
         return KinematicsMode(self.kinematics_mode)
 
     @property
+    def form(self) -> FeedbackForm:
+        """The derivative form of feedbacks 1 and 2."""
+        return FeedbackForm(self.feedback_form)
+
+    @property
     def limits(self) -> AxisLimits:
         """The per-axis limits; ParameterError if they are malformed."""
         try:
             return AxisLimits(
                 max_velocity=_triple(self.max_velocity),
-                max_acceleration=_triple(self.max_acceleration))
+                max_acceleration=_triple(self.max_acceleration),
+                mode=LimitMode(self.limit_mode))
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
 

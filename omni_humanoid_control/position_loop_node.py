@@ -59,7 +59,8 @@ class PositionLoopConfig(GoalConfig, LoopConfig):
         0.3, "tau_position with a reference (reference_trajectory): the error to the "
         "reference's pose is closed over this time.", 0.05, 10.0)
     decel_fraction: float = param(
-        0.7, "Share of max_acceleration the approach profile brakes with.", 0.05, 1.0)
+        0.7, "Share of max_acceleration the approach profile brakes with (0: no approach "
+        "profile, the paper's).", 0.0, 1.0)
     cross_track_horizon_s: float = param(
         0.3, "Close the error across the straight segment over this time (0: off, the "
         "paper's plain goal error).", 0.0, 10.0)
@@ -87,7 +88,8 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         config = self.config
         horizon_s = config.reference_horizon_s if config.reference_trajectory else config.horizon_s
         self.loop = PositionLoop(self.kinematics, self.limits, horizon_s,
-                                 config.decel_fraction, config.cross_track_horizon_s or None)
+                                 config.decel_fraction, config.cross_track_horizon_s or None,
+                                 config.form)
         self.goals = GoalInterface(
             self, config, None if config.hold_initial_heading else config.heading_ref_rad,
             on_route_change=self._brake_now)

@@ -58,7 +58,8 @@ class VelocityLoopNode(LoopNode[VelocityLoopConfig]):
 
     def __init__(self) -> None:
         super().__init__("velocity_loop", VelocityLoopConfig, _producers)
-        self.loop = VelocityLoop(self.kinematics, self.limits, self.config.horizon_s)
+        self.loop = VelocityLoop(self.kinematics, self.limits, self.config.horizon_s,
+                                 self.config.form)
         self.wheel_names = list(self.robot.base.wheel_names)
         self.vel_pub = self.publisher(topics.VELOCITY_REF)
         self.acc_pub = self.publisher(topics.ACCEL_REF)
@@ -75,7 +76,8 @@ class VelocityLoopNode(LoopNode[VelocityLoopConfig]):
         pose, velocity_hat = self.value(tick, "odom")
         dv, a_ff = self._feed_forward(tick)
         velocity_ref, accel_ref = self.loop.update(self.value(tick, "wheel_rate_ref"),
-                                                   velocity_hat, float(pose[2]), dv, a_ff)
+                                                   velocity_hat, float(pose[2]), dv, a_ff,
+                                                   tick.dt_s)
         self.converged = VELOCITY_CONVERGED.converged(velocity_ref, velocity_hat)
         self._publish(tick, velocity_ref, accel_ref)
 
@@ -96,7 +98,7 @@ class VelocityLoopNode(LoopNode[VelocityLoopConfig]):
         if odom is not None:
             pose, velocity_hat = odom[1]
             _, accel_ref = self.loop.update(self.kinematics.inverse(np.zeros(3)), velocity_hat,
-                                            float(pose[2]))
+                                            float(pose[2]), dt=tick.dt_s)
         self._publish(tick, np.zeros(3), accel_ref)
 
     def _publish(self, tick: Tick, velocity_ref: FloatArray, accel_ref: FloatArray) -> None:

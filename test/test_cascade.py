@@ -11,10 +11,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.cascade import AccelerationLoop, PositionLoop, VelocityLoop
+from omni_humanoid_control.core.cascade import (
+    AccelerationLoop,
+    FeedbackForm,
+    PositionLoop,
+    VelocityLoop,
+)
 from omni_humanoid_control.core.convergence import ConvergenceCriterion
 from omni_humanoid_control.core.kinematics import BaseKinematics, rotate_body_to_world, wrap_angle
-from omni_humanoid_control.core.limits import AxisLimits, scale_to_limits
+from omni_humanoid_control.core.limits import AxisLimits, LimitMode, scale_to_limits
 
 KIN = BaseKinematics.from_parameters(
     wheel_angles_rad=np.radians([45.0, 135.0, 225.0, 315.0]), wheel_radius_m=0.05,
@@ -53,12 +58,16 @@ def run_cascade(
     tau_velocity: float = 0.15,
     accel_gain: float = 0.3,
     duration_s: float = 12.0,
+    limits: AxisLimits = LIMITS,
+    form: FeedbackForm = FeedbackForm.HORIZON,
+    decel_fraction: float = 0.7,
 ) -> tuple[WheelPlant, list[np.ndarray], float]:
     """Nested loops at their own rates with zero-order hold; returns plant, path, peak cmd."""
     plant = WheelPlant(pose=np.array(start, dtype=float))
-    position = PositionLoop(KIN, LIMITS, horizon_s=tau_position)
-    velocity = VelocityLoop(KIN, LIMITS, horizon_s=tau_velocity)
-    acceleration = AccelerationLoop(KIN, LIMITS, accel_gain=accel_gain)
+    position = PositionLoop(KIN, limits, horizon_s=tau_position, decel_fraction=decel_fraction,
+                            feedback_form=form)
+    velocity = VelocityLoop(KIN, limits, horizon_s=tau_velocity, feedback_form=form)
+    acceleration = AccelerationLoop(KIN, limits, accel_gain=accel_gain)
     periods = [1.0 / r for r in rates_hz]
     next_tick = [0.0, 0.0, 0.0]
     wheel_rate_ref = np.zeros(4)
@@ -74,7 +83,8 @@ def run_cascade(
             wheel_rate_ref = out.wheel_rate_ref
             next_tick[0] += periods[0]
         if t >= next_tick[1] - 1e-9:
-            _, accel_ref = velocity.update(wheel_rate_ref, plant.velocity, float(plant.pose[2]))
+            _, accel_ref = velocity.update(wheel_rate_ref, plant.velocity, float(plant.pose[2]),
+                                           dt=periods[1])
             next_tick[1] += periods[1]
         if t >= next_tick[2] - 1e-9:
             wheel_cmd, _ = acceleration.update(
@@ -155,6 +165,74 @@ def test_literal_one_period_horizon_overshoots_the_goal() -> None:
     assert along.max() - math.hypot(1.0, 0.5) > 0.01
 
 
+def test_literal_loops_without_limits_converge_on_the_ideal_plant() -> None:
+    # Table 1 with the horizon form at one period, lambda = 1 and no limits at all (the
+    # paper has none): on this ideal plant the loops converge (within 1 cm after 0.39 s),
+    # with a 60 mm overshoot and a 596 rad/s wheel command, 20 times the robot's 30 rad/s
+    # motor limit. What a real plant does with that is docs/ablation.md's question.
+    no_limits = AxisLimits(LIMITS.max_velocity, LIMITS.max_acceleration, LimitMode.NONE)
+    plant, path, peak = run_cascade(
+        (1.0, 0.5, 0.0), tau_position=0.1, tau_velocity=0.02, accel_gain=1.0,
+        limits=no_limits, decel_fraction=0.0, duration_s=12.0)
+    assert np.linalg.norm(plant.pose[:2] - [1.0, 0.5]) < 1e-6
+    along = np.array(path)[:, :2] @ (np.array([1.0, 0.5]) / math.hypot(1.0, 0.5))
+    assert 0.05 < along.max() - math.hypot(1.0, 0.5) < 0.07
+    assert peak > 500.0
+
+
+def test_printed_feedbacks_never_move_the_robot_from_rest() -> None:
+    # As printed, feedbacks 1 and 2 differentiate observations only: at rest they are
+    # zero whatever the goal, so step 1's goal error never reaches the wheels.
+    plant, _, peak = run_cascade((1.0, 0.5, 0.0), tau_position=0.1, tau_velocity=0.02,
+                                 accel_gain=1.0, form=FeedbackForm.PRINTED, duration_s=3.0)
+    assert peak == 0.0
+    assert_allclose(plant.pose, 0.0)
+
+
+def test_printed_feedback_1_is_twice_the_observed_wheel_rate() -> None:
+    # (3 x_t - 4 x_{t-1} + x_{t-2}) / dt of poses moving at 0.2 m/s along x: the printed
+    # dt (not 2 dt) doubles the observed rate, whatever the goal.
+    loop = PositionLoop(KIN, LIMITS, horizon_s=0.1, decel_fraction=0.0,
+                        feedback_form=FeedbackForm.PRINTED)
+    rates = [loop.update((5.0, -3.0, 0.0), (0.02 * k, 0.0, 0.0), np.zeros(4), 0.1)
+             .wheel_rate_ref for k in range(3)]
+    assert_allclose(rates[0], 0.0)
+    assert_allclose(rates[2], KIN.inverse((0.4, 0.0, 0.0)), atol=1e-12)
+
+
+def test_printed_feedback_2_is_twice_the_observed_acceleration() -> None:
+    loop = VelocityLoop(KIN, LIMITS, horizon_s=0.02, feedback_form=FeedbackForm.PRINTED)
+    accel = [loop.update(KIN.inverse((0.3, 0.0, 0.0)), (0.01 * k, 0.0, 0.0), 0.0, dt=0.02)[1]
+             for k in range(3)]
+    assert_allclose(accel[1], 0.0)
+    assert_allclose(accel[2], (0.8, 0.0, 0.0), atol=1e-12)  # 2 x 0.5 m/s^2, then limited
+    with pytest.raises(ValueError, match="dt"):
+        loop.update(np.zeros(4), np.zeros(3), 0.0)
+
+
+def test_feedback_3_is_the_trapezoid_integral_of_the_commands() -> None:
+    # Feedback 3 (eq 25): the velocity command is the running trapezoid of step 4's
+    # acceleration commands, value by value.
+    loop = AccelerationLoop(KIN, LIMITS, accel_gain=0.3)
+    dt, commands, expected = 0.004, [np.zeros(3)], np.zeros(3)
+    for _ in range(25):
+        _, cmd = loop.update((0.5, -0.2, 0.0), commands[-1], 0.0, dt)
+        expected = expected + 0.5 * dt * (cmd + commands[-1])
+        commands.append(cmd)
+        assert_allclose(loop.velocity_cmd, expected, atol=1e-15)
+    assert loop.velocity_cmd[0] == pytest.approx(0.5 * 25 * dt, rel=0.2)
+
+
+def test_limit_modes() -> None:
+    v = [0.8, 0.2, 0.0]
+    bound = LIMITS.max_velocity
+    assert_allclose(LIMITS.apply(v, bound), [0.4, 0.1, 0.0])  # scale keeps the direction
+    clip = AxisLimits(LIMITS.max_velocity, LIMITS.max_acceleration, LimitMode.CLIP)
+    assert_allclose(clip.apply(v, bound), [0.4, 0.2, 0.0])  # clip bends it
+    none = AxisLimits(LIMITS.max_velocity, LIMITS.max_acceleration, LimitMode.NONE)
+    assert_allclose(none.apply(v, bound), v)
+
+
 def test_position_loop_alone_with_ideal_velocity_tracking() -> None:
     # Each loop on its own: the position loop with a plant that moves exactly at the
     # reference converges geometrically (rate 1 - dt/tau after the limits release).
@@ -187,6 +265,29 @@ def test_acceleration_loop_alone_tracks_acceleration() -> None:
     assert_allclose(a_meas, a_ref, atol=1e-4)
     # The integrated velocity command equals the integral of the command.
     assert loop.velocity_cmd[0] > 0.0
+
+
+@pytest.mark.parametrize(("gain", "late", "root"), [
+    (1.0, 1, 0.0), (0.1, 1, 0.9), (0.05, 1, 0.95),  # z = 1 - lambda
+    (1.0, 2, 1.0), (0.1, 2, 0.8873), (0.05, 2, 0.9472),  # z^2 - z + lambda = 0
+])
+def test_step_3_decays_as_its_characteristic_root(gain: float, late: int, root: float) -> None:
+    # docs/equations.md "Why it converges": with the measured acceleration the answer to
+    # the command of the tick before, step 3's error decays as z = 1 - lambda; one tick
+    # later still, as the slow root of z^2 - z + lambda, which is marginal (|z| = 1,
+    # oscillating at a sixth of the rate) for the literal lambda = 1.
+    unlimited = AxisLimits((0.4, 0.4, 1.0), (100.0, 100.0, 100.0))
+    loop = AccelerationLoop(KIN, unlimited, accel_gain=gain)
+    sent, errors = [np.zeros(3)] * late, []
+    for _ in range(60):
+        _, cmd = loop.update((0.5, 0.0, 0.0), sent[-late], 0.0, 0.004)
+        sent.append(cmd)
+        errors.append(abs(0.5 - cmd[0]))
+    envelope = [max(errors[k:k + 6]) for k in (30, 48)]  # 6 ticks: one period at lambda 1
+    if root == 0.0:
+        assert envelope == [0.0, 0.0]  # deadbeat
+    else:
+        assert envelope[1] / envelope[0] == pytest.approx(root ** 18, rel=0.02)
 
 
 def test_unmeasured_yaw_acceleration_relaxes_to_the_reference() -> None:
@@ -251,6 +352,13 @@ def test_convergence_criterion_eq46_with_floor() -> None:
     # A zero reference (goal at the origin) uses the floor instead of dividing by zero.
     assert crit.converged((0.0, 0.0), (0.004, 0.0))
     assert not crit.converged((0.0, 0.0), (0.006, 0.0))
+    # Eq 46 as printed (no floor): relative only, never met for a zero reference.
+    printed = ConvergenceCriterion(eps_rel=0.005, eps_abs=0.0)
+    assert printed.converged((2.0, 0.0), (1.991, 0.0))
+    assert not printed.converged((2.0, 0.0), (1.989, 0.0))
+    assert not printed.converged((0.0, 0.0), (0.0, 0.0))
+    with pytest.raises(ValueError):
+        ConvergenceCriterion(eps_rel=0.0, eps_abs=0.0)
 
 
 def test_wrap_angle() -> None:

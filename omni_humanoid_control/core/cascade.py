@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -55,12 +56,51 @@ from omni_humanoid_control.core.kinematics import (
     rotate_world_to_body,
     wrap_angle,
 )
-from omni_humanoid_control.core.limits import AxisLimits, scale_to_limits
+from omni_humanoid_control.core.limits import AxisLimits
 
 #: Def. 4 (eq 46) for the inner loops' converged flag on /diagnostics: the velocity
 #: reference met within 1 mm/s, the acceleration command within 10 mm/s^2.
 VELOCITY_CONVERGED = ConvergenceCriterion(eps_rel=0.0, eps_abs=1e-3)
 ACCELERATION_CONVERGED = ConvergenceCriterion(eps_rel=0.0, eps_abs=1e-2)
+
+
+class FeedbackForm(Enum):
+    """How feedbacks 1 and 2 of Table 1 differentiate (docs/equations.md, "Cascade")."""
+
+    #: ``(X_{t+1} - X_hat_t) / tau``: from the observation to the loop's prediction over
+    #: the horizon tau (the default).
+    HORIZON = "horizon"
+    #: As printed: ``(3 X_hat_t - 4 X_hat_{t-1} + X_hat_{t-2}) / dt``, a derivative of the
+    #: observations alone, so the step's prediction never reaches the next loop.
+    PRINTED = "printed"
+
+
+@dataclass
+class PrintedDerivative:
+    """Table 1 feedbacks 1-2 as printed: ``(3 x_t - 4 x_{t-1} + x_{t-2}) / dt``.
+
+    The denominator is the printed ``dt``; the exact three-point backward difference on
+    uniform steps has ``2 dt`` (PAPER_NOTES 3), so this is twice the observed rate. Zero
+    until three samples have been seen.
+
+    Example:
+        >>> d = PrintedDerivative()
+        >>> [d.update(np.array([x]), 0.1).tolist() for x in (0.0, 1.0, 2.0)]
+        [[0.0], [0.0], [20.0]]
+    """
+
+    history: list[FloatArray] = field(default_factory=list)
+
+    def update(self, value: FloatArray, dt: float) -> FloatArray:
+        """Add the newest observation; return the printed derivative in its unit per s."""
+        check_dt(dt)
+        self.history = [*self.history[-2:], np.array(value, dtype=np.float64)]
+        if len(self.history) < 3:
+            return np.zeros_like(self.history[-1])
+        oldest, middle, newest = self.history
+        # Table 1 feedbacks 1-2 as printed: (3 x_t - 4 x_{t-1} + x_{t-2}) / dt
+        derivative: FloatArray = (3.0 * newest - 4.0 * middle + oldest) / dt
+        return derivative
 
 
 @dataclass(frozen=True)
@@ -91,11 +131,15 @@ class PositionLoop:
         limits: per-axis velocity and acceleration limits.
         horizon_s: tau_position, the time over which feedback 1 asks to close the error.
         decel_fraction: the share of ``max_acceleration`` the approach profile plans
-            to brake with, so the inner loops keep headroom.
+            to brake with, so the inner loops keep headroom; 0: no approach profile
+            (the paper's).
         cross_track_horizon_s: with a segment start given, the part of the error across
             the straight segment is closed over this shorter time, so a disturbance does
             not bend the path (the robot returns to the segment rather than heading for
             the goal from wherever it was pushed). None: the paper's plain goal error.
+        feedback_form: feedback 1's derivative; PRINTED differentiates the observed
+            wheel angles (from the estimated pose's increments: the loop reads no
+            encoders) and ignores step 1's goal, as Table 1 prints it.
     """
 
     kinematics: BaseKinematics
@@ -103,6 +147,10 @@ class PositionLoop:
     horizon_s: float
     decel_fraction: float = 0.7
     cross_track_horizon_s: float | None = None
+    feedback_form: FeedbackForm = FeedbackForm.HORIZON
+    _observed_angles: FloatArray = field(default_factory=lambda: np.zeros(4))
+    _last_pose: FloatArray | None = None
+    _printed: PrintedDerivative = field(default_factory=PrintedDerivative)
 
     def __post_init__(self) -> None:
         if not self.horizon_s > 0.0:
@@ -111,8 +159,8 @@ class PositionLoop:
                 0.0 < self.cross_track_horizon_s <= self.horizon_s):
             raise ValueError("cross_track_horizon_s must be in (0, horizon_s], got "
                              f"{self.cross_track_horizon_s}")
-        if not 0.0 < self.decel_fraction <= 1.0:
-            raise ValueError(f"decel_fraction must be in (0, 1], got {self.decel_fraction}")
+        if not 0.0 <= self.decel_fraction <= 1.0:
+            raise ValueError(f"decel_fraction must be in [0, 1], got {self.decel_fraction}")
 
     def update(
         self, goal: ArrayLike, pose_hat: ArrayLike, wheel_angles_hat: ArrayLike, dt: float,
@@ -137,9 +185,14 @@ class PositionLoop:
         inverse = self.kinematics.inverse_matrix
         # eq. (33), Prop. 5, Table 1 step 1: Phi_{t+1} = Phi_hat_t + (1/r) K+ (u_ref - u_hat_t)
         wheel_angle_goal = phi_hat + inverse @ rotate_world_to_body(error, yaw)
-        # Table 1 feedback 1 (step 1 -> 2): dPhi_{t+1}/dt, backward difference from the
-        # observed angle to the goal over the horizon tau_position.
-        rate_unlimited = (wheel_angle_goal - phi_hat) / self.horizon_s
+        if self.feedback_form is FeedbackForm.PRINTED:
+            # Table 1 feedback 1 as printed: (3 Phi_hat_t - 4 Phi_hat_{t-1} + Phi_hat_{t-2})
+            # / dt of the observed wheel angles.
+            rate_unlimited = self._printed.update(self._observe_angles(pose), dt)
+        else:
+            # Table 1 feedback 1 (step 1 -> 2): dPhi_{t+1}/dt, backward difference from
+            # the observed angle to the goal over the horizon tau_position.
+            rate_unlimited = (wheel_angle_goal - phi_hat) / self.horizon_s
         velocity_world = rotate_body_to_world(self.kinematics.forward(rate_unlimited), yaw)
         if feed_forward is None:
             budget = self._approach_limit(error)
@@ -154,9 +207,9 @@ class PositionLoop:
             # half of each velocity limit first; the rest goes along the segment.
             velocity_world[:2] -= across / self.horizon_s
             cross[:2] = across / self.cross_track_horizon_s
-            cross = scale_to_limits(cross, 0.5 * np.asarray(self.limits.max_velocity))
+            cross = self.limits.apply(cross, 0.5 * np.asarray(self.limits.max_velocity))
             budget = np.maximum(budget - np.abs(cross), 1e-9)
-        velocity_world = scale_to_limits(velocity_world, budget) + cross
+        velocity_world = self.limits.apply(velocity_world, budget) + cross
         wheel_rate_ref = inverse @ rotate_world_to_body(velocity_world, yaw)
         # Table 1 feedback 4 (5 -> 6), eq. (25): Phi_{t+1} - Phi_hat_t = integral of the
         # rate over one period; eq. (34), Prop. 5, step 6: u_{t+1} = u_t + r K (...)
@@ -169,6 +222,17 @@ class PositionLoop:
             predicted_pose=predicted,
             error_world=error,
         )
+
+    def _observe_angles(self, pose: FloatArray) -> FloatArray:
+        """The observed wheel angles Phi_hat_t, accumulated from the pose increments
+        (eq 31's map, J R(yaw)^T du), starting at zero."""
+        if self._last_pose is not None:
+            step = pose - self._last_pose
+            step[2] = wrap_angle(float(step[2]))
+            self._observed_angles = self._observed_angles + self.kinematics.inverse_matrix @ (
+                rotate_world_to_body(step, float(pose[2])))
+        self._last_pose = pose.copy()
+        return self._observed_angles
 
     @staticmethod
     def _across_segment(start: FloatArray, goal: FloatArray, position: FloatArray
@@ -187,6 +251,8 @@ class PositionLoop:
         """Per-axis speed bound: the velocity limit, and the speed from which the axis can
         still stop within its remaining error at ``decel_fraction * max_acceleration``."""
         v_max = np.asarray(self.limits.max_velocity)
+        if self.decel_fraction == 0.0:
+            return np.asarray(v_max, dtype=np.float64)
         a_brake = self.decel_fraction * np.asarray(self.limits.max_acceleration)
         stopping = np.sqrt(2.0 * a_brake * np.abs(error))
         bound: FloatArray = np.maximum(np.minimum(v_max, stopping), 1e-9)
@@ -201,11 +267,15 @@ class VelocityLoop:
         kinematics: the base model.
         limits: per-axis limits; the acceleration reference is scaled within them.
         horizon_s: tau_velocity of feedback 2.
+        feedback_form: feedback 2's derivative; PRINTED differentiates the observed
+            velocity and ignores step 2's prediction, as Table 1 prints it.
     """
 
     kinematics: BaseKinematics
     limits: AxisLimits
     horizon_s: float
+    feedback_form: FeedbackForm = FeedbackForm.HORIZON
+    _printed: PrintedDerivative = field(default_factory=PrintedDerivative)
 
     def __post_init__(self) -> None:
         if not self.horizon_s > 0.0:
@@ -214,7 +284,7 @@ class VelocityLoop:
     def update(
         self, wheel_rate_ref: ArrayLike, velocity_hat_world: ArrayLike, yaw_hat: float,
         velocity_feed_forward: ArrayLike | None = None,
-        accel_feed_forward: ArrayLike | None = None,
+        accel_feed_forward: ArrayLike | None = None, dt: float | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """One tick. Returns ``(velocity_ref_world, accel_ref_world)``, each (3,).
 
@@ -226,6 +296,7 @@ class VelocityLoop:
                 since the position loop's tick (the position loop runs 5x slower).
             accel_feed_forward: (3,) with a reference: its acceleration now, added to
                 feedback 2.
+            dt: time since the previous tick, s; needed by the PRINTED feedback form.
         """
         rate_ref = finite_vector(wheel_rate_ref, 4, "wheel_rate_ref")
         v_hat = finite_vector(velocity_hat_world, 3, "velocity_hat_world")
@@ -238,13 +309,19 @@ class VelocityLoop:
         )
         if velocity_feed_forward is not None:
             velocity_ref += finite_vector(velocity_feed_forward, 3, "velocity_feed_forward")
-        velocity_ref = scale_to_limits(velocity_ref, self.limits.max_velocity)
-        # Table 1 feedback 2 (step 2 -> 3): u''_{t+1} = d/dt u'_{t+1}, backward difference
-        # from the observed velocity to the prediction over tau_velocity.
-        accel_ref = (velocity_ref - v_hat) / self.horizon_s
+        velocity_ref = self.limits.apply(velocity_ref, self.limits.max_velocity)
+        if self.feedback_form is FeedbackForm.PRINTED:
+            if dt is None:
+                raise ValueError("the printed feedback form needs dt")
+            # Table 1 feedback 2 as printed: (3 u'_hat_t - 4 u'_hat_{t-1} + u'_hat_{t-2}) / dt
+            accel_ref = self._printed.update(v_hat, dt)
+        else:
+            # Table 1 feedback 2 (step 2 -> 3): u''_{t+1} = d/dt u'_{t+1}, backward
+            # difference from the observed velocity to the prediction over tau_velocity.
+            accel_ref = (velocity_ref - v_hat) / self.horizon_s
         if accel_feed_forward is not None:
             accel_ref += finite_vector(accel_feed_forward, 3, "accel_feed_forward")
-        return velocity_ref, scale_to_limits(accel_ref, self.limits.max_acceleration)
+        return velocity_ref, self.limits.apply(accel_ref, self.limits.max_acceleration)
 
 
 @dataclass
@@ -315,12 +392,12 @@ class AccelerationLoop:
         accel_cmd = a_hat + rotate_body_to_world(
             self.kinematics.forward(self.wheel_accel - accel_hat_wheels), yaw_hat
         )
-        limited = scale_to_limits(accel_cmd, self.limits.max_acceleration)
+        limited = self.limits.apply(accel_cmd, self.limits.max_acceleration)
         if not np.allclose(limited, accel_cmd):
             # Keep the successive approximation inside the limits (no wind-up).
             self.wheel_accel = inverse @ rotate_world_to_body(limited, yaw_hat)
         # Table 1 feedback 3 (step 4 -> 5), eq. (25): u'_{t+1} = integral of u''_{t+1} dt
-        self.velocity_cmd = scale_to_limits(
+        self.velocity_cmd = self.limits.apply(
             self.velocity_cmd + 0.5 * dt * (limited + self.accel_cmd_prev),
             self.limits.max_velocity,
         )

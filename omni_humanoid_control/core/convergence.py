@@ -13,7 +13,8 @@ class ConvergenceCriterion:
     """Def. 4, eq (46), with an absolute floor (PAPER_NOTES 9).
 
     ``||ref - est|| < eps_abs + eps_rel * ||ref||``. The paper's relative form alone,
-    ``||(ref - est) / ref|| < eps``, divides by zero for a zero reference.
+    ``||(ref - est) / ref|| < eps``, divides by zero for a zero reference; it is
+    ``eps_abs = 0`` here, which never converges to a zero reference.
 
     Example:
         >>> ConvergenceCriterion(eps_rel=0.0, eps_abs=0.01).converged([1.0, 0.0], [0.995, 0.0])
@@ -24,8 +25,9 @@ class ConvergenceCriterion:
     eps_abs: float
 
     def __post_init__(self) -> None:
-        if not (self.eps_rel >= 0.0 and self.eps_abs > 0.0):
-            raise ValueError("eps_rel must be >= 0 and eps_abs > 0")
+        if not (self.eps_rel >= 0.0 and self.eps_abs >= 0.0
+                and self.eps_rel + self.eps_abs > 0.0):
+            raise ValueError("eps_rel and eps_abs must be >= 0, not both 0")
 
     def converged(self, reference: ArrayLike, estimate: ArrayLike) -> bool:
         """True when the error meets eq (46) with the floor."""

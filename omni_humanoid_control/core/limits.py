@@ -1,12 +1,16 @@
 """Per-axis limits shared by every base controller: the cascade and the PID baseline.
 
-Both controllers are compared on the same limits, so neither owns them.
+Both controllers are compared on the same limits, so neither owns them. How a limit is
+applied is itself a departure from the paper, whose Table 1 has no limits: ``scale``
+(the default) keeps the vector's direction, ``clip`` saturates each axis on its own, and
+``none`` applies no limit at all (Table 1 as printed; docs/ablation.md).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -14,18 +18,46 @@ from numpy.typing import ArrayLike
 from omni_humanoid_control.core.checks import FloatArray
 
 
+class LimitMode(Enum):
+    """How a per-axis limit is applied to a vector."""
+
+    SCALE = "scale"  # one factor for the whole vector: the direction is kept
+    CLIP = "clip"  # each axis saturated on its own: the direction bends
+    NONE = "none"  # no limit (Table 1 as printed)
+
+
 @dataclass(frozen=True)
 class AxisLimits:
-    """Per-axis limits on (x, y, yaw): velocity (m/s, m/s, rad/s), acceleration (/s)."""
+    """Per-axis limits on (x, y, yaw): velocity (m/s, m/s, rad/s), acceleration (/s).
+
+    ``mode``: how :meth:`apply` limits a vector (:class:`LimitMode`).
+    """
 
     max_velocity: tuple[float, float, float]
     max_acceleration: tuple[float, float, float]
+    mode: LimitMode = LimitMode.SCALE
 
     def __post_init__(self) -> None:
         for name in ("max_velocity", "max_acceleration"):
             values = getattr(self, name)
             if len(values) != 3 or not all(math.isfinite(v) and v > 0.0 for v in values):
                 raise ValueError(f"{name} must be three positive finite limits, got {values}")
+
+    def apply(self, vector: ArrayLike, max_abs: ArrayLike) -> FloatArray:
+        """``vector`` limited to ``|vector_i| <= max_abs_i`` the way ``mode`` says.
+
+        Example:
+            >>> limits = AxisLimits((0.4, 0.4, 1.0), (0.8, 0.8, 2.0), LimitMode.CLIP)
+            >>> limits.apply([0.8, 0.2, 0.0], limits.max_velocity).tolist()
+            [0.4, 0.2, 0.0]
+        """
+        if self.mode is LimitMode.SCALE:
+            return scale_to_limits(vector, max_abs)
+        v = np.array(vector, dtype=np.float64)
+        if self.mode is LimitMode.CLIP:
+            bound = np.asarray(max_abs, dtype=np.float64)
+            return np.asarray(np.clip(v, -bound, bound), dtype=np.float64)
+        return v
 
 
 def scale_to_limits(vector: ArrayLike, max_abs: ArrayLike) -> FloatArray:

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 
 from omni_humanoid_control.core.checks import FloatArray, check_dt, finite_vector
 from omni_humanoid_control.core.kinematics import wrap_angle
-from omni_humanoid_control.core.limits import AxisLimits, scale_to_limits
+from omni_humanoid_control.core.limits import AxisLimits
 
 
 @dataclass(frozen=True)
@@ -80,8 +80,8 @@ class PidPositionController:
         # (no reference) it is on the measurement alone, so a new goal gives no kick.
         raw = (reference_rate + self.gains.kp * error + self.gains.ki * self.integral
                + self.gains.kd * (reference_rate - pose_rate))
-        target = scale_to_limits(raw, self.limits.max_velocity)
-        step = scale_to_limits(
+        target = self.limits.apply(raw, self.limits.max_velocity)
+        step = self.limits.apply(
             target - self.velocity_cmd, np.asarray(self.limits.max_acceleration) * dt)
         self.velocity_cmd = self.velocity_cmd + step
         return self.velocity_cmd.copy()

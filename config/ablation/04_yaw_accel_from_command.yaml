@@ -1,0 +1,46 @@
+# Ablation 04: 00 plus 01-03, and the unmeasured yaw acceleration taken from the loop's own command.
+# docs/ablation.md. Run: .venv/bin/omni-humanoid run config/ablation/04_yaw_accel_from_command.yaml --lockstep --rtf 0
+name: ablation_04_yaw_accel_from_command
+initial_pose:
+  x: 0.0
+  y: 0.0
+  yaw: 0.0
+goals:
+- - 1.0
+  - 0.5
+- - 2.0
+  - 2.0
+- - 0.5
+  - 3.0
+- - -1.0
+  - 1.0
+tolerance: 0.01
+timeout: 60.0
+controller: cascade
+seed: 0
+sensor_noise: default
+params:
+  position_loop:
+    kinematics_mode: physical
+    feedback_form: horizon
+    horizon_s: 0.1
+    limit_mode: none
+    decel_fraction: 0.0
+    cross_track_horizon_s: 0.0
+    convergence_floor: false
+    convergence_eps_rel: 0.005
+  velocity_loop:
+    kinematics_mode: physical
+    feedback_form: horizon
+    horizon_s: 0.02
+    limit_mode: none
+  acceleration_loop:
+    kinematics_mode: physical
+    limit_mode: none
+    accel_gain: 0.1
+    yaw_acceleration_feedback: command
+  fusion_observer:
+    kinematics_mode: physical
+    fusion_mode: paper
+    gyro_bias_time_constant_s: 0.0
+    encoder_rate_stride: 1
