@@ -35,6 +35,10 @@
     # Share of max_velocity and max_acceleration the reference plans with, so that the loops
     # have headroom to close a tracking error. Range [0.1, 1].
     reference_fraction: 0.9
+    # The reference's velocity and acceleration are fed forward this much ahead of its pose,
+    # against the lag of the inner loops and the plant (about 30 ms measured on
+    # four_points). Range [0, 0.2].
+    reference_lead_s: 0.03
     # A tracking error beyond this re-plans the reference from the estimate. Range [0.005,
     # 1].
     replan_error_m: 0.05
@@ -59,6 +63,10 @@
     # Announce a goal reached when the estimate is within this fraction of goal_tolerance_m,
     # leaving the rest of the tolerance to the observer's error. Range [0.05, 1].
     reach_fraction: 0.5
+    # Hold the first observed yaw as the heading reference (else heading_ref_rad; omni-
+    # humanoid run sets the scenario's initial yaw, which the first observed yaw misses by
+    # the compass noise of one sample).
+    hold_initial_heading: true
     # Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m).
     workspace: [-10.0, 10.0, -10.0, 10.0]
 position_loop:
@@ -67,16 +75,15 @@ position_loop:
     # 10].
     horizon_s: 0.8
     # tau_position with a reference (reference_trajectory): the error to the reference's
-    # pose is closed over this time. Range [0.05, 10].
-    reference_horizon_s: 0.3
+    # pose is closed over this time (the reference feeds its velocity forward, so the
+    # feedback only closes the tracking error). Range [0.05, 10].
+    reference_horizon_s: 0.15
     # Share of max_acceleration the approach profile brakes with (0: no approach profile,
     # the paper's). Range [0, 1].
     decel_fraction: 0.7
     # Close the error across the straight segment over this time (0: off, the paper's plain
     # goal error). Range [0, 10].
     cross_track_horizon_s: 0.3
-    # Hold the first observed yaw as the heading reference (else heading_ref_rad).
-    hold_initial_heading: true
 velocity_loop:
   ros__parameters:
     # tau_velocity: feedback 2 asks to close the velocity error over this time. Range

@@ -46,6 +46,13 @@ class GoalConfig(NodeConfig):
         0.5, "Announce a goal reached when the estimate is within this fraction of "
         "goal_tolerance_m, leaving the rest of the tolerance to the observer's error.",
         0.05, 1.0)
+    hold_initial_heading: bool = param(
+        True, "Hold the first observed yaw as the heading reference (else heading_ref_rad; "
+        "omni-humanoid run sets the scenario's initial yaw, which the first observed yaw "
+        "misses by the compass noise of one sample).")
+    heading_ref_rad: float = param(
+        0.0, "Heading reference when not holding the initial one.", -math.pi, math.pi,
+        in_file=False)
     workspace: tuple[float, ...] = param(
         (-10.0, 10.0, -10.0, 10.0),
         "Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m).")
@@ -77,15 +84,17 @@ class GoalConfig(NodeConfig):
 class GoalInterface:
     """Subscriptions, the goal follower and /goal_reached for one node, and the pose it drives.
 
+    The heading it holds is ``config.heading_ref_rad``, or with ``hold_initial_heading``
+    the yaw of the first pose seen.
+
     Args:
-        heading_ref: the heading to hold (rad); None holds the first observed yaw.
         on_route_change: called after a /goal_path replaced the route (empty or not).
     """
 
-    def __init__(self, node: Node, config: GoalConfig, heading_ref: float | None = None,
+    def __init__(self, node: Node, config: GoalConfig,
                  on_route_change: Callable[[], None] | None = None) -> None:
         self._node = node
-        self.heading_ref = heading_ref
+        self.heading_ref = None if config.hold_initial_heading else config.heading_ref_rad
         self._on_route_change = on_route_change
         self.follower = GoalFollower(config.goal_workspace, config.criterion)
         self._reached_pub = node.create_publisher(

@@ -48,6 +48,10 @@ class LoopConfig(LockstepParam, RobotConfigParam):
     reference_fraction: float = param(
         0.9, "Share of max_velocity and max_acceleration the reference plans with, so that "
         "the loops have headroom to close a tracking error.", 0.1, 1.0)
+    reference_lead_s: float = param(
+        0.03, "The reference's velocity and acceleration are fed forward this much ahead "
+        "of its pose, against the lag of the inner loops and the plant (about 30 ms measured "
+        "on four_points).", 0.0, 0.2)
     replan_error_m: float = param(
         0.05, "A tracking error beyond this re-plans the reference from the estimate.",
         0.005, 1.0)

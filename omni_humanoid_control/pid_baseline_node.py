@@ -72,7 +72,7 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
         super().__init__("pid_baseline", PidBaselineConfig, {"odom": "observer_rate_hz"},
                          check_cascade_rates=False)
         self.pid = PidPositionController(self.config.gains, self.limits)
-        self.goals = GoalInterface(self, self.config)  # holds the first observed heading
+        self.goals = GoalInterface(self, self.config)
         self.reference = (ReferenceGenerator(self.config.reference_limits, self.config.jerk,
                                              self.config.replan_error_m)
                           if self.config.reference_trajectory else None)
@@ -90,7 +90,9 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
     def step(self, tick: Tick) -> None:
         pose, velocity_hat = self.value(tick, "odom")
         heading_ref = self.goals.heading(pose)
-        self.goals.check_reached(pose[:2], self.stamp(tick))
+        if self.reference is None or self.reference.arrived(tick.t_s):
+            # With a reference, a goal is reached once the reference is at rest there.
+            self.goals.check_reached(pose[:2], self.stamp(tick))
         target = self.goals.target()
         if target is None:
             self.converged = True
@@ -100,7 +102,9 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
         goal, feed_forward = np.array([target.x, target.y, heading_ref]), None
         if self.reference is not None:
             now = self.reference.update(tick.t_s, goal, pose, velocity_hat, heading=heading_ref)
-            goal, feed_forward = now.pose, now.velocity
+            # The pose now, its velocity reference_lead_s ahead (as the cascade).
+            ahead = self.reference.sample(tick.t_s + self.config.reference_lead_s)
+            goal, feed_forward = now.pose, ahead.velocity
             self._publish_reference(tick, now)
         velocity = self.pid.update(goal, pose, tick.dt_s, feed_forward)
         body = rotate_world_to_body(velocity, float(pose[2]))

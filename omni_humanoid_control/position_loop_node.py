@@ -56,19 +56,15 @@ class PositionLoopConfig(GoalConfig, LoopConfig):
         0.8, "tau_position: feedback 1 asks to close the pose error over this time.",
         0.05, 10.0)
     reference_horizon_s: float = param(
-        0.3, "tau_position with a reference (reference_trajectory): the error to the "
-        "reference's pose is closed over this time.", 0.05, 10.0)
+        0.15, "tau_position with a reference (reference_trajectory): the error to the "
+        "reference's pose is closed over this time (the reference feeds its velocity "
+        "forward, so the feedback only closes the tracking error).", 0.05, 10.0)
     decel_fraction: float = param(
         0.7, "Share of max_acceleration the approach profile brakes with (0: no approach "
         "profile, the paper's).", 0.0, 1.0)
     cross_track_horizon_s: float = param(
         0.3, "Close the error across the straight segment over this time (0: off, the "
         "paper's plain goal error).", 0.0, 10.0)
-    hold_initial_heading: bool = param(
-        True, "Hold the first observed yaw as the heading reference (else heading_ref_rad).")
-    heading_ref_rad: float = param(
-        0.0, "Heading reference when not holding the initial one.", -math.pi, math.pi,
-        in_file=False)
 
     def __post_init__(self) -> None:
         LoopConfig.__post_init__(self)
@@ -86,20 +82,23 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
     def __init__(self) -> None:
         super().__init__("position_loop", PositionLoopConfig, {"odom": "observer_rate_hz"})
         config = self.config
-        horizon_s = config.reference_horizon_s if config.reference_trajectory else config.horizon_s
+        # With a reference, it is on the segment: no separate cross-track term.
+        horizon_s, cross_track_s = (
+            (config.reference_horizon_s, None) if config.reference_trajectory
+            else (config.horizon_s, config.cross_track_horizon_s or None))
         self.loop = PositionLoop(self.kinematics, self.limits, horizon_s,
-                                 config.decel_fraction, config.cross_track_horizon_s or None,
-                                 config.form)
-        self.goals = GoalInterface(
-            self, config, None if config.hold_initial_heading else config.heading_ref_rad,
-            on_route_change=self._brake_now)
+                                 config.decel_fraction, cross_track_s, config.form)
+        self.goals = GoalInterface(self, config, on_route_change=self._brake_now)
         self.route = RouteTracker()
         self.reference = (ReferenceGenerator(config.reference_limits, config.jerk,
                                              config.replan_error_m)
                           if config.reference_trajectory else None)
         # The reference is published on the velocity loop's grid over one period.
         self._reference_spacing_s = 1.0 / config.velocity_rate_hz
-        self._reference_count = round(config.velocity_rate_hz / config.position_rate_hz) + 1
+        # The velocity loop reads it reference_lead_s ahead: the samples cover that too.
+        self._reference_count = (round(config.velocity_rate_hz / config.position_rate_hz) + 1
+                                 + math.ceil(config.reference_lead_s * config.velocity_rate_hz))
+        self._lead_s = config.reference_lead_s
         self.wheel_names = list(self.robot.base.wheel_names)
         self._started = False
         self._last_published_ns = -1
@@ -116,7 +115,9 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
     def step(self, tick: Tick) -> None:
         pose, velocity = self.value(tick, "odom")
         heading_ref = self.goals.heading(pose)
-        self.goals.check_reached(pose[:2], self.stamp(tick))
+        if self.reference is None or self.reference.arrived(tick.t_s):
+            # With a reference, a goal is reached once the reference is at rest there.
+            self.goals.check_reached(pose[:2], self.stamp(tick))
         drive = self.route.update(self.goals.target(), pose[:2], velocity[:2],
                                   self.goals.follower.route_id)
         if drive.braking:
@@ -130,7 +131,9 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         target, feed_forward, samples = goal, None, None
         if self.reference is not None:
             now = self.reference.update(tick.t_s, goal, pose, velocity, heading=heading_ref)
-            target, feed_forward = now.pose, now.velocity
+            # The pose now, its velocity reference_lead_s ahead.
+            target = now.pose
+            feed_forward = self.reference.sample(tick.t_s + self._lead_s).velocity
             samples = ReferenceSamples(self._reference_spacing_s, tuple(
                 self.reference.sample(tick.t_s + k * self._reference_spacing_s)
                 for k in range(self._reference_count)))

@@ -89,7 +89,8 @@ class VelocityLoopNode(LoopNode[VelocityLoopConfig]):
         if reference is None or rate_ref is None or reference[0] != rate_ref[0]:
             return None, None
         samples: ReferenceSamples = reference[1]
-        return samples.feed_forward((tick.t_ns - reference[0]) / 1e9)
+        return samples.feed_forward((tick.t_ns - reference[0]) / 1e9,
+                                    self.config.reference_lead_s)
 
     def on_stale(self, tick: Tick) -> None:
         # Stop: a zero velocity reference, braking within the acceleration limits.

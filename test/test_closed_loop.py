@@ -149,15 +149,17 @@ def test_noisy_route_reaches_every_goal_within_7_5mm(runs: dict[str, dict[str, A
     m = runs["cascade_noisy"]["metrics"]
     assert m["reached_count"] == m["goal_count"] == 4
     errors = [g["final_error_m"] for g in m["goals"]]
-    # lockstep: 6.4 mm at worst (the 2 cm target of a noisy route)
-    assert max(errors) <= 0.0075, "true final errors (m): " + ", ".join(
+    # lockstep: 5.6 mm at worst (the 2 cm target of a noisy route; 6.4 mm while the
+    # heading held was the first estimate, one compass sample 0.5 degrees off)
+    assert max(errors) <= 0.0065, "true final errors (m): " + ", ".join(
         f"{e:.4f}" for e in errors)
-    assert m["max_deviation_m"] <= 0.007  # 6.2 mm
+    assert m["max_deviation_m"] <= 0.005  # 4.4 mm (6.2 mm then)
+    assert m["max_heading_deviation_rad"] <= math.radians(0.3)  # 0.25 deg (0.65 then)
 
 
 def test_observer_tracks_ground_truth(runs: dict[str, dict[str, Any]]) -> None:
     # The estimate the loops run on, against the plant's truth over the whole route
-    # (lockstep: RMS 3.0 / 4.4 mm, worst 3.9 / 7.6 mm, noise-free / default noise).
+    # (lockstep: RMS 3.0 / 4.3 mm, noise-free / default noise).
     for run, rms_m, worst_m in (("cascade", 0.0035, 0.0045), ("cascade_noisy", 0.0052, 0.009)):
         error = runs[run]["metrics"]["observer"]
         assert error["position_rms_m"] <= rms_m, (run, error)
@@ -192,20 +194,24 @@ def test_free_running_route_keeps_real_time_and_its_rates(runs: dict[str, dict[s
         assert loop["duplicate_ticks"] == 0, (node, loop)
 
 
-def test_reference_trajectory_finishes_within_1_12x_the_time_optimal_bound(
+def test_reference_trajectory_meets_the_time_accuracy_and_heading_targets(
         runs: dict[str, dict[str, Any]]) -> None:
     """The Ruckig reference (reference_trajectory, off by default), against the per-axis
-    trapezoid bound of analyze. Lockstep, default noise: 18.66 s for a 17.00 s bound
-    (1.10x; 23.16 s, 1.36x without it), final errors 4.4 / 6.4 / 2.2 / 2.8 mm, but up to
-    19 mm off the segment where each one starts (the issue's targets are 1.15x, 5 mm and
-    10 mm: the last two are not met yet)."""
+    trapezoid bound of analyze; the targets are 1.15x the bound, 5 mm at every goal, 10 mm
+    off the segment and 0.5 degrees of heading. Lockstep, default noise: 19.16 s for a
+    17.00 s bound (1.13x; 23.26 s, 1.37x without it), final errors 2.1 / 2.5 / 4.1 /
+    3.0 mm, 4.2 mm off the segment, heading 0.41 degrees, 4.4 mm RMS from the reference
+    (1.4 mm for the estimate: the rest is the observer's error)."""
     m = runs["reference"]["metrics"]
     assert m["reached_count"] == m["goal_count"] == 4
     assert m["time_optimal_bound_s"] == pytest.approx(17.0, abs=0.01)
-    assert m["time_ratio"] <= 1.12
+    assert m["time_ratio"] <= 1.15
     assert m["time_ratio"] < runs["cascade_noisy"]["metrics"]["time_ratio"] - 0.2
-    assert max(g["final_error_m"] for g in m["goals"]) <= 0.007
-    assert m["max_deviation_m"] <= 0.02
+    assert max(g["final_error_m"] for g in m["goals"]) <= 0.005
+    assert m["max_deviation_m"] <= 0.005  # 4.2 mm
+    assert m["max_heading_deviation_rad"] <= math.radians(0.5)
+    assert m["reference_rms_m"] <= 0.005
+    assert m["reference_estimate_rms_m"] <= 0.0016
 
 
 def test_rotated_start_still_drives_straight_segments(runs: dict[str, dict[str, Any]]) -> None:

@@ -81,6 +81,33 @@ def test_a_re_plan_while_moving_is_continuous_in_velocity_and_acceleration() -> 
     assert end.pose.tolist() == [2.0, 1.0, 0.0]
 
 
+def test_a_plan_from_the_estimate_is_straight_despite_its_velocity_noise() -> None:
+    # The estimate at rest reads about 1 mm/s in no particular direction. Kept whole, it
+    # makes Ruckig fall back to time synchronisation: this plan itself leaves the segment
+    # by 18 mm (19 mm on the plant in the first runs). Only its part along it is kept.
+    generator = ReferenceGenerator(LIMITS, JERK)
+    noise = np.array([0.001, -0.0015, 0.002])
+    goal = np.array([1.0, 0.5, 0.0])
+    generator.update(0.0, goal, np.zeros(3), noise, heading=0.0)
+    normal = np.array([-0.5, 1.0]) / math.hypot(1.0, 0.5)
+    cross = [abs(float(generator.sample(t).pose[:2] @ normal)) for t in np.linspace(0, 4, 200)]
+    assert max(cross) < 1e-9
+    kept = generator.sample(0.0).velocity
+    assert_allclose(kept, goal * float(goal @ noise) / float(goal @ goal))
+    curved = SegmentPlan(ReferenceState(np.zeros(3), noise, np.zeros(3)), goal, 0.0, LIMITS,
+                         JERK)
+    assert max(abs(float(s.pose[:2] @ normal)) for s in samples(curved)) > 0.015
+
+
+def test_arrived_only_once_the_plan_is_at_rest_at_the_goal() -> None:
+    generator = ReferenceGenerator(LIMITS, JERK)
+    assert not generator.arrived(0.0)  # nothing planned
+    generator.update(1.0, [1.0, 0.0, 0.0], np.zeros(3), np.zeros(3), heading=0.0)
+    duration = trapezoid_time(1.0, 0.4, 0.8) + 0.8 / 8.0
+    assert not generator.arrived(1.0 + duration - 0.01)
+    assert generator.arrived(1.0 + duration)
+
+
 def test_a_large_tracking_error_re_plans_from_the_estimate() -> None:
     generator = ReferenceGenerator(LIMITS, JERK, replan_error_m=0.05)
     generator.update(0.0, [1.0, 0.0, 0.0], np.zeros(3), np.zeros(3), heading=0.0)

@@ -11,10 +11,16 @@ acceleration loops take its velocity and acceleration as feed-forward.
 Frames: the per-axis limits are the base's (``base_link``), and the loops hold the
 heading, so the x and y axes are planned in the frame of the held heading, where the
 body-frame limits apply as they are; yaw is the third axis. Phase synchronisation makes
-the three axes share one profile shape, so a trajectory from rest to rest is a straight
-segment in the plane. From a moving state whose velocity is not along the segment (a
-re-plan) Ruckig falls back to time synchronisation: the axes end together, and the path
-bends as little as the limits allow.
+the three axes share one profile shape, so a trajectory whose start velocity lies along
+the displacement is a straight segment in the plane. From a moving state whose velocity
+is not along the segment (a re-plan to a new goal while moving) Ruckig falls back to
+time synchronisation: the axes end together, and the path bends as little as the limits
+allow. A plan from the *estimate* (the first one, after a reset, after a large tracking
+error) keeps only the part of the estimated velocity along the displacement: a first
+version kept all of it, and the estimate's noise-level velocity at rest (about 1 mm/s,
+in no particular direction) made every segment start curved, 19 mm off the segment in
+its first 0.1 m. A goal is reached only once the reference has arrived there
+(:meth:`ReferenceGenerator.arrived`), so the next segment starts from rest at the goal.
 """
 
 from __future__ import annotations
@@ -70,12 +76,16 @@ class ReferenceSamples:
         if not self.states:
             raise ValueError("a reference needs at least one state")
 
-    def feed_forward(self, since_s: float) -> tuple[FloatArray, FloatArray]:
-        """(velocity change since the first state, acceleration) ``since_s`` after it:
-        the sample nearest that time, the last one beyond the period."""
-        k = min(max(round(since_s / self.spacing_s), 0), len(self.states) - 1)
-        state = self.states[k]
-        return state.velocity - self.states[0].velocity, state.acceleration
+    def feed_forward(self, since_s: float, lead_s: float = 0.0
+                     ) -> tuple[FloatArray, FloatArray]:
+        """(velocity change, acceleration) ``since_s + lead_s`` after the first state: the
+        change is against the state at ``lead_s`` (the velocity the position loop fed
+        forward). Each is the sample nearest its time, the last one beyond the period."""
+        state, base = self._nearest(since_s + lead_s), self._nearest(lead_s)
+        return state.velocity - base.velocity, state.acceleration
+
+    def _nearest(self, t_s: float) -> ReferenceState:
+        return self.states[min(max(round(t_s / self.spacing_s), 0), len(self.states) - 1)]
 
 
 class SegmentPlan:
@@ -148,8 +158,9 @@ class ReferenceGenerator:
     A plan is made when the goal changes (the next goal, a pre-empting route, or a
     station to keep). It starts from the current reference state, so velocity and
     acceleration stay continuous, unless there is no plan yet or the robot is more than
-    ``replan_error_m`` off the reference: then it starts from the estimated pose and
-    velocity (zero acceleration), and the re-plan is counted in :attr:`replans`.
+    ``replan_error_m`` off the reference: then it starts from the estimated pose and the
+    part of the estimated velocity along the way to the goal (zero acceleration; module
+    docstring), and a tracking re-plan is counted in :attr:`replans`.
 
     Args:
         limits: per-axis velocity and acceleration limits.
@@ -189,15 +200,20 @@ class ReferenceGenerator:
         velocity = finite_vector(velocity_hat, 3, "velocity_hat")
         plan = self._plan
         if plan is None:
-            self._start(t_s, ReferenceState(pose, velocity, np.zeros(3)), goal_v, heading)
+            self._start(t_s, _from_estimate(pose, velocity, goal_v), goal_v, heading)
         elif not np.array_equal(plan.goal[:2], goal_v[:2]) or plan.heading != heading:
             self._start(t_s, self.sample(t_s), goal_v, heading)
         reference = self.sample(t_s)
         if float(np.hypot(*(reference.pose[:2] - pose[:2]))) > self.replan_error_m:
             self.replans += 1
-            self._start(t_s, ReferenceState(pose, velocity, np.zeros(3)), goal_v, heading)
+            self._start(t_s, _from_estimate(pose, velocity, goal_v), goal_v, heading)
             reference = self.sample(t_s)
         return reference
+
+    def arrived(self, t_s: float) -> bool:
+        """True when the current plan has come to rest at its goal by ``t_s`` (s)."""
+        plan = self._plan
+        return plan is not None and t_s - self._plan_start_s >= plan.duration_s
 
     def sample(self, t_s: float) -> ReferenceState:
         """The current plan's reference at ``t_s``; ValueError before the first plan."""
@@ -209,3 +225,14 @@ class ReferenceGenerator:
                ) -> None:
         self._plan = SegmentPlan(state, goal, heading, self.limits, self.max_jerk)
         self._plan_start_s = t_s
+
+
+def _from_estimate(pose: FloatArray, velocity: FloatArray, goal: FloatArray) -> ReferenceState:
+    """A plan's start at the estimated ``pose`` with the part of ``velocity`` along the
+    displacement to ``goal`` (x, y, yaw; yaw wrapped), at zero acceleration."""
+    displacement = goal - pose
+    displacement[2] = wrap_angle(float(displacement[2]))
+    length = float(np.linalg.norm(displacement))
+    along = velocity if length < 1e-9 else (
+        displacement * float(displacement @ velocity) / length**2)
+    return ReferenceState(pose.copy(), np.asarray(along, dtype=np.float64), np.zeros(3))

@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_ros.topics import ACCEL_REF, VELOCITY_REF
+from omni_humanoid_ros.topics import ACCEL_REF, REFERENCE, VELOCITY_REF
 from omni_humanoid_tools.analysis.metrics import observer_errors
 from omni_humanoid_tools.analysis.run_data import Reference, RunData
 from omni_humanoid_tools.analysis.timeline import GoalRecord, goal_timeline, segments
@@ -126,16 +126,18 @@ def _finish_time_panels(fig: Figure, axes: Sequence[Axes], ylabels: Sequence[str
 def _truth_and_reference_figure(
     run: RunData, goals: Sequence[GoalRecord], t0: float, path: Path, *,
     truth: tuple[FloatArray, FloatArray, FloatArray], truth_note: str,
-    reference: Reference | None, topic: str, quantity: str, unit: str, title: str,
+    references: Sequence[tuple[Reference | None, str]], quantity: str, unit: str, title: str,
 ) -> Path:
-    """Two panels (x, y): a ground-truth series (t, x, y) and a cascade reference."""
+    """Two panels (x, y): a ground-truth series (t, x, y) and the (reference, topic) pairs
+    that were recorded."""
     fig, axes = _figure(2, height=3.0)
     t, *values = truth
     for ax, axis, series in zip(axes, "xy", values, strict=True):
         ax.plot(t - t0, series, label=f"{quantity}{axis} ground truth{truth_note}")
-        if reference is not None:
-            ax.plot(reference.t_s - t0, reference.x if axis == "x" else reference.y,
-                    linestyle="--", label=f"{quantity}{axis} reference ({topic})")
+        for (reference, topic), style in zip(references, ("--", "-"), strict=False):
+            if reference is not None:
+                ax.plot(reference.t_s - t0, reference.x if axis == "x" else reference.y,
+                        linestyle=style, label=f"{quantity}{axis} reference ({topic})")
     _frontiers(axes, goals, t0)
     return _finish_time_panels(fig, axes, [f"{quantity}{axis} [{unit}]" for axis in "xy"],
                                f"{title} ({run.name})", path)
@@ -146,15 +148,17 @@ def velocity_figure(run: RunData, goals: Sequence[GoalRecord], t0: float, path: 
     truth = run.truth
     return _truth_and_reference_figure(
         run, goals, t0, path, truth=(truth.t_s, truth.vx_mps, truth.vy_mps), truth_note="",
-        reference=run.velocity_ref, topic=VELOCITY_REF.name, quantity="v", unit="m/s",
+        references=[(run.velocity_ref, VELOCITY_REF.name)], quantity="v", unit="m/s",
         title="Fig. 12 - velocity in odom")
 
 
 def acceleration_figure(run: RunData, goals: Sequence[GoalRecord], t0: float, path: Path) -> Path:
-    """Fig. 13: ax, ay from the ground-truth velocity derivative and the accel_ref reference."""
+    """Fig. 13: ax, ay from the ground-truth velocity derivative, the accel_ref reference
+    and, with ``reference_trajectory``, the time-optimal reference's acceleration."""
     return _truth_and_reference_figure(
         run, goals, t0, path, truth=run.truth.acceleration(), truth_note=" (d/dt v)",
-        reference=run.accel_ref, topic=ACCEL_REF.name, quantity="a", unit="m/s²",
+        references=[(run.accel_ref, ACCEL_REF.name), (run.reference_accel, REFERENCE.name)],
+        quantity="a", unit="m/s²",
         title="Fig. 13 - acceleration in odom")
 
 

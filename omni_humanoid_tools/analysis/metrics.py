@@ -352,6 +352,18 @@ def _peak_acceleration(c: RunContext) -> float | None:
     return _max(np.hypot(ax, ay)) if len(t) >= 3 else None
 
 
+def _reference_rms(c: RunContext, track: Track | None) -> float | None:
+    """RMS planar distance of ``track`` to the reference over the route (module table)."""
+    reference = c.run.reference_pose
+    if reference is None or track is None or c.total_time_s is None:
+        return None
+    during = (reference.t_s >= c.start_s) & (reference.t_s <= c.start_s + c.total_time_s)
+    if not during.any():
+        return None
+    k = nearest_indices(track.t_s, reference.t_s[during])
+    return _rms(np.hypot(track.x_m[k] - reference.x[during], track.y_m[k] - reference.y[during]))
+
+
 RUN_METRICS: tuple[Metric[RunContext], ...] = (
     Metric("bag", "", "bag directory name", lambda c: c.run.name),
     Metric("controller", "", "`custom_data.controller`, or null",
@@ -406,6 +418,13 @@ RUN_METRICS: tuple[Metric[RunContext], ...] = (
     Metric("peak_acceleration_mps2", "m/s²", "largest planar acceleration, the ground-truth "
            "`odom` velocity differentiated over its stamps", _peak_acceleration,
            "peak acceleration", 3),
+    Metric("reference_rms_m", "m", "RMS planar distance from the ground truth to the "
+           "`/cascade/reference` pose, at every reference point (the 20 ms grid) from "
+           "`start_time_s` to the last reach (null without a reference)",
+           lambda c: _reference_rms(c, c.run.truth), "RMS error to the reference"),
+    Metric("reference_estimate_rms_m", "m", "the same for the observer's estimate: the "
+           "controller's own share of `reference_rms_m`, the rest is the observer's error",
+           lambda c: _reference_rms(c, c.run.observer), "RMS estimate error to the reference"),
     Metric("max_wheel_cmd_radps", "rad/s",
            "largest abs(velocity) in `/wheel_cmd` (null without it)",
            lambda c: c.run.wheel_cmd_max_radps, "max wheel command", 3),

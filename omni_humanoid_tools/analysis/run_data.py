@@ -14,6 +14,7 @@ recorder ran on sim time or on the system clock.
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -38,6 +39,7 @@ from omni_humanoid_ros.topics import (
     GROUND_TRUTH,
     LOOP_OUTPUT_TOPICS,
     OBSERVER_ODOM,
+    REFERENCE,
     VELOCITY_REF,
     WHEEL_CMD,
 )
@@ -138,6 +140,8 @@ class RunData:
     wheel_cmd_max_radps: float | None = None
     velocity_ref: Reference | None = None
     accel_ref: Reference | None = None
+    reference_pose: Reference | None = None  # /cascade/reference's (x, y) (_trajectory)
+    reference_accel: Reference | None = None  # and its acceleration
     limits: AxisLimits | None = None  # per-axis limits the controller ran with
     limits_source: str | None = None  # where they come from (see run_limits)
 
@@ -265,6 +269,29 @@ def _reference(messages: list[Any], attr: str, truth: Track) -> Reference | None
     return Reference(t, x, y)
 
 
+def _trajectory(messages: list[Any], kind: str) -> Reference | None:
+    """The (x, y) pose or acceleration of /cascade/reference, in ``odom``, at every point:
+    each message's points (its stamp plus ``time_from_start``) up to the next message's
+    stamp, so a position loop that publishes one period ahead at 10 Hz gives the
+    reference on the velocity loop's 20 ms grid."""
+    if not messages:
+        return None
+    ordered = sorted(messages, key=lambda m: stamp_to_s(m.header.stamp))
+    stamps = [stamp_to_s(m.header.stamp) for m in ordered]
+    t, x, y = [], [], []
+    for msg, stamp, until in zip(ordered, stamps, [*stamps[1:], math.inf], strict=True):
+        for point in msg.points:
+            when = stamp + point.time_from_start.sec + point.time_from_start.nanosec / 1e9
+            if when >= until and when > stamp:
+                break
+            vector = (point.transforms[0].translation if kind == "pose"
+                      else point.accelerations[0].linear)
+            t.append(when)
+            x.append(vector.x)
+            y.append(vector.y)
+    return Reference(np.array(t), np.array(x), np.array(y))
+
+
 def load_run(bag_dir: str | Path) -> RunData:
     """Read the topics the metrics need from a bag.
 
@@ -274,7 +301,7 @@ def load_run(bag_dir: str | Path) -> RunData:
     """
     decoded_topics = [GROUND_TRUTH.name, OBSERVER_ODOM.name, GOAL_POINT.name, GOAL_PATH.name,
                       GOAL_REACHED.name, DIAGNOSTICS.name, WHEEL_CMD.name, VELOCITY_REF.name,
-                      ACCEL_REF.name]
+                      ACCEL_REF.name, REFERENCE.name]
     by_topic: dict[str, list[tuple[float, Any]]] = {name: [] for name in decoded_topics}
     loop_topics = sorted(set(LOOP_OUTPUT_TOPICS.values()))
     stamps: dict[str, list[float]] = {name: [] for name in loop_topics}
@@ -343,6 +370,8 @@ def load_run(bag_dir: str | Path) -> RunData:
         wheel_cmd_max_radps=wheel_max,
         velocity_ref=_reference([m for _, m in by_topic[VELOCITY_REF.name]], "twist", truth),
         accel_ref=_reference([m for _, m in by_topic[ACCEL_REF.name]], "accel", truth),
+        reference_pose=_trajectory([m for _, m in by_topic[REFERENCE.name]], "pose"),
+        reference_accel=_trajectory([m for _, m in by_topic[REFERENCE.name]], "accel"),
         limits=limits,
         limits_source=limits_source,
     )

@@ -41,13 +41,16 @@ def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float, *,
                    lockstep: bool = False) -> dict[str, dict[str, Any]]:
     """Per-node parameters the scenario sets, before its own ``params`` overrides."""
     pose = list(scenario.initial_pose)
+    heading = {"hold_initial_heading": False, "heading_ref_rad": scenario.initial_pose[2]}
     overrides: dict[str, dict[str, Any]] = {
         "plant": {"initial_pose": pose, "rtf": rtf},
         "fusion_observer": {"initial_pose": pose},
         "encoders": {"seed": scenario.seed},
         "imu": {"seed": scenario.seed + 1},
-        "position_loop": {"goal_tolerance_m": scenario.tolerance},
-        "pid_baseline": {"goal_tolerance_m": scenario.tolerance},
+        # The heading held is the scenario's initial yaw, not the first estimate (one
+        # compass sample: 0.5 degrees off in four_points with seed 0).
+        "position_loop": {"goal_tolerance_m": scenario.tolerance, **heading},
+        "pid_baseline": {"goal_tolerance_m": scenario.tolerance, **heading},
         "recorder": {"output": str(bag_dir), "controller": scenario.controller,
                      "scenario": scenario.name},
     }
