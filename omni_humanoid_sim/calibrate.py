@@ -15,6 +15,10 @@ the plant alone (no ROS), each move a trapezoid speed profile from rest to rest:
    and a rotation: robot.yaml's ``base.odometry_direction_table_deg``, used by the
    observer (``encoder_odometry.OdometryCorrection``).
 
+Both run their moves on a :class:`Drive` (the plant and its wheel odometry), which
+``omni_humanoid_sim.odometry_check`` (``omni-humanoid bench odometry``) shares to check
+the shipped gains and table out of sample.
+
 ``python -m omni_humanoid_sim.calibrate`` measures both (the table relative to the new
 gains) and prints them as robot.yaml lines; the moves run in parallel processes.
 """
@@ -25,12 +29,13 @@ import argparse
 import dataclasses
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from functools import partial
 
 import numpy as np
 
+from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
 from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode, rotation
 from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
@@ -44,6 +49,8 @@ MOVES: dict[str, tuple[tuple[float, float, float], float]] = {
 }
 CRUISE_S = 2.0
 COMMAND_PERIOD_STEPS = 2
+#: Physics steps of rest: to settle before a drive and after each leg (0.5 s).
+REST_STEPS = 250
 #: Direction-table moves: cruise speed (the per-axis velocity limit), acceleration.
 TABLE_SPEED_M_S = 0.4
 TABLE_ACCEL_M_S2 = 0.8
@@ -54,57 +61,132 @@ YAW_HOLD_GAIN = 5.0
 
 @dataclasses.dataclass(frozen=True)
 class Move:
-    """What one move did: odometric and true displacement in the start frame."""
+    """What the plant did since a :class:`Drive` started, in the start frame.
 
-    odometry_xy_m: np.ndarray  # the wheel odometry, rotated to odom by the true yaw
+    The start frame is the body frame after the plant settled: origin at the start
+    position, x along the start heading.
+
+    Attributes:
+        odometry_xy_m: (2,) the wheel odometry through the drive's model, each increment
+            rotated by the true yaw (m).
+        odometry_yaw_rad: the odometry's yaw (rad, not wrapped).
+        corrected_xy_m: (2,) the same odometry with the drive's direction table applied
+            to each increment, as the observer applies it (m).
+        true_xy_m: (2,) the true displacement (m).
+        true_yaw_rad: the true yaw change (rad, wrapped to (-pi, pi]).
+    """
+
+    odometry_xy_m: np.ndarray
     odometry_yaw_rad: float
+    corrected_xy_m: np.ndarray
     true_xy_m: np.ndarray
     true_yaw_rad: float
 
 
-def drive(cfg: RobotConfig, kin: BaseKinematics, twist: np.ndarray, accel: float,
-          *, hold_yaw: bool) -> Move:
-    """Drive ``twist`` (body frame) with a trapezoid profile from rest, then stop.
+class Drive:
+    """The plant and its wheel odometry, driven leg by leg from rest to rest.
 
-    ``accel`` is in the unit of the twist's largest component per second. The plant
-    starts at the origin with yaw 0, so the start frame is ``odom``.
+    The plant starts at the origin with yaw ``start_yaw_rad`` and settles on its tread
+    for ``REST_STEPS``; that state is the start. Every command period the wheel angles'
+    increment goes through ``kin``'s forward map; its translation, rotated by the true
+    yaw, is added to the odometry both as it is and through ``correction``. Use as a
+    context manager, or call :meth:`close`.
+
+    Args:
+        cfg: the robot (robot.yaml).
+        kin: the model that turns body twists into wheel rates and wheel angles back into
+            body motion.
+        start_yaw_rad: the plant's initial heading in ``odom`` (rad).
+        correction: the direction table of the corrected odometry (default: identity).
+        on_sample: called after every command period with the :class:`Move` so far.
     """
-    peak = float(np.max(np.abs(twist)))
-    ramp = peak / accel
-    odometry = np.zeros(3)
-    with MecanumPlant(cfg, PlantSettings()) as plant:
-        plant.step(250)  # settle on the tread
-        start = plant.state()
-        wheels = start.joint_positions_rad[:4].copy()
 
-        def advance() -> None:
-            nonlocal wheels
-            plant.step(COMMAND_PERIOD_STEPS)
-            state = plant.state()
-            body = kin.forward(state.joint_positions_rad[:4] - wheels)
-            wheels = state.joint_positions_rad[:4].copy()
-            odometry[:2] += rotation(state.yaw_rad) @ body[:2]
-            odometry[2] += body[2]
+    def __init__(self, cfg: RobotConfig, kin: BaseKinematics, *, start_yaw_rad: float = 0.0,
+                 correction: OdometryCorrection | None = None,
+                 on_sample: Callable[[Move], None] | None = None) -> None:
+        self._kin = kin
+        self._correction = correction or OdometryCorrection.identity()
+        self._on_sample = on_sample
+        self._plant = MecanumPlant(cfg, PlantSettings(initial_pose=(0.0, 0.0, start_yaw_rad)))
+        try:
+            self._plant.step(REST_STEPS)  # settle on the tread
+            self._start = self._state = self._plant.state()
+        except Exception:
+            self.close()
+            raise
+        self._wheels = self._start.joint_positions_rad[:4].copy()
+        self._odometry = np.zeros(3)
+        self._corrected = np.zeros(2)
 
-        dt = plant.time_step_s * COMMAND_PERIOD_STEPS
-        total = 2.0 * ramp + CRUISE_S
+    def __enter__(self) -> Drive:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect the plant."""
+        self._plant.close()
+
+    def leg(self, twist: np.ndarray, accel: float, *, hold_yaw: bool,
+            cruise_s: float = CRUISE_S) -> None:
+        """Drive ``twist`` (body frame) with a trapezoid profile from rest, then rest.
+
+        Args:
+            twist: (3,) body twist at cruise (vx m/s, vy m/s, wz rad/s).
+            accel: the ramps' acceleration in the unit of the twist's largest component
+                per second; each ramp lasts ``max|twist| / accel``.
+            hold_yaw: replace the yaw rate by a proportional loop on the true yaw that
+                holds the start heading (as the cascade holds it).
+            cruise_s: time at the full twist between the ramps (s).
+        """
+        ramp = float(np.max(np.abs(twist))) / accel
+        dt = self._plant.time_step_s * COMMAND_PERIOD_STEPS
+        total = 2.0 * ramp + cruise_s
         t = 0.0
         while t < total:
             fraction = min(1.0, t / ramp, max(0.0, (total - t) / ramp))
             command = twist * fraction
             if hold_yaw:
                 command[2] = -YAW_HOLD_GAIN * math.remainder(
-                    plant.state().yaw_rad - start.yaw_rad, 2.0 * math.pi)
-            plant.set_wheel_rates(kin.inverse(command))
-            advance()
+                    self._state.yaw_rad - self._start.yaw_rad, 2.0 * math.pi)
+            self._plant.set_wheel_rates(self._kin.inverse(command))
+            self._advance()
             t += dt
-        plant.set_wheel_rates(np.zeros(4))
-        for _ in range(250 // COMMAND_PERIOD_STEPS):
-            advance()
-        end = plant.state()
-    return Move(odometry_xy_m=odometry[:2].copy(), odometry_yaw_rad=float(odometry[2]),
-                true_xy_m=(end.position_m - start.position_m)[:2],
-                true_yaw_rad=math.remainder(end.yaw_rad - start.yaw_rad, 2.0 * math.pi))
+        self._plant.set_wheel_rates(np.zeros(4))
+        for _ in range(REST_STEPS // COMMAND_PERIOD_STEPS):
+            self._advance()
+
+    def displacement(self) -> Move:
+        """What the plant did since the start, in the start frame."""
+        back = rotation(-self._start.yaw_rad)
+        return Move(odometry_xy_m=self._odometry[:2].copy(),
+                    odometry_yaw_rad=float(self._odometry[2]),
+                    corrected_xy_m=self._corrected.copy(),
+                    true_xy_m=back @ (self._state.position_m - self._start.position_m)[:2],
+                    true_yaw_rad=math.remainder(self._state.yaw_rad - self._start.yaw_rad,
+                                                2.0 * math.pi))
+
+    def _advance(self) -> None:
+        self._plant.step(COMMAND_PERIOD_STEPS)
+        self._state = self._plant.state()
+        wheels = self._state.joint_positions_rad[:4]
+        body = self._kin.forward(wheels - self._wheels)
+        self._wheels = wheels.copy()
+        turn = rotation(self._state.yaw_rad - self._start.yaw_rad)
+        self._odometry[:2] += turn @ body[:2]
+        self._odometry[2] += body[2]
+        self._corrected += turn @ self._correction.apply(body[:2])
+        if self._on_sample is not None:
+            self._on_sample(self.displacement())
+
+
+def drive(cfg: RobotConfig, kin: BaseKinematics, twist: np.ndarray, accel: float,
+          *, hold_yaw: bool) -> Move:
+    """One :meth:`Drive.leg` of ``twist`` from the origin at yaw 0, without a table."""
+    with Drive(cfg, kin) as plant:
+        plant.leg(twist, accel, hold_yaw=hold_yaw)
+        return plant.displacement()
 
 
 def _axis_gain(cfg: RobotConfig, axis: str) -> float:

@@ -1,0 +1,385 @@
+"""Odometry check: the shipped axis gains and direction table against the plant, out of sample.
+
+``calibrate.py`` fits robot.yaml's ``base.odometry_direction_table_deg`` from one move per
+15 degrees of body direction: from the origin at yaw 0, 0.4 m/s with 0.8 m/s^2 ramps and
+2 s of cruise (about 1 m), the heading held. :func:`check_odometry` measures, on the
+plant alone (no ROS), the odometry of the shipped model (robot.yaml as shipped: the axis
+gains and the table) against ground truth on motion the fit never saw:
+
+1. **Every table row** (``TABLE_DIRECTIONS_DEG``), driven at ``CHECK_SPEED_M_S`` with
+   ``CHECK_ACCEL_M_S2`` ramps and ``CHECK_CRUISE_S`` of cruise (about 0.75 m), from each
+   start heading of ``CHECK_START_YAWS_DEG``: another speed, acceleration, distance (so
+   the rollers end at another phase) and heading in the world than the fitted move.
+   This re-measures each row (its repeatability: the fresh row minus the shipped one)
+   and gives the residual of the corrected odometry there.
+2. **The mid-row directions** (``MID_ROW_DIRECTIONS_DEG``, 7.5 + 15 k deg), by the same
+   moves: directions whose correction is interpolated, not measured.
+3. **Seeded random routes** (:func:`random_routes`): polylines of ``ROUTE_SEGMENTS``
+   segments in uniformly random directions, ``ROUTE_LENGTH_M`` long, at
+   ``ROUTE_SPEED_M_S`` with ``ROUTE_ACCEL_M_S2`` ramps, the heading held at a random
+   start heading and the plant at rest at each corner, in one run per route: the final
+   and largest position error of the odometry against the truth along the way.
+
+Every move is measured twice on the same motion: with the gains only (the odometry as
+the kinematic model reports it) and with the direction table applied to each 4 ms
+increment, as the observer applies it (``EncoderOdometry``). Both rotate the increments
+by the true yaw, so the check isolates the translation model from the yaw estimate.
+The moves run in parallel processes. ``omni-humanoid bench odometry`` prints the JSON.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import resource
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
+from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
+from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
+from omni_humanoid_sim.calibrate import TABLE_DIRECTIONS_DEG, Drive, Move
+
+#: Direction moves of the check: cruise speed (m/s), ramp acceleration (m/s^2) and cruise
+#: time (s); the fit used 0.4 m/s, 0.8 m/s^2 and 2 s.
+CHECK_SPEED_M_S = 0.25
+CHECK_ACCEL_M_S2 = 0.5
+CHECK_CRUISE_S = 2.5
+#: Start headings of the direction moves in odom (deg; the fit's was 0). The plant's floor
+#: contact is not isotropic in the world frame: a move's scale repeats every quarter turn
+#: of heading and differs most at 45 deg (docs/equations.md, "Odometry calibration"). So
+#: 90 changes the speed and distance alone, and 45 the heading as well.
+CHECK_START_YAWS_DEG = (90.0, 45.0)
+#: Halfway between the table's rows (deg).
+MID_ROW_DIRECTIONS_DEG = tuple(d + 7.5 for d in TABLE_DIRECTIONS_DEG)
+#: Random routes: segments per route (inclusive range), segment length (m), cruise
+#: speed (m/s) and ramp acceleration (m/s^2).
+ROUTE_SEGMENTS = (4, 6)
+ROUTE_LENGTH_M = (0.5, 1.5)
+ROUTE_SPEED_M_S = 0.3
+ROUTE_ACCEL_M_S2 = 0.6
+
+
+@dataclass(frozen=True)
+class Route:
+    """A polyline driven from rest to rest with the heading held.
+
+    Attributes:
+        start_yaw_rad: the heading, held along the whole route (rad, in odom).
+        directions_rad: each segment's direction of travel in odom (rad).
+        lengths_m: each segment's length (m).
+    """
+
+    start_yaw_rad: float
+    directions_rad: tuple[float, ...]
+    lengths_m: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class RouteRun:
+    """What one route did.
+
+    Attributes:
+        corners: the :class:`Move` so far at rest after each segment, in the start frame.
+        max_error_gains_only_m: the largest distance between the gains-only odometry and
+            the true position at any command period (m).
+        max_error_with_table_m: the same for the corrected odometry (m).
+    """
+
+    corners: tuple[Move, ...]
+    max_error_gains_only_m: float
+    max_error_with_table_m: float
+
+
+def random_routes(count: int, seed: int) -> list[Route]:
+    """``count`` routes from ``numpy.random.default_rng(seed)``.
+
+    Each route has a start heading uniform in [-pi, pi) and ``ROUTE_SEGMENTS`` segments
+    (uniform count), each in a direction uniform in [0, 2 pi) and ``ROUTE_LENGTH_M``
+    long (uniform). The routes are drawn in order, so the first k of any count agree.
+
+    Raises:
+        ValueError: for a negative count.
+    """
+    if count < 0:
+        raise ValueError(f"count must be >= 0, got {count}")
+    rng = np.random.default_rng(seed)
+    routes = []
+    for _ in range(count):
+        start_yaw = float(rng.uniform(-math.pi, math.pi))
+        segments = int(rng.integers(ROUTE_SEGMENTS[0], ROUTE_SEGMENTS[1] + 1))
+        directions = rng.uniform(0.0, 2.0 * math.pi, segments)
+        lengths = rng.uniform(ROUTE_LENGTH_M[0], ROUTE_LENGTH_M[1], segments)
+        routes.append(Route(start_yaw, tuple(map(float, directions)),
+                            tuple(map(float, lengths))))
+    return routes
+
+
+def _gain(true_xy: np.ndarray, odometry_xy: np.ndarray) -> complex:
+    return complex(*true_xy) / complex(*odometry_xy)
+
+
+def _residual(true_xy: np.ndarray, odometry_xy: np.ndarray) -> dict[str, float]:
+    gain = _gain(true_xy, odometry_xy)
+    error = float(np.hypot(*(odometry_xy - true_xy)) / np.hypot(*true_xy))
+    return {"scale_error_pct": round(100.0 * (abs(gain) - 1.0), 6),
+            "rotation_deg": round(math.degrees(math.atan2(gain.imag, gain.real)), 6),
+            "error_pct": round(100.0 * error, 6)}
+
+
+def direction_result(direction_deg: float, move: Move,
+                     correction: OdometryCorrection) -> dict[str, Any]:
+    """The residuals of one straight move in body direction ``direction_deg``.
+
+    A residual is the true over the odometric translation, ``g = scale exp(i rotation)``,
+    as a scale error ``100 (scale - 1)`` (%), a rotation (deg, counter-clockwise from the
+    odometry to the truth) and the position error over the distance (%). The gains-only
+    ``g`` is a fresh measurement of the table's entry for the direction, in the table's
+    form; ``table`` is the table's gain there (the shipped row, or the interpolation
+    between rows) and ``measured_minus_table`` the difference of the two (scale in %
+    points, rotation in deg).
+
+    Args:
+        direction_deg: the commanded body direction of travel (deg).
+        move: the move, in the start frame (the body frame: the heading was held).
+        correction: the table the corrected odometry used.
+
+    Returns:
+        A JSON-able dict.
+    """
+    fresh = _gain(move.true_xy_m, move.odometry_xy_m)
+    table = correction.gain(math.radians(direction_deg))
+    fresh_rotation = math.degrees(math.atan2(fresh.imag, fresh.real))
+    table_rotation = math.degrees(math.atan2(table.imag, table.real))
+    return {
+        "direction_deg": direction_deg,
+        "distance_m": round(float(np.hypot(*move.true_xy_m)), 6),
+        "gains_only": _residual(move.true_xy_m, move.odometry_xy_m),
+        "with_table": _residual(move.true_xy_m, move.corrected_xy_m),
+        "table": {"scale": round(abs(table), 7), "rotation_deg": round(table_rotation, 6)},
+        "measured_minus_table": {
+            "scale_pct": round(100.0 * (abs(fresh) - abs(table)), 6),
+            "rotation_deg": round(fresh_rotation - table_rotation, 6),
+        },
+    }
+
+
+def route_result(route: Route, run: RouteRun) -> dict[str, Any]:
+    """The final and largest position errors of one route.
+
+    The distance travelled is the length of the true polyline through the corners.
+
+    Returns:
+        A JSON-able dict: the route, its distance (m), and for the gains-only and the
+        corrected odometry the final and largest error in mm and in % of the distance.
+    """
+    corners = np.array([np.zeros(2)] + [corner.true_xy_m for corner in run.corners])
+    distance = float(np.sum(np.hypot(*np.diff(corners, axis=0).T)))
+    end = run.corners[-1]
+
+    def errors(odometry_xy: np.ndarray, max_error_m: float) -> dict[str, float]:
+        final = float(np.hypot(*(odometry_xy - end.true_xy_m)))
+        return {"final_error_mm": round(1e3 * final, 4),
+                "final_error_pct": round(100.0 * final / distance, 6),
+                "max_error_mm": round(1e3 * max_error_m, 4),
+                "max_error_pct": round(100.0 * max_error_m / distance, 6)}
+
+    return {
+        "start_yaw_deg": round(math.degrees(route.start_yaw_rad), 4),
+        "segments_deg_m": [[round(math.degrees(d), 4), round(length, 4)]
+                           for d, length in zip(route.directions_rad, route.lengths_m,
+                                                strict=True)],
+        "distance_m": round(distance, 6),
+        "gains_only": errors(end.odometry_xy_m, run.max_error_gains_only_m),
+        "with_table": errors(end.corrected_xy_m, run.max_error_with_table_m),
+    }
+
+
+def spread(values: Sequence[float]) -> dict[str, float]:
+    """Median, 95th percentile (linear interpolation) and worst of ``|values|``.
+
+    Example:
+        >>> spread([1.0, -3.0, 2.0])
+        {'median': 2.0, 'p95': 2.9, 'worst': 3.0}
+    """
+    magnitudes = np.abs(np.asarray(values, dtype=np.float64))
+    return {"median": round(float(np.median(magnitudes)), 6),
+            "p95": round(float(np.percentile(magnitudes, 95.0)), 6),
+            "worst": round(float(np.max(magnitudes)), 6)}
+
+
+def _summary(results: Sequence[dict[str, Any]], names: Sequence[str], compared: str,
+             labels: Sequence[Any]) -> dict[str, Any]:
+    summary: dict[str, Any] = {
+        model: {name: spread([r[model][name] for r in results]) for name in names}
+        for model in ("gains_only", "with_table")
+    }
+    summary["worse_with_table"] = [
+        label for label, r in zip(labels, results, strict=True)
+        if r["with_table"][compared] > r["gains_only"][compared]]
+    return summary
+
+
+def _differences(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    return {name: spread([r["measured_minus_table"][name] for r in results])
+            for name in ("scale_pct", "rotation_deg")}
+
+
+def summarise(rows: Sequence[dict[str, Any]],
+              mid_rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Median, p95 and worst (of magnitudes) of the direction results, with and without
+    the table, and of the fresh rows minus the shipped or interpolated table.
+
+    ``worse_with_table`` lists the directions (deg) whose position error (``error_pct``)
+    the table makes larger.
+    """
+    residuals = ("error_pct", "scale_error_pct", "rotation_deg")
+    return {
+        "rows": _summary(rows, residuals, "error_pct", [r["direction_deg"] for r in rows]),
+        "rows_measured_minus_shipped": _differences(rows),
+        "mid_rows": _summary(mid_rows, residuals, "error_pct",
+                             [r["direction_deg"] for r in mid_rows]),
+        "mid_rows_measured_minus_interpolated": _differences(mid_rows),
+    }
+
+
+def summarise_routes(routes: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Median, p95 and worst of the route errors, with and without the table.
+
+    ``worse_with_table`` lists the routes (index) whose final error the table makes larger.
+    """
+    errors = ("final_error_mm", "final_error_pct", "max_error_mm", "max_error_pct")
+    return _summary(routes, errors, "final_error_mm", range(len(routes)))
+
+
+def _kinematics(cfg: RobotConfig) -> BaseKinematics:
+    return BaseKinematics.from_geometry(cfg.base, KinematicsMode.PHYSICAL)
+
+
+def _direction_move(cfg: RobotConfig, direction_deg: float, start_yaw_deg: float) -> Move:
+    heading = math.radians(direction_deg)
+    twist = np.array([math.cos(heading), math.sin(heading), 0.0]) * CHECK_SPEED_M_S
+    with Drive(cfg, _kinematics(cfg), start_yaw_rad=math.radians(start_yaw_deg),
+               correction=OdometryCorrection.from_geometry(cfg.base)) as plant:
+        plant.leg(twist, CHECK_ACCEL_M_S2, hold_yaw=True, cruise_s=CHECK_CRUISE_S)
+        return plant.displacement()
+
+
+def _route_run(cfg: RobotConfig, route: Route) -> RouteRun:
+    peaks = [0.0, 0.0]
+
+    def track(move: Move) -> None:
+        peaks[0] = max(peaks[0], float(np.hypot(*(move.odometry_xy_m - move.true_xy_m))))
+        peaks[1] = max(peaks[1], float(np.hypot(*(move.corrected_xy_m - move.true_xy_m))))
+
+    corners = []
+    with Drive(cfg, _kinematics(cfg), start_yaw_rad=route.start_yaw_rad,
+               correction=OdometryCorrection.from_geometry(cfg.base), on_sample=track) as plant:
+        for direction, length in zip(route.directions_rad, route.lengths_m, strict=True):
+            body = direction - route.start_yaw_rad  # the heading is held
+            twist = np.array([math.cos(body), math.sin(body), 0.0]) * ROUTE_SPEED_M_S
+            ramp_s = float(np.max(np.abs(twist))) / ROUTE_ACCEL_M_S2
+            # a trapezoid covers speed * (cruise + one ramp)
+            plant.leg(twist, ROUTE_ACCEL_M_S2, hold_yaw=True,
+                      cruise_s=length / ROUTE_SPEED_M_S - ramp_s)
+            corners.append(plant.displacement())
+    return RouteRun(tuple(corners), peaks[0], peaks[1])
+
+
+def _print_stderr(text: str) -> None:
+    print(text, file=sys.stderr)
+
+
+def _stdout_to_stderr() -> None:
+    """Send a worker's stdout to stderr: PyBullet prints ``argv[0]=`` there per plant."""
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
+
+
+def _cpu_s() -> float:
+    """CPU time of this process and its finished children (the pool's workers), s."""
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
+
+
+def _heading_key(start_yaw_deg: float) -> str:
+    return f"start_yaw_{start_yaw_deg:g}"
+
+
+def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | None = None,
+                   progress: Callable[[str], None] = _print_stderr) -> dict[str, Any]:
+    """Measure the shipped odometry model out of sample (the module docstring says how).
+
+    With 10 routes it drives about 640 s of sim time in about 3 min of CPU: 1.5 min of
+    wall time on two free cores, much longer on busy ones.
+
+    Args:
+        routes: number of random routes, at least 1.
+        seed: the routes' seed (``numpy.random.default_rng``).
+        jobs: parallel processes.
+        robot_config: robot.yaml path (default: the package's).
+        progress: called with a line per finished move.
+
+    Returns:
+        A JSON-able dict: the settings; the wall and CPU time (s, the CPU of every
+        process); ``summary``, per start heading (``start_yaw_<deg>``: :func:`summarise`
+        of its directions) and of the routes (:func:`summarise_routes`); ``directions``,
+        per start heading its ``rows`` and ``mid_rows`` (:func:`direction_result`); and
+        ``routes`` (:func:`route_result`).
+
+    Raises:
+        ValueError: for fewer than one job or route.
+    """
+    if jobs < 1 or routes < 1:
+        raise ValueError(f"jobs and routes must be >= 1, got {jobs} and {routes}")
+    cfg = load_robot_config(robot_config)
+    correction = OdometryCorrection.from_geometry(cfg.base)
+    planned = random_routes(routes, seed)
+    moves = [(yaw, d) for yaw in CHECK_START_YAWS_DEG
+             for d in TABLE_DIRECTIONS_DEG + MID_ROW_DIRECTIONS_DEG]
+    start, cpu_start = time.perf_counter(), _cpu_s()
+    with ProcessPoolExecutor(jobs, initializer=_stdout_to_stderr) as pool:
+        # the long routes first, so that the short moves fill in at the end
+        route_futures = [pool.submit(_route_run, cfg, route) for route in planned]
+        move_futures = [pool.submit(_direction_move, cfg, d, yaw) for yaw, d in moves]
+        labels: dict[Future[Any], str] = {f: f"route {i}" for i, f in enumerate(route_futures)}
+        labels.update({f: f"{d:g} deg from heading {yaw:g} deg"
+                       for f, (yaw, d) in zip(move_futures, moves, strict=True)})
+        for done, future in enumerate(as_completed(labels), start=1):
+            progress(f"bench odometry: {done}/{len(labels)} {labels[future]} "
+                     f"({time.perf_counter() - start:.0f} s)")
+    route_results = [route_result(route, future.result())
+                     for route, future in zip(planned, route_futures, strict=True)]
+    rows = len(TABLE_DIRECTIONS_DEG)
+    directions: dict[str, dict[str, list[dict[str, Any]]]] = {}
+    summary: dict[str, Any] = {}
+    for yaw in CHECK_START_YAWS_DEG:
+        results = [direction_result(d, future.result(), correction)
+                   for (move_yaw, d), future in zip(moves, move_futures, strict=True)
+                   if move_yaw == yaw]
+        directions[_heading_key(yaw)] = {"rows": results[:rows], "mid_rows": results[rows:]}
+        summary[_heading_key(yaw)] = summarise(results[:rows], results[rows:])
+    summary["routes"] = summarise_routes(route_results)
+    return {
+        "benchmark": "odometry",
+        "wall_s": round(time.perf_counter() - start, 1),
+        "cpu_s": round(_cpu_s() - cpu_start, 1),
+        "jobs": jobs,
+        "cpu_count": os.cpu_count(),
+        "machine": platform.machine(),
+        "direction_moves": {"speed_m_s": CHECK_SPEED_M_S, "accel_m_s2": CHECK_ACCEL_M_S2,
+                            "cruise_s": CHECK_CRUISE_S,
+                            "start_yaws_deg": list(CHECK_START_YAWS_DEG)},
+        "route_moves": {"count": routes, "seed": seed, "segments": list(ROUTE_SEGMENTS),
+                        "length_m": list(ROUTE_LENGTH_M), "speed_m_s": ROUTE_SPEED_M_S,
+                        "accel_m_s2": ROUTE_ACCEL_M_S2},
+        "summary": summary,
+        "directions": directions,
+        "routes": route_results,
+    }
