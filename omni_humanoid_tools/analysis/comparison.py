@@ -1,16 +1,20 @@
 """Side-by-side metrics of several bags (e.g. cascade against pid) and an overlay figure.
 
 :func:`compare` computes each bag's metrics in memory (nothing is written into the bags) and
-labels each column by the bag's ``controller`` custom data, else its directory name.
+labels each column by the bag's ``controller`` custom data, else its directory name. The
+same comparison renders as plain text (one column per bag) or as Markdown (one row per
+run, with how each failed run failed: ``failure.py``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from omni_humanoid_tools.analysis.failure import classify_failure, run_envelope
 from omni_humanoid_tools.analysis.figures import overlay_figure
 from omni_humanoid_tools.analysis.metrics import (
     GOAL,
@@ -23,14 +27,51 @@ from omni_humanoid_tools.analysis.metrics import (
 from omni_humanoid_tools.analysis.run_data import RunData, load_run
 from omni_humanoid_tools.errors import BagInputError
 
+#: The Markdown table's value columns: (header, the value from a run's metrics, scale from
+#: the metric's unit to the header's, decimals).
+MARKDOWN_COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], Any], float, int], ...] = (
+    ("worst true final error [mm]", lambda m: m.get("max_final_error_m"), 1e3, 1),
+    ("max cross-track [mm]", lambda m: m.get("max_deviation_m"), 1e3, 1),
+    ("RMS cross-track [mm]", lambda m: m.get("rms_deviation_m"), 1e3, 1),
+    ("route time [s]", lambda m: m.get("total_time_s"), 1.0, 2),
+    ("peak wheel command [rad/s]", lambda m: m.get("max_wheel_cmd_radps"), 1.0, 2),
+    ("observer RMS position error [mm]",
+     lambda m: (m.get("observer") or {}).get("position_rms_m"), 1e3, 1),
+)
+
+
+def _number(value: Any, scale: float, digits: int) -> str:
+    """``value * scale`` with ``digits`` decimals; ``-`` for a missing or non-finite value."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        return "-"
+    return f"{value * scale:.{digits}f}"
+
+
+def _markdown_cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
 
 @dataclass(frozen=True)
 class ComparisonTable:
-    """Rows of formatted values, one column per bag."""
+    """Rows of formatted values, one column per bag, and how each bag's run failed."""
 
     columns: list[str]
     rows: list[tuple[str, list[str]]]
     metrics: list[dict[str, Any]]
+    failures: list[str | None]
+
+    def markdown(self) -> str:
+        """The comparison as a Markdown table, one row per run (``-``: no value)."""
+        header = ["run", "goals reached", *(c[0] for c in MARKDOWN_COLUMNS), "failure"]
+        lines = ["| " + " | ".join(header) + " |",
+                 "| --- |" + " ---: |" * (len(header) - 2) + " --- |"]
+        for label, m, failure in zip(self.columns, self.metrics, self.failures, strict=True):
+            cells = [label, f"{m.get('reached_count', 0)}/{m.get('goal_count', 0)}",
+                     *(_number(value(m), scale, digits)
+                       for _header, value, scale, digits in MARKDOWN_COLUMNS),
+                     failure or "none"]
+            lines.append("| " + " | ".join(_markdown_cell(c) for c in cells) + " |")
+        return "\n".join(lines)
 
     def render(self) -> str:
         """The table as aligned plain text."""
@@ -101,7 +142,9 @@ def compare(bag_dirs: Sequence[str | Path], *, out: Path | None = None) -> Compa
         raise BagInputError("compare needs at least one bag directory")
     runs = [load_run(path) for path in bag_dirs]
     metrics = [compute_metrics(run) for run in runs]
+    failures = [classify_failure(m, run_envelope(run, path))
+                for m, run, path in zip(metrics, runs, bag_dirs, strict=True)]
     labels = _labels(runs)
     if out is not None:
         overlay_figure(list(zip(labels, runs, strict=True)), Path(out))
-    return ComparisonTable(labels, comparison_rows(metrics), metrics)
+    return ComparisonTable(labels, comparison_rows(metrics), metrics, failures)

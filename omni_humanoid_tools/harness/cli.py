@@ -41,7 +41,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from omni_humanoid_tools.analysis.comparison import compare
 
     table = compare(args.bag_dirs, out=args.out)
-    print(table.render())
+    print(table.markdown() if args.markdown else table.render())
     if args.out is not None:
         print(f"wrote {args.out}")
     return EXIT_OK
@@ -110,6 +110,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
         result = bench_recorder(rate_hz=args.rate_hz, topics=args.topics,
                                 duration_s=args.duration or 20.0)
+    elif args.target == "odometry":
+        from omni_humanoid_sim.odometry_check import check_odometry
+
+        if args.jobs < 1 or args.routes < 1:
+            print("omni-humanoid bench: error: --jobs and --routes must be >= 1",
+                  file=sys.stderr)
+            return EXIT_BAD_INPUT
+        result = check_odometry(routes=args.routes, seed=args.seed, jobs=args.jobs)
     else:
         from omni_humanoid_tools.harness.bench import bench_stack
         from omni_humanoid_tools.harness.scenario import load_scenario
@@ -133,9 +141,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _add_bench(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("target", choices=("plant", "stack", "recorder"),
+    parser.add_argument("target", choices=("plant", "stack", "recorder", "odometry"),
                         help="plant: physics alone; stack: a whole run; recorder: the "
-                             "recorder alone against a publisher")
+                             "recorder alone against a publisher; odometry: the shipped "
+                             "odometry model against the plant, out of sample")
     parser.add_argument("scenario", type=Path, nargs="?",
                         default=Path("config/scenarios/four_points.yaml"),
                         help="stack: the scenario (default config/scenarios/four_points.yaml)")
@@ -156,6 +165,12 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
                              "(default 20)")
     parser.add_argument("--time-step", type=float, default=None,
                         help="plant: physics step in s (default: the plant's default)")
+    parser.add_argument("--routes", type=int, default=10,
+                        help="odometry: number of random routes (default 10)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="odometry: seed of the random routes (default 0)")
+    parser.add_argument("--jobs", type=int, default=2,
+                        help="odometry: parallel plant processes (default 2)")
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
 
 
@@ -179,6 +194,62 @@ def _add_params(parser: argparse.ArgumentParser) -> None:
                         help="only check that the files there are current (exit 1 if not)")
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from omni_humanoid_tools.harness.sweep import (
+        FIGURE,
+        PLAN_FILE,
+        SUMMARY_JSON,
+        SUMMARY_MD,
+        SweepOptions,
+        load_sweep_params,
+        run_sweep,
+        summarize,
+    )
+
+    out = args.summarize or args.out
+    try:
+        if args.summarize is not None:
+            summaries = summarize(out)
+        else:
+            if min(args.routes, args.seeds, args.jobs) < 1:
+                raise ScenarioError("--routes, --seeds and --jobs must be >= 1")
+            if (out / PLAN_FILE).exists():
+                raise ScenarioError(f"{out} already holds a sweep: pass another --out, or "
+                                    f"--summarize {out} to summarise it again")
+            params = load_sweep_params(args.params) if args.params is not None else {}
+            options = SweepOptions(args.routes, args.seeds, tuple(dict.fromkeys(args.controllers)),
+                                   args.route_seed, params)
+            summaries = run_sweep(out, options, jobs=args.jobs)
+    except ScenarioError as exc:
+        print(f"omni-humanoid sweep: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"interrupted: summarise the runs done with --summarize {out}", file=sys.stderr)
+        return EXIT_FAILED
+    print((out / SUMMARY_MD).read_text(encoding="utf-8"))
+    print(f"wrote {out / SUMMARY_JSON}, {out / SUMMARY_MD} and {out / FIGURE}")
+    return EXIT_FAILED if any(s.failed for s in summaries) else EXIT_OK
+
+
+def _add_sweep(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--routes", type=int, default=10,
+                        help="random routes (default 10)")
+    parser.add_argument("--seeds", type=int, default=3,
+                        help="noise seeds 0..S-1, each route run with each (default 3)")
+    parser.add_argument("--controllers", nargs="+", choices=("cascade", "pid"),
+                        default=["cascade", "pid"], help="default: cascade pid")
+    parser.add_argument("--jobs", type=int, default=2,
+                        help="runs at once, each its own `omni-humanoid run` (default 2)")
+    parser.add_argument("--route-seed", type=int, default=0,
+                        help="seed of the random routes (default 0)")
+    parser.add_argument("--params", type=Path, default=None,
+                        help="YAML {node or /**: {param: value}} merged into every scenario")
+    parser.add_argument("--out", type=Path, default=Path("bags/sweep"),
+                        help="output folder, new (default: bags/sweep)")
+    parser.add_argument("--summarize", type=Path, default=None, metavar="DIR",
+                        help="run nothing: rebuild the summary of the sweep in DIR")
+
+
 def _add_bag_dir(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag_dir", type=Path, help="a recorded bag directory")
 
@@ -188,6 +259,10 @@ def _add_compare(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None,
         help="overlay figure of every bag's path (PNG); default: none",
+    )
+    parser.add_argument(
+        "--markdown", action="store_true",
+        help="a Markdown table instead, one row per run, with how each failed run failed",
     )
 
 
@@ -217,6 +292,10 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "bench": Subcommand("performance benchmarks, as JSON", _add_bench, _cmd_bench),
     "params": Subcommand(
         "write config/*.yaml from the nodes' parameter declarations", _add_params, _cmd_params
+    ),
+    "sweep": Subcommand(
+        "random routes x noise seeds x controllers, run in lockstep, and their summary",
+        _add_sweep, _cmd_sweep,
     ),
 }
 

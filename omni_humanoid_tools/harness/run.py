@@ -10,13 +10,14 @@ them), metrics.json, figures/ and logs/ (one file per node).
 
 from __future__ import annotations
 
+import fcntl
 import os
 import random
 import shutil
 import signal
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -42,6 +43,13 @@ STALL_TIMEOUT_S = 30.0
 #: The recorder runs at a lower CPU priority: on two cores the whole stack is close to
 #: saturating them, and the recorder can absorb delays in its queues; the loops cannot.
 RECORDER_NICENESS = 10
+
+#: The ROS_DOMAIN_IDs a run may take (FastDDS allows at most 232).
+DOMAIN_IDS = range(1, 201)
+#: One lock file per domain id: a run holds its domain's lock (:func:`fresh_domain_id`).
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "omni_humanoid_domains"
+#: The domains this process holds: id -> the locked file descriptor.
+_RESERVED: dict[int, int] = {}
 
 Progress = Callable[[str], None]
 
@@ -79,12 +87,61 @@ class RunResult:
         return self.goals_reached == self.goals_total
 
 
-def fresh_domain_id() -> int:
-    """A ROS_DOMAIN_ID for this run (OMNI_HUMANOID_DOMAIN_ID overrides)."""
+def domains_in_use() -> set[int]:
+    """The domain ids that other processes' environments name, as ``ROS_DOMAIN_ID`` or
+    ``OMNI_HUMANOID_DOMAIN_ID`` (graphs started without this harness, e.g. by the tests)."""
+    names = (b"ROS_DOMAIN_ID=", b"OMNI_HUMANOID_DOMAIN_ID=")
+    busy: set[int] = set()
+    try:
+        entries = list(Path("/proc").iterdir())
+    except OSError:
+        return busy
+    for entry in entries:
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+        except OSError:  # gone, or another user's
+            continue
+        for item in environ:
+            if item.startswith(names) and item.partition(b"=")[2].isdigit():
+                busy.add(int(item.partition(b"=")[2]))
+    return busy
+
+
+def fresh_domain_id(candidates: Sequence[int] = DOMAIN_IDS,
+                    lock_dir: Path = DOMAIN_LOCK_DIR) -> int:
+    """A ROS_DOMAIN_ID for this run that no other run has (OMNI_HUMANOID_DOMAIN_ID overrides).
+
+    The candidates are tried in a random order. A domain is taken with an exclusive lock on
+    its file in ``lock_dir``, held until this process exits (the run's nodes do not outlive
+    it), so runs started at the same moment (``sweep --jobs``) never share one; domains
+    that :func:`domains_in_use` names are skipped.
+
+    Raises:
+        RunError: every candidate is taken.
+    """
     forced = os.environ.get("OMNI_HUMANOID_DOMAIN_ID")
     if forced:
         return int(forced)
-    return random.Random(os.getpid() ^ time.time_ns()).randint(1, 200)
+    busy = domains_in_use() | set(_RESERVED)
+    order = [d for d in candidates if d not in busy]
+    random.Random(os.getpid() ^ time.time_ns()).shuffle(order)
+    lock_dir.mkdir(parents=True, exist_ok=True)
+    for domain in order:
+        try:
+            fd = os.open(lock_dir / f"{domain}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:  # e.g. another user's lock file
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        _RESERVED[domain] = fd
+        return domain
+    raise RunError(f"no free ROS_DOMAIN_ID among {len(candidates)} candidates "
+                   f"(locks in {lock_dir}); set OMNI_HUMANOID_DOMAIN_ID")
 
 
 class _StopRequest:
