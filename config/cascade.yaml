@@ -39,6 +39,13 @@
     # against the lag of the inner loops and the plant (about 30 ms measured on
     # four_points). Range [0, 0.2].
     reference_lead_s: 0.03
+    # With reference_trajectory: pass every point of a /goal_path but the last without
+    # stopping, at waypoint_speed_fraction of the speed the limits allow along the bisector
+    # of the two segments, times cos(turn / 2); /goal_point goals stop.
+    pass_waypoints: false
+    # pass_waypoints: the share of the bisector's speed limit a waypoint is passed with.
+    # Range [0, 1].
+    waypoint_speed_fraction: 0.5
     # A tracking error beyond this re-plans the reference from the estimate. Range [0.005,
     # 1].
     replan_error_m: 0.05

@@ -23,6 +23,8 @@ from rclpy.node import Node
 from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.convergence import ConvergenceCriterion
 from omni_humanoid_control.core.goals import Goal, GoalFollower, GoalRejectedError, Workspace
+from omni_humanoid_control.core.limits import AxisLimits
+from omni_humanoid_control.core.reference import waypoint_velocity
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.params import NodeConfig, ParameterError, param
 from omni_humanoid_ros.qos import profile_for
@@ -89,11 +91,14 @@ class GoalInterface:
 
     Args:
         on_route_change: called after a /goal_path replaced the route (empty or not).
+        pass_waypoints: a /goal_path's points but the last are passed without stopping.
     """
 
     def __init__(self, node: Node, config: GoalConfig,
-                 on_route_change: Callable[[], None] | None = None) -> None:
+                 on_route_change: Callable[[], None] | None = None, *,
+                 pass_waypoints: bool = False) -> None:
         self._node = node
+        self._pass_waypoints = pass_waypoints
         self.heading_ref = None if config.hold_initial_heading else config.heading_ref_rad
         self._on_route_change = on_route_change
         self.follower = GoalFollower(config.goal_workspace, config.criterion)
@@ -121,10 +126,24 @@ class GoalInterface:
         """True while a queued goal has not been reached."""
         return self.follower.queue.current is not None
 
-    def check_reached(self, position_xy: FloatArray, stamp: Time) -> Goal | None:
+    def passing_velocity(self, position_xy: FloatArray, heading: float, limits: AxisLimits,
+                         fraction: float) -> FloatArray | None:
+        """The velocity (3,) to pass the current goal with, if it is a waypoint to pass
+        (:func:`reference.waypoint_velocity`, from the last goal, else ``position_xy``)."""
+        goal, after = self.follower.queue.current, self.follower.next_goal
+        if goal is None or not goal.passing or after is None:
+            return None
+        previous = position_xy if self.follower.hold is None else (
+            self.follower.hold.x, self.follower.hold.y)
+        return waypoint_velocity(previous, (goal.x, goal.y), (after.x, after.y), heading,
+                                 limits, fraction)
+
+    def check_reached(self, position_xy: FloatArray, stamp: Time, *,
+                      passed: bool = False) -> Goal | None:
         """Pop and announce (stamped ``stamp``, the tick's time) the current goal if
-        ``position_xy`` meets the criterion."""
-        goal = self.follower.check_reached(position_xy)
+        ``position_xy`` meets the criterion, or, with ``passed``, if it is a waypoint its
+        reference has passed."""
+        goal = self.follower.check_reached(position_xy, passed=passed)
         if goal is None:
             return None
         msg = PointStamped()
@@ -151,7 +170,7 @@ class GoalInterface:
             for p in msg.poses
         ]
         try:
-            goals = self.follower.replace(points)
+            goals = self.follower.replace(points, pass_waypoints=self._pass_waypoints)
         except GoalRejectedError as exc:
             self._node.get_logger().error(f"/goal_path rejected, queue unchanged: {exc}")
             return

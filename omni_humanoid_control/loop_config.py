@@ -52,6 +52,13 @@ class LoopConfig(LockstepParam, RobotConfigParam):
         0.03, "The reference's velocity and acceleration are fed forward this much ahead "
         "of its pose, against the lag of the inner loops and the plant (about 30 ms measured "
         "on four_points).", 0.0, 0.2)
+    pass_waypoints: bool = param(
+        False, "With reference_trajectory: pass every point of a /goal_path but the last "
+        "without stopping, at waypoint_speed_fraction of the speed the limits allow along "
+        "the bisector of the two segments, times cos(turn / 2); /goal_point goals stop.")
+    waypoint_speed_fraction: float = param(
+        0.5, "pass_waypoints: the share of the bisector's speed limit a waypoint is passed "
+        "with.", 0.0, 1.0)
     replan_error_m: float = param(
         0.05, "A tracking error beyond this re-plans the reference from the estimate.",
         0.005, 1.0)
@@ -75,6 +82,8 @@ class LoopConfig(LockstepParam, RobotConfigParam):
                 choices = " or ".join(repr(member.value) for member in enum)
                 raise ParameterError(f"{name} must be {choices}, got {value!r}") from None
         _ = self.limits, self.jerk  # validates the limits at start-up
+        if self.pass_waypoints and not self.reference_trajectory:
+            raise ParameterError("pass_waypoints needs reference_trajectory: true")
 
     @property
     def mode(self) -> KinematicsMode:

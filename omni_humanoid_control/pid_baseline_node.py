@@ -72,7 +72,8 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
         super().__init__("pid_baseline", PidBaselineConfig, {"odom": "observer_rate_hz"},
                          check_cascade_rates=False)
         self.pid = PidPositionController(self.config.gains, self.limits)
-        self.goals = GoalInterface(self, self.config)
+        self.goals = GoalInterface(self, self.config,
+                                   pass_waypoints=self.config.pass_waypoints)
         self.reference = (ReferenceGenerator(self.config.reference_limits, self.config.jerk,
                                              self.config.replan_error_m)
                           if self.config.reference_trajectory else None)
@@ -91,8 +92,10 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
         pose, velocity_hat = self.value(tick, "odom")
         heading_ref = self.goals.heading(pose)
         if self.reference is None or self.reference.arrived(tick.t_s):
-            # With a reference, a goal is reached once the reference is at rest there.
-            self.goals.check_reached(pose[:2], self.stamp(tick))
+            # With a reference, a goal is reached once the reference is at rest there (a
+            # waypoint to pass: once the reference has passed it).
+            self.goals.check_reached(pose[:2], self.stamp(tick),
+                                     passed=self.reference is not None)
         target = self.goals.target()
         if target is None:
             self.converged = True
@@ -101,7 +104,10 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
         self.converged = not self.goals.active
         goal, feed_forward = np.array([target.x, target.y, heading_ref]), None
         if self.reference is not None:
-            now = self.reference.update(tick.t_s, goal, pose, velocity_hat, heading=heading_ref)
+            passing = self.goals.passing_velocity(pose[:2], heading_ref, self.limits,
+                                                  self.config.waypoint_speed_fraction)
+            now = self.reference.update(tick.t_s, goal, pose, velocity_hat, heading=heading_ref,
+                                        target_velocity=passing)
             # The pose now, its velocity reference_lead_s ahead (as the cascade).
             ahead = self.reference.sample(tick.t_s + self.config.reference_lead_s)
             goal, feed_forward = now.pose, ahead.velocity

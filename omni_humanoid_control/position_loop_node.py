@@ -88,7 +88,8 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
             else (config.horizon_s, config.cross_track_horizon_s or None))
         self.loop = PositionLoop(self.kinematics, self.limits, horizon_s,
                                  config.decel_fraction, cross_track_s, config.form)
-        self.goals = GoalInterface(self, config, on_route_change=self._brake_now)
+        self.goals = GoalInterface(self, config, on_route_change=self._brake_now,
+                                   pass_waypoints=config.pass_waypoints)
         self.route = RouteTracker()
         self.reference = (ReferenceGenerator(config.reference_limits, config.jerk,
                                              config.replan_error_m)
@@ -116,8 +117,10 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         pose, velocity = self.value(tick, "odom")
         heading_ref = self.goals.heading(pose)
         if self.reference is None or self.reference.arrived(tick.t_s):
-            # With a reference, a goal is reached once the reference is at rest there.
-            self.goals.check_reached(pose[:2], self.stamp(tick))
+            # With a reference, a goal is reached once the reference is at rest there (a
+            # waypoint to pass: once the reference has passed it).
+            self.goals.check_reached(pose[:2], self.stamp(tick),
+                                     passed=self.reference is not None)
         drive = self.route.update(self.goals.target(), pose[:2], velocity[:2],
                                   self.goals.follower.route_id)
         if drive.braking:
@@ -130,7 +133,10 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         goal = np.array([drive.goal_xy[0], drive.goal_xy[1], heading_ref])
         target, feed_forward, samples = goal, None, None
         if self.reference is not None:
-            now = self.reference.update(tick.t_s, goal, pose, velocity, heading=heading_ref)
+            passing = self.goals.passing_velocity(pose[:2], heading_ref, self.limits,
+                                                  self.config.waypoint_speed_fraction)
+            now = self.reference.update(tick.t_s, goal, pose, velocity, heading=heading_ref,
+                                        target_velocity=passing)
             # The pose now, its velocity reference_lead_s ahead.
             target = now.pose
             feed_forward = self.reference.sample(tick.t_s + self._lead_s).velocity

@@ -149,3 +149,22 @@ def test_each_accepted_path_is_a_new_route() -> None:
 @pytest.mark.parametrize(("error_deg", "warned"), [(4.9, False), (-5.1, True), (365.0, False)])
 def test_heading_warning_beyond_five_degrees(error_deg: float, warned: bool) -> None:
     assert (heading_warning(math.radians(error_deg)) is not None) is warned
+
+
+def test_a_path_with_pass_waypoints_passes_every_point_but_the_last() -> None:
+    follower = GoalFollower(WS, ConvergenceCriterion(eps_rel=0.0, eps_abs=0.005))
+    goals = follower.replace([(1.0, 0.0, "odom"), (2.0, 0.0, "odom"), (2.0, 1.0, "odom")],
+                             pass_waypoints=True)
+    assert [g.passing for g in goals] == [True, True, False]
+    assert follower.next_goal == goals[1]
+    # A waypoint is passed once its reference has passed it, wherever the robot is...
+    assert follower.check_reached((0.9, 0.0)) is None
+    assert follower.check_reached((0.9, 0.0), passed=True) == goals[0]
+    assert follower.check_reached((1.9, 0.1), passed=True) == goals[1]
+    # ...and the last point still needs the criterion.
+    assert follower.check_reached((2.0, 0.9), passed=True) is None
+    assert follower.check_reached((2.0, 0.998), passed=True) == goals[2]
+    assert follower.next_goal is None
+    # Without the option, every point of a path stops.
+    stops = follower.replace([(1.0, 0.0, "odom"), (2.0, 0.0, "odom")])
+    assert not any(g.passing for g in stops)

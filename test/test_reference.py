@@ -17,6 +17,7 @@ from omni_humanoid_control.core.reference import (
     ReferenceSamples,
     ReferenceState,
     SegmentPlan,
+    waypoint_velocity,
 )
 
 LIMITS = AxisLimits((0.4, 0.4, 1.0), (0.8, 0.8, 2.0))
@@ -161,3 +162,19 @@ def test_reference_message_round_trip() -> None:
         assert_allclose(b.pose, a.pose, atol=1e-12)
         assert b.velocity.tolist() == a.velocity.tolist()
         assert b.acceleration.tolist() == a.acceleration.tolist()
+
+
+def test_a_waypoint_plan_ends_at_the_waypoint_with_its_velocity() -> None:
+    passing = waypoint_velocity([0.0, 0.0], [1.0, 0.0], [1.0, 1.0], 0.0, LIMITS, 0.5)
+    assert_allclose(passing, [0.2 / math.sqrt(2), 0.2 / math.sqrt(2), 0.0], atol=1e-12)
+    plan = SegmentPlan(ReferenceState.at_rest([0, 0, 0]), [1.0, 0.0, 0.0], 0.0, LIMITS, JERK,
+                       target_velocity=passing)
+    end = plan.sample(plan.duration_s)
+    assert end.pose.tolist() == [1.0, 0.0, 0.0]
+    assert_allclose(end.velocity, passing)
+    # Faster than stopping there; a reversal stops; a straight continuation keeps 0.5 of
+    # the speed limit.
+    stop = SegmentPlan(ReferenceState.at_rest([0, 0, 0]), [1.0, 0.0, 0.0], 0.0, LIMITS, JERK)
+    assert plan.duration_s < stop.duration_s
+    assert waypoint_velocity([0, 0], [1, 0], [0, 0], 0.0, LIMITS, 0.5).tolist() == [0, 0, 0]
+    assert_allclose(waypoint_velocity([0, 0], [1, 0], [2, 0], 0.0, LIMITS, 0.5), [0.2, 0, 0])

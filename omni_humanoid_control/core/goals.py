@@ -54,10 +54,12 @@ class Workspace:
 
 @dataclass(frozen=True)
 class Goal:
-    """One goal point in odom, metres."""
+    """One goal point in odom, metres; ``passing``: a waypoint of a /goal_path to pass
+    without stopping (``pass_waypoints``), else the robot stops there."""
 
     x: float
     y: float
+    passing: bool = False
 
 
 class Located(Protocol):
@@ -80,9 +82,9 @@ class GoalSequence(Generic[T]):
         >>> seq = GoalSequence[Goal]()
         >>> seq.append(Goal(1.0, 0.0)); seq.append(Goal(2.0, 0.0))
         >>> seq.pop(near=(2.0, 0.0)), seq.pending
-        (Goal(x=2.0, y=0.0), (Goal(x=1.0, y=0.0),))
+        (Goal(x=2.0, y=0.0, passing=False), (Goal(x=1.0, y=0.0, passing=False),))
         >>> seq.replace([Goal(0.0, 3.0)])
-        (Goal(x=1.0, y=0.0),)
+        (Goal(x=1.0, y=0.0, passing=False),)
     """
 
     def __init__(self) -> None:
@@ -172,12 +174,17 @@ class GoalQueue:
         self._goals.append(goal)
         return goal
 
-    def replace(self, points: Iterable[tuple[float, float, str]]) -> tuple[Goal, ...]:
+    def replace(self, points: Iterable[tuple[float, float, str]], *,
+                pass_waypoints: bool = False) -> tuple[Goal, ...]:
         """Replace the queue by a path (/goal_path); an empty path cancels every goal.
 
         Every point is validated before anything changes: one bad point rejects the path.
+        With ``pass_waypoints`` every point but the last is passed without stopping.
         """
         goals = tuple(self.validate(x, y, frame) for x, y, frame in points)
+        if pass_waypoints:
+            goals = tuple(Goal(g.x, g.y, passing=k < len(goals) - 1)
+                          for k, g in enumerate(goals))
         self._goals.replace(goals)
         return goals
 
@@ -209,18 +216,29 @@ class GoalFollower:
         """The goal to drive to: the current one, else the held last goal."""
         return self.queue.current or self.hold
 
-    def check_reached(self, position_xy: ArrayLike) -> Goal | None:
-        """Pop and return the current goal if ``position_xy`` (m) meets the criterion."""
+    def check_reached(self, position_xy: ArrayLike, *, passed: bool = False) -> Goal | None:
+        """Pop and return the current goal if ``position_xy`` (m) meets the criterion, or,
+        with ``passed``, if it is a waypoint to pass (its reference has passed it)."""
         goal = self.queue.current
-        if goal is None or not self.criterion.converged((goal.x, goal.y), position_xy):
+        if goal is None:
+            return None
+        if not (passed and goal.passing) and not self.criterion.converged(
+                (goal.x, goal.y), position_xy):
             return None
         self.queue.pop_reached()
         self.hold = goal
         return goal
 
-    def replace(self, points: Iterable[tuple[float, float, str]]) -> tuple[Goal, ...]:
+    @property
+    def next_goal(self) -> Goal | None:
+        """The goal after the current one, if any."""
+        pending = self.queue.pending
+        return pending[1] if len(pending) > 1 else None
+
+    def replace(self, points: Iterable[tuple[float, float, str]], *,
+                pass_waypoints: bool = False) -> tuple[Goal, ...]:
         """A new path (validated whole); an empty one cancels and releases the hold."""
-        goals = self.queue.replace(points)
+        goals = self.queue.replace(points, pass_waypoints=pass_waypoints)
         self.route_id += 1
         if not goals:
             self.hold = None

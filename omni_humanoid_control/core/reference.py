@@ -98,6 +98,8 @@ class SegmentPlan:
         heading: the held heading (rad) whose frame the per-axis limits apply in.
         limits: per-axis velocity and acceleration limits.
         max_jerk: per-axis jerk limits (m/s^3, m/s^3, rad/s^3).
+        target_velocity: (3,) in ``odom``, the velocity to pass the goal with (a waypoint
+            passed without stopping, :func:`waypoint_velocity`); None: rest there.
 
     Example:
         >>> limits = AxisLimits((0.4, 0.4, 1.0), (0.8, 0.8, 2.0))
@@ -110,8 +112,11 @@ class SegmentPlan:
     """
 
     def __init__(self, start: ReferenceState, goal: ArrayLike, heading: float,
-                 limits: AxisLimits, max_jerk: tuple[float, float, float]) -> None:
+                 limits: AxisLimits, max_jerk: tuple[float, float, float],
+                 target_velocity: ArrayLike | None = None) -> None:
         goal_v = finite_vector(goal, 3, "goal")
+        self.target_velocity = (np.zeros(3) if target_velocity is None
+                                else finite_vector(target_velocity, 3, "target_velocity"))
         if not math.isfinite(heading):
             raise ValueError(f"heading must be finite, got {heading}")
         for j in max_jerk:
@@ -125,6 +130,7 @@ class SegmentPlan:
         planner_input.current_velocity = self._to_plan(start.velocity).tolist()
         planner_input.current_acceleration = self._to_plan(start.acceleration).tolist()
         planner_input.target_position = self._to_plan(self.goal).tolist()
+        planner_input.target_velocity = self._to_plan(self.target_velocity).tolist()
         planner_input.max_velocity = list(limits.max_velocity)
         planner_input.max_acceleration = list(limits.max_acceleration)
         planner_input.max_jerk = list(max_jerk)
@@ -140,12 +146,12 @@ class SegmentPlan:
         return rotate_world_to_body(world, self.heading)
 
     def sample(self, t_s: float) -> ReferenceState:
-        """The reference ``t_s`` seconds after the plan's start (rest at the goal after
-        its end, the start before it)."""
+        """The reference ``t_s`` seconds after the plan's start (at the goal with the
+        target velocity after its end, the start before it)."""
         t = min(max(t_s, 0.0), self.duration_s)
         position, velocity, acceleration = self._trajectory.at_time(t)
-        if t >= self.duration_s:  # exactly at rest at the goal, not Ruckig's last digits
-            return ReferenceState.at_rest(self.goal)
+        if t >= self.duration_s:  # exactly at the goal, not Ruckig's last digits
+            return ReferenceState(self.goal.copy(), self.target_velocity.copy(), np.zeros(3))
         return ReferenceState(
             rotate_body_to_world(np.asarray(position, dtype=np.float64), self.heading),
             rotate_body_to_world(np.asarray(velocity, dtype=np.float64), self.heading),
@@ -186,15 +192,19 @@ class ReferenceGenerator:
         self.replans = 0
         self._plan: SegmentPlan | None = None
         self._plan_start_s = 0.0
+        self._target_velocity: ArrayLike | None = None
 
     def reset(self) -> None:
         """Forget the plan (braking, a fault): the next update plans from the estimate."""
         self._plan = None
 
     def update(self, t_s: float, goal: ArrayLike, pose_hat: ArrayLike,
-               velocity_hat: ArrayLike, *, heading: float) -> ReferenceState:
+               velocity_hat: ArrayLike, *, heading: float,
+               target_velocity: ArrayLike | None = None) -> ReferenceState:
         """The reference at time ``t_s`` (s) for ``goal`` (3,), given the estimated pose
-        and velocity (3,) in ``odom`` and the held ``heading`` (rad)."""
+        and velocity (3,) in ``odom`` and the held ``heading`` (rad); ``target_velocity``
+        (3,): pass the goal with it (a waypoint) instead of stopping."""
+        self._target_velocity = target_velocity
         goal_v = finite_vector(goal, 3, "goal")
         pose = finite_vector(pose_hat, 3, "pose_hat")
         velocity = finite_vector(velocity_hat, 3, "velocity_hat")
@@ -223,8 +233,45 @@ class ReferenceGenerator:
 
     def _start(self, t_s: float, state: ReferenceState, goal: FloatArray, heading: float
                ) -> None:
-        self._plan = SegmentPlan(state, goal, heading, self.limits, self.max_jerk)
+        self._plan = SegmentPlan(state, goal, heading, self.limits, self.max_jerk,
+                                 self._target_velocity)
         self._plan_start_s = t_s
+
+
+def waypoint_velocity(previous_xy: ArrayLike, waypoint_xy: ArrayLike, next_xy: ArrayLike,
+                      heading: float, limits: AxisLimits, fraction: float) -> FloatArray:
+    """The velocity (3,) in ``odom`` to pass ``waypoint_xy`` with, between the segments
+    from ``previous_xy`` and to ``next_xy``: along the bisector of their directions, at
+    ``fraction`` of the largest speed the per-axis limits allow in that direction (in the
+    frame of the held ``heading``), times ``cos(turn / 2)``, so a straight continuation
+    keeps the speed and a reversal stops. Zero yaw rate.
+
+    Example:
+        >>> limits = AxisLimits((0.4, 0.4, 1.0), (0.8, 0.8, 2.0))
+        >>> waypoint_velocity([0, 0], [1, 0], [2, 0], 0.0, limits, 0.5).round(3).tolist()
+        [0.2, 0.0, 0.0]
+        >>> waypoint_velocity([0, 0], [1, 0], [1, 1], 0.0, limits, 0.5).round(3).tolist()
+        [0.141, 0.141, 0.0]
+    """
+    if not 0.0 <= fraction <= 1.0:
+        raise ValueError(f"fraction must be in [0, 1], got {fraction}")
+    here = finite_vector(waypoint_xy, 2, "waypoint_xy")
+    incoming = here - finite_vector(previous_xy, 2, "previous_xy")
+    outgoing = finite_vector(next_xy, 2, "next_xy") - here
+    lengths = float(np.linalg.norm(incoming)), float(np.linalg.norm(outgoing))
+    if min(lengths) < 1e-9:
+        return np.zeros(3)
+    bisector = incoming / lengths[0] + outgoing / lengths[1]
+    norm = float(np.linalg.norm(bisector))
+    if norm < 1e-9:  # a reversal: stop there
+        return np.zeros(3)
+    direction = bisector / norm
+    cos_half_turn = norm / 2.0
+    body = rotate_world_to_body(np.array([direction[0], direction[1], 0.0]), heading)
+    ratios = [v / abs(float(d)) for v, d in zip(limits.max_velocity[:2], body[:2], strict=True)
+              if abs(float(d)) > 1e-12]
+    speed = fraction * cos_half_turn * min(ratios)
+    return np.array([direction[0] * speed, direction[1] * speed, 0.0])
 
 
 def _from_estimate(pose: FloatArray, velocity: FloatArray, goal: FloatArray) -> ReferenceState:
