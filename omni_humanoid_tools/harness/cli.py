@@ -219,7 +219,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             params = load_sweep_params(args.params) if args.params is not None else {}
             options = SweepOptions(args.routes, args.seeds, tuple(dict.fromkeys(args.controllers)),
                                    args.route_seed, params)
-            summaries = run_sweep(out, options, jobs=args.jobs)
+            summaries = run_sweep(out, options, jobs=args.jobs, compose=args.compose)
     except ScenarioError as exc:
         print(f"omni-humanoid sweep: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -240,6 +240,8 @@ def _add_sweep(parser: argparse.ArgumentParser) -> None:
                         default=["cascade", "pid"], help="default: cascade pid")
     parser.add_argument("--jobs", type=int, default=2,
                         help="runs at once, each its own `omni-humanoid run` (default 2)")
+    parser.add_argument("--compose", action="store_true",
+                        help="each run with --compose: faster, the same bags in lockstep")
     parser.add_argument("--route-seed", type=int, default=0,
                         help="seed of the random routes (default 0)")
     parser.add_argument("--params", type=Path, default=None,

@@ -253,8 +253,9 @@ def _result(out_dir: Path, run: SweepRun, code: int) -> str:
 
 
 def run_plan(out_dir: Path, runs: Sequence[SweepRun], *, jobs: int,
-             progress: Progress = print) -> dict[str, int]:
-    """Run every planned run, ``jobs`` at a time; returns each run's exit code.
+             progress: Progress = print, compose: bool = False) -> dict[str, int]:
+    """Run every planned run, ``jobs`` at a time (each with ``--compose`` if
+    ``compose``); returns each run's exit code.
 
     An interrupt (Ctrl-C) is passed on to the running runs, which stop their nodes; then it
     is raised again.
@@ -271,7 +272,8 @@ def run_plan(out_dir: Path, runs: Sequence[SweepRun], *, jobs: int,
                 log_file = (folder / RUN_LOG).open("wb")
                 command = [sys.executable, "-m", "omni_humanoid_tools.harness.cli", "run",
                            str(out_dir / SCENARIOS_DIR / f"{run.run_id}.yaml"),
-                           "--lockstep", "--rtf", "0", "--out", str(folder)]
+                           "--lockstep", "--rtf", "0", "--out", str(folder),
+                           *(["--compose"] if compose else [])]
                 # Its own session: a Ctrl-C reaches the sweep, which passes it on once.
                 process = subprocess.Popen(command, stdout=log_file, stderr=subprocess.STDOUT,
                                            start_new_session=True)
@@ -381,8 +383,10 @@ def summarize(out_dir: Path, *, progress: Progress = print) -> list[ControllerSu
 
 
 def run_sweep(out_dir: Path, options: SweepOptions, *, jobs: int,
-              progress: Progress = print) -> list[ControllerSummary]:
+              progress: Progress = print, compose: bool = False) -> list[ControllerSummary]:
     """Plan the sweep, write the plan into ``out_dir``, run it and summarise it.
+
+    ``compose``: each run with ``--compose`` (faster; in lockstep the same bags).
 
     Raises:
         KeyboardInterrupt: after the running runs have stopped (:func:`run_plan`).
@@ -390,5 +394,5 @@ def run_sweep(out_dir: Path, options: SweepOptions, *, jobs: int,
     runs = plan_sweep(options)
     write_plan(out_dir, options, runs)
     progress(f"sweep: {len(runs)} runs, {jobs} at a time, into {out_dir}")
-    run_plan(out_dir, runs, jobs=jobs, progress=progress)
+    run_plan(out_dir, runs, jobs=jobs, progress=progress, compose=compose)
     return summarize(out_dir, progress=progress)

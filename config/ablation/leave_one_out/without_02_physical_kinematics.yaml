@@ -1,0 +1,46 @@
+# The shipped defaults without change 02 (physical_kinematics): the paper's K in the loops and the observer.
+# docs/ablation.md. Run: .venv/bin/omni-humanoid run config/ablation/leave_one_out/without_02_physical_kinematics.yaml --lockstep --rtf 0
+name: without_02_physical_kinematics
+initial_pose:
+  x: 0.0
+  y: 0.0
+  yaw: 0.0
+goals:
+- - 1.0
+  - 0.5
+- - 2.0
+  - 2.0
+- - 0.5
+  - 3.0
+- - -1.0
+  - 1.0
+tolerance: 0.01
+timeout: 60.0
+controller: cascade
+seed: 0
+sensor_noise: default
+params:
+  position_loop:
+    kinematics_mode: paper
+    feedback_form: horizon
+    horizon_s: 0.8
+    limit_mode: scale
+    decel_fraction: 0.7
+    cross_track_horizon_s: 0.3
+    convergence_floor: true
+    convergence_eps_rel: 0.0
+  velocity_loop:
+    kinematics_mode: paper
+    feedback_form: horizon
+    horizon_s: 0.15
+    limit_mode: scale
+  acceleration_loop:
+    kinematics_mode: paper
+    limit_mode: scale
+    accel_gain: 0.1
+    yaw_acceleration_feedback: command
+  fusion_observer:
+    kinematics_mode: paper
+    fusion_mode: filter
+    gyro_bias_time_constant_s: 1.0
+    encoder_rate_stride: 3
