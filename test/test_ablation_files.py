@@ -105,3 +105,18 @@ def test_a_bad_departure_value_is_refused_at_start_up(
 def test_the_literal_values_are_accepted() -> None:
     for node, config in CONFIGS.items():
         config.from_params(_scenarios()[0].params[node])
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "config" / "ablation" / "leave_one_out")
+                                        .glob("*.yaml")), ids=lambda p: p.stem)
+def test_each_leave_one_out_file_undoes_one_change_of_the_shipped_defaults(path: Path) -> None:
+    # without_NN_<name>: file NN's change taken back, everything else as shipped.
+    scenarios = _scenarios()
+    index = int(path.stem.split("_")[1])
+    assert FILES[index].stem[3:] == path.stem[len("without_00_"):]
+    shipped, literal = scenarios[-1].params, scenarios[0].params
+    undone = _changed(shipped, load_scenario(path).params)
+    assert undone == _changed(scenarios[index - 1].params, scenarios[index].params)
+    for node, key in undone:
+        value = load_scenario(path).params[node][key]
+        assert value == literal[node][key] or key == "convergence_eps_rel", (node, key, value)
