@@ -244,3 +244,19 @@ def test_cancelled_goals_are_not_failures_and_false_reaches_add_up() -> None:
     unknown = RunEnvelope(None, None, None, (0.0, 0.0, 0.0, 0.0))
     assert classify_failure(_metrics(True, errors=(0.5,)), unknown) is None
     assert classify_failure(_metrics(False, peak=None), unknown) == "timeout: 0/1 reached"
+
+
+def test_runs_of_one_controller_are_labelled_by_their_scenarios() -> None:
+    from types import SimpleNamespace
+
+    from omni_humanoid_tools.analysis.comparison import _labels
+
+    def run(controller: str, name: str, scenario: str) -> Any:
+        return SimpleNamespace(controller=controller, name=name, scenario=scenario)
+
+    assert _labels([run("cascade", "a_1", "ablation_00"), run("cascade", "a_2", "ablation_01"),
+                    run("pid", "p", "four_points")]) == [
+        "cascade ablation_00", "cascade ablation_01", "pid"]
+    # The same scenario twice (or none recorded): the bag names tell them apart.
+    assert _labels([run("cascade", "a_1", "s"), run("cascade", "a_2", "s")]) == [
+        "cascade (a_1)", "cascade (a_2)"]

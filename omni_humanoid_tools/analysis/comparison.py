@@ -89,9 +89,14 @@ class ComparisonTable:
 
 
 def _labels(runs: Sequence[RunData]) -> list[str]:
+    """Each run's controller; where that repeats, with the scenario's name when those
+    differ (e.g. the ablation files), else with the bag's."""
     labels = [run.controller or run.name for run in runs]
+    scenarios = [run.scenario for run in runs]
+    distinct = all(scenarios) and len(set(scenarios)) == len(scenarios)
     return [
-        f"{label} ({run.name})" if labels.count(label) > 1 else label
+        (f"{label} {run.scenario}" if distinct else f"{label} ({run.name})")
+        if labels.count(label) > 1 else label
         for label, run in zip(labels, runs, strict=True)
     ]
 

@@ -144,6 +144,7 @@ class RunData:
     reference_accel: Reference | None = None  # and its acceleration
     limits: AxisLimits | None = None  # per-axis limits the controller ran with
     limits_source: str | None = None  # where they come from (see run_limits)
+    scenario: str = ""  # custom_data.scenario: the scenario's name, if recorded
 
 
 def node_parameters(params_file: Any, node: str) -> dict[str, Any]:
@@ -307,7 +308,8 @@ def load_run(bag_dir: str | Path) -> RunData:
     stamps: dict[str, list[float]] = {name: [] for name in loop_topics}
     with BagReader(bag_dir) as bag:
         name = bag.name
-        controller = bag.metadata().custom_data.get("controller", "")
+        custom = bag.metadata().custom_data
+        controller, scenario = custom.get("controller", ""), custom.get("scenario", "")
         available = set(bag.topics())
         wanted = [t for t in decoded_topics if t in available]
         for item in bag.messages(wanted):
@@ -374,4 +376,5 @@ def load_run(bag_dir: str | Path) -> RunData:
         reference_accel=_trajectory([m for _, m in by_topic[REFERENCE.name]], "accel"),
         limits=limits,
         limits_source=limits_source,
+        scenario=scenario,
     )
