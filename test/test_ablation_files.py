@@ -116,6 +116,9 @@ def test_each_leave_one_out_file_undoes_one_change_of_the_shipped_defaults(path:
     assert FILES[index].stem[3:] == path.stem[len("without_00_"):]
     shipped, literal = scenarios[-1].params, scenarios[0].params
     undone = _changed(shipped, load_scenario(path).params)
+    if path.stem == "without_05_horizons":  # tau_ct <= tau_p: the 0.3 s one goes to 0.1 s
+        undone.discard(("position_loop", "cross_track_horizon_s"))
+        assert load_scenario(path).params["position_loop"]["cross_track_horizon_s"] == 0.1
     assert undone == _changed(scenarios[index - 1].params, scenarios[index].params)
     for node, key in undone:
         value = load_scenario(path).params[node][key]

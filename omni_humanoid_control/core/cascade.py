@@ -25,14 +25,14 @@ local references with the same ``t+1`` subscript (PAPER_NOTES 10). Here every ``
 quantity is the loop's prediction for its next tick, and it is the next inner loop's
 local reference. The two derivative couplings (feedbacks 1 and 2) are backward
 differences whose newest point is the prediction: ``(X_{t+1} - X_hat_t) / tau``, over the
-loop's own horizon ``tau``. Taken literally, with ``tau`` equal to one loop period and no
-limits, steps 1-2 ask for the whole error to vanish in one period (a gain of 1/T) and the
-nested loops oscillate (test_cascade.py shows it). The smallest change that converges is
-that horizon: ``tau_position`` and ``tau_velocity`` of a few periods, with
-``tau_position >= 4 tau_velocity`` for a critically damped cascade, plus the per-axis
-limits. Step 3's successive approximation (eq 44) carries a relaxation factor
-``accel_gain`` in (0, 1]: 1 is the literal law, which is marginal with one sample of
-measurement delay.
+loop's own horizon ``tau`` (:attr:`FeedbackForm.HORIZON`). As printed they differentiate
+the observations alone (:attr:`FeedbackForm.PRINTED`, which never moves the robot from
+rest). The other departures from the printed method are parameters too: the horizons
+(one period is literal), how the limits apply (``limits.LimitMode``; none is literal),
+the approach bound (``decel_fraction`` 0 is literal), the relaxation ``accel_gain`` of
+step 3 (1 is literal) and which of the axes the observed acceleration measures.
+docs/equations.md "The departures from the printed method" lists them, and
+docs/ablation.md measures each on the plant.
 
 Vectors ``u`` are world-frame (``odom``) ``(x, y, yaw)``; wheel-space quantities are
 (4,). The world error is rotated into ``base_link`` with the fused yaw before the

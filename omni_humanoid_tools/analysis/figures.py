@@ -127,13 +127,20 @@ def _truth_and_reference_figure(
     run: RunData, goals: Sequence[GoalRecord], t0: float, path: Path, *,
     truth: tuple[FloatArray, FloatArray, FloatArray], truth_note: str,
     references: Sequence[tuple[Reference | None, str]], quantity: str, unit: str, title: str,
+    mean_samples: int = 0,
 ) -> Path:
     """Two panels (x, y): a ground-truth series (t, x, y) and the (reference, topic) pairs
-    that were recorded."""
+    that were recorded; with ``mean_samples``, also the series' centred moving mean over
+    that many samples (the rollers make a differentiated signal noisy)."""
     fig, axes = _figure(2, height=3.0)
     t, *values = truth
     for ax, axis, series in zip(axes, "xy", values, strict=True):
-        ax.plot(t - t0, series, label=f"{quantity}{axis} ground truth{truth_note}")
+        ax.plot(t - t0, series, label=f"{quantity}{axis} ground truth{truth_note}",
+                alpha=0.5 if mean_samples else 1.0)
+        if mean_samples and len(series) >= mean_samples:
+            mean = np.convolve(series, np.ones(mean_samples) / mean_samples, mode="same")
+            ax.plot(t - t0, mean, color="black", linewidth=1.0,
+                    label=f"{quantity}{axis} ground truth, mean of {mean_samples} samples")
         for (reference, topic), style in zip(references, ("--", "-"), strict=False):
             if reference is not None:
                 ax.plot(reference.t_s - t0, reference.x if axis == "x" else reference.y,
@@ -141,6 +148,10 @@ def _truth_and_reference_figure(
     _frontiers(axes, goals, t0)
     return _finish_time_panels(fig, axes, [f"{quantity}{axis} [{unit}]" for axis in "xy"],
                                f"{title} ({run.name})", path)
+
+
+#: Fig. 13's moving mean of the differentiated ground truth: 10 samples, 40 ms at 250 Hz.
+ACCELERATION_MEAN_SAMPLES = 10
 
 
 def velocity_figure(run: RunData, goals: Sequence[GoalRecord], t0: float, path: Path) -> Path:
@@ -158,7 +169,7 @@ def acceleration_figure(run: RunData, goals: Sequence[GoalRecord], t0: float, pa
     return _truth_and_reference_figure(
         run, goals, t0, path, truth=run.truth.acceleration(), truth_note=" (d/dt v)",
         references=[(run.accel_ref, ACCEL_REF.name), (run.reference_accel, REFERENCE.name)],
-        quantity="a", unit="m/s²",
+        quantity="a", unit="m/s²", mean_samples=ACCELERATION_MEAN_SAMPLES,
         title="Fig. 13 - acceleration in odom")
 
 
@@ -236,6 +247,8 @@ def overlay_figure(runs: Sequence[tuple[str, RunData]], path: Path) -> Path:
     for k, (label, run) in enumerate(runs):
         color = colors[k % len(colors)]
         ax.plot(run.truth.x_m, run.truth.y_m, color=color, label=label)
+        # Where it ended: visible also for a run that hardly moved.
+        ax.plot(run.truth.x_m[-1:], run.truth.y_m[-1:], "o", color=color, markersize=5)
         goals = [g for g in goal_timeline(run.events)
                  if (g.x, g.y) not in seen_goals]
         seen_goals += [(g.x, g.y) for g in goals]
@@ -246,7 +259,7 @@ def overlay_figure(runs: Sequence[tuple[str, RunData]], path: Path) -> Path:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title("paths (ground truth) of " + ", ".join(label for label, _ in runs))
+    ax.set_title("paths (ground truth; o: where each run ended)")
     ax.grid(True, alpha=0.3)
     path.parent.mkdir(parents=True, exist_ok=True)
     return _save(fig, path)

@@ -1,4 +1,5 @@
-# The shipped defaults without change 05 (horizons): one-period horizons (0.1 s, 0.02 s).
+# The shipped defaults without change 05 (horizons): one-period horizons (0.1 s, 0.02 s);
+# the cross-track horizon may not exceed the position horizon, so it is 0.1 s too.
 # docs/ablation.md. Run: .venv/bin/omni-humanoid run config/ablation/leave_one_out/without_05_horizons.yaml --lockstep --rtf 0
 name: without_05_horizons
 initial_pose:
@@ -26,7 +27,7 @@ params:
     horizon_s: 0.1
     limit_mode: scale
     decel_fraction: 0.7
-    cross_track_horizon_s: 0.3
+    cross_track_horizon_s: 0.1
     convergence_floor: true
     convergence_eps_rel: 0.0
   velocity_loop:
