@@ -111,10 +111,17 @@ def test_observer_metrics(
     cascade_bag: tuple[Path, Design], cascade_metrics: dict[str, Any]
 ) -> None:
     obs = cascade_metrics["observer"]
-    n_total = len(cascade_bag[1].t_s)
-    first = sum(1 for i in range(0, n_total, 2) if i < n_total // 2)
+    t_s = cascade_bag[1].t_s
+    n_total = len(t_s)
+    # Every goal was reached: the observer is compared over the route only, from the
+    # first goal sent to the last reached (the tail after it depends on the shutdown).
+    start = cascade_metrics["start_time_s"]
+    end = start + cascade_metrics["total_time_s"]
+    compared = [i for i in range(0, n_total, 2) if start <= t_s[i] <= end]
+    assert 0 < len(compared) < len(range(0, n_total, 2))
+    first = sum(1 for i in compared if i < n_total // 2)
     second = obs["samples"] - first
-    assert obs["samples"] == len(range(0, n_total, 2))
+    assert obs["samples"] == len(compared)
     assert obs["x_rms_m"] == pytest.approx(syn.OBSERVER_DX_M, rel=1e-9)
     assert obs["x_max_m"] == pytest.approx(syn.OBSERVER_DX_M, rel=1e-9)
     assert obs["y_rms_m"] == pytest.approx(syn.OBSERVER_DY_M, rel=1e-9)

@@ -149,12 +149,17 @@ class ObserverErrors:
     yaw_rad: FloatArray
 
 
-def observer_errors(run: RunData) -> ObserverErrors | None:
-    """The observer's errors inside the ground-truth span; None without /observer/odom there."""
+def observer_errors(run: RunData, window_s: tuple[float, float] | None = None
+                    ) -> ObserverErrors | None:
+    """The observer's errors inside the ground-truth span, or inside ``window_s`` (s, stamp
+    clock) within it; None without /observer/odom there."""
     obs, truth = run.observer, run.truth
     if obs is None:
         return None
-    inside = (obs.t_s >= truth.t_s[0]) & (obs.t_s <= truth.t_s[-1])
+    first, last = truth.t_s[0], truth.t_s[-1]
+    if window_s is not None:
+        first, last = max(first, window_s[0]), min(last, window_s[1])
+    inside = (obs.t_s >= first) & (obs.t_s <= last)
     if not inside.any():
         return None
     k = nearest_indices(truth.t_s, obs.t_s[inside])
@@ -434,7 +439,14 @@ RUN_METRICS: tuple[Metric[RunContext], ...] = (
 def compute_metrics(run: RunData) -> dict[str, Any]:
     """The metrics of one run: every table's keys (docs/recording.md lists them)."""
     context = run_context(run)
-    errors = observer_errors(run)
+    # Over the route, from the first goal sent to the last reached, when every goal was
+    # reached: the time a run goes on after it depends on when the harness stops it, so
+    # a lockstep run's metrics would not repeat otherwise. The whole run else.
+    route = context.total_time_s
+    finished = bool(context.goals) and len(context.reached) == sum(
+        not g.goal.cancelled for g in context.goals)
+    errors = observer_errors(run, (context.start_s, context.start_s + route)
+                             if finished and route is not None else None)
     loops = {}
     for node in reported_loops(run):
         topic = LOOP_OUTPUT_TOPICS[node]

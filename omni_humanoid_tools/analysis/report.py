@@ -111,7 +111,9 @@ def metrics_markdown() -> str:
         ("", "", RUN_METRICS),
         ("goals[].", "one entry per goal, in the order they were queued", GOAL_METRICS),
         ("observer.", "null without `/observer/odom`; else, for each observer sample "
-         "against the ground-truth sample nearest in time", OBSERVER_METRICS),
+         "against the ground-truth sample nearest in time, from `start_time_s` to the last "
+         "reach when every goal was reached (so a lockstep run repeats it exactly; the whole "
+         "record otherwise)", OBSERVER_METRICS),
         ("loops.<node>.", "per loop node that reported in `/diagnostics` (else that left "
          "output)", LOOP_METRICS),
     )

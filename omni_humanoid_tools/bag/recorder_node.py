@@ -44,7 +44,7 @@ from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import ParameterError
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.runtime import LeanNode
-from omni_humanoid_ros.topics import CLOCK, DIAGNOSTICS, Topic, message_class
+from omni_humanoid_ros.topics import CLOCK, DIAGNOSTICS, GOAL_REACHED, Topic, message_class
 from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
 from omni_humanoid_tools.bag.recorder_config import RecorderConfig, select_topics
 from omni_humanoid_tools.bag.writer import BagWriter
@@ -81,6 +81,9 @@ def subscription_qos(offered: QoSProfile, queue_depth: int) -> QoSProfile:
 
 #: Key prefix of the recorder's /diagnostics values that count matched publishers per topic.
 PUBLISHERS_KEY = "publishers "
+#: The /diagnostics value counting the /goal_reached messages written: the harness stops a
+#: run only once the bag holds every one it saw (a run under load had lost the last one).
+GOALS_REACHED_KEY = "goal_reached written"
 #: Wall time between two checks of the subscriptions' matched publishers (s).
 MATCH_CHECK_PERIOD_S = 0.2
 
@@ -117,6 +120,7 @@ class RecorderNode(LeanNode):
             self._subscribe(topic, subscription_qos(offered, config.queue_depth))
         self._diag_pub = self.publisher(DIAGNOSTICS)
         self._matched: dict[str, int] = {}
+        self._goals_reached_written = 0
         self.every(config.poll_period_s, self._write_batch)
         self.every(config.flush_period_s, self._bag.flush)
         self.every(MATCH_CHECK_PERIOD_S, self._check_matches)
@@ -153,7 +157,8 @@ class RecorderNode(LeanNode):
 
     def _publish_diagnostics(self) -> None:
         self._matched = self.matched_publishers()
-        values = {"messages_written": str(self._bag.message_count)}
+        values = {"messages_written": str(self._bag.message_count),
+                  GOALS_REACHED_KEY: str(self._goals_reached_written)}
         values.update({f"{PUBLISHERS_KEY}{name}": str(n) for name, n in self._matched.items()})
         self._diag_pub.publish(diagnostic_array(
             self.get_name(), Level.OK, f"recording to {self._bag.bag_dir}", values,
@@ -163,6 +168,7 @@ class RecorderNode(LeanNode):
         """Write what the last wake took, in receive order, with its log times."""
         batch = sorted(self._batch, key=lambda item: item[0])
         self._batch.clear()
+        reached_before = self._goals_reached_written
         for received_ns, topic, data, info in batch:
             if not self._sim_time:
                 self._write(topic, data, info, received_ns)
@@ -177,8 +183,12 @@ class RecorderNode(LeanNode):
                 self._write(topic, data, info, self._clock_ns)
             if topic == CLOCK.name:
                 self._clock_ns = _clock_stamp_ns(data) or self._clock_ns
+        if self._goals_reached_written != reached_before:
+            self._publish_diagnostics()  # at once: the harness waits for it to stop the run
 
     def _write(self, topic: str, data: bytes, info: dict[str, Any], log_time_ns: int) -> None:
+        if topic == GOAL_REACHED.name:
+            self._goals_reached_written += 1
         self._bag.write(topic, data, log_time_ns, info.get("source_timestamp") or log_time_ns,
                         info.get("publication_sequence_number") or 0)
 

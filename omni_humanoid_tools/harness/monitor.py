@@ -20,7 +20,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.runtime import LeanNode, NodeRuntime
-from omni_humanoid_tools.bag.recorder_node import PUBLISHERS_KEY
+from omni_humanoid_tools.bag.recorder_node import GOALS_REACHED_KEY, PUBLISHERS_KEY
 from omni_humanoid_tools.errors import RunError
 
 
@@ -37,6 +37,7 @@ class _MonitorNode(LeanNode):
         self.goal_pub = self.publisher(topics.GOAL_POINT)
         self.path_pub = self.publisher(topics.GOAL_PATH)
         self.recorder_matched: dict[str, int] | None = None
+        self.recorder_goals_reached = 0
         self.subscribe(topics.GOAL_REACHED, self._on_reached, polled=True)
         self.subscribe(topics.DIAGNOSTICS, self._on_diagnostics, polled=True)
 
@@ -49,6 +50,8 @@ class _MonitorNode(LeanNode):
                 self.recorder_matched = {
                     kv.key.removeprefix(PUBLISHERS_KEY): int(kv.value) for kv in status.values
                     if kv.key.startswith(PUBLISHERS_KEY)}
+                self.recorder_goals_reached = max(self.recorder_goals_reached, *(
+                    int(kv.value) for kv in status.values if kv.key == GOALS_REACHED_KEY))
 
     def recorder_lagging(self) -> list[str]:
         """Recorded topics with publishers this node sees that the recorder has not
@@ -92,6 +95,16 @@ class RunMonitor:
     def spin_once(self, timeout_s: float) -> None:
         """Take what has arrived, waiting ``timeout_s`` (nothing wakes the harness earlier)."""
         self._runtime.spin_once(timeout_s)
+
+    def wait_until_recorded(self, timeout_s: float) -> bool:
+        """Spin until the recorder reports every /goal_reached this node saw as written
+        (its /diagnostics); False after ``timeout_s`` of wall time."""
+        end = time.monotonic() + timeout_s
+        while self.node.recorder_goals_reached < self.node.reached_count:
+            if time.monotonic() >= end:
+                return False
+            self.spin_once(0.05)
+        return True
 
     def spin_for(self, duration_s: float) -> None:
         """Process callbacks for ``duration_s`` of wall time."""

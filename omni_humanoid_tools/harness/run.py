@@ -38,6 +38,8 @@ from omni_humanoid_tools.harness.stack import (
 )
 
 GRAPH_TIMEOUT_S = 90.0
+#: Wall time the harness waits for the recorder to write the last /goal_reached (s).
+RECORDER_CATCH_UP_S = 10.0
 #: Wall time without sim time advancing after which a run is given up (s).
 STALL_TIMEOUT_S = 30.0
 #: The recorder runs at a lower CPU priority: on two cores the whole stack is close to
@@ -284,7 +286,12 @@ def run_scenario(
         monitor.wait_for_graph(group, GRAPH_TIMEOUT_S, stop.check)
         progress(f"graph up after {time.monotonic() - wall0:.1f} s; sending goals")
         reached, route = _drive_route(scenario, monitor, group, stop, progress, bag_dir)
-        monitor.spin_for(0.5)  # let the recorder catch the last messages (/goal_reached)
+        # Stop only once the bag holds every /goal_reached this process saw: a fixed 0.5 s
+        # lost the last one in 2 of 60 loaded sweep runs (the recorder runs at niceness 10).
+        if not monitor.wait_until_recorded(RECORDER_CATCH_UP_S):
+            progress(f"warning: after {RECORDER_CATCH_UP_S:.0f} s the recorder had not "
+                     "written every /goal_reached; the bag may lack the last")
+        monitor.spin_for(0.2)  # and the messages just after it
         _report_cpu(route, progress)
     except KeyboardInterrupt:
         progress("interrupted: stopping every node")
