@@ -57,11 +57,12 @@
     # Free-running: the longest wall time a due tick waits for its inputs before it runs
     # with the newest ones there are (lockstep waits without a limit). Range [0, 1].
     input_grace_s: 0.005
-    # A goal is reached when the estimated position is this close (eq 46 floor). Range
+    # The goal tolerance (m): a goal is announced reached when the estimate is within
+    # reach_fraction of it (eq 46's floor), leaving the rest to the observer's error. Range
     # [0.0001, 1].
     goal_tolerance_m: 0.01
-    # Relative term of eq 46: reached when |e| < tol + eps_rel |goal| (0: off, the absolute
-    # floor alone). Range [0, 0.1].
+    # Relative term of eq 46: reached when |e| < reach_fraction tol + eps_rel |goal| (0:
+    # off, the absolute floor alone). Range [0, 0.1].
     convergence_eps_rel: 0.0
     # Eq 46 with its absolute floor, reach_fraction x goal_tolerance_m (PAPER_NOTES 9);
     # false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, which never holds for a

@@ -35,11 +35,12 @@ class GoalConfig(NodeConfig):
     """The goal parameters of position_loop and pid_baseline."""
 
     goal_tolerance_m: float = param(
-        0.01, "A goal is reached when the estimated position is this close (eq 46 floor).",
+        0.01, "The goal tolerance (m): a goal is announced reached when the estimate is within "
+        "reach_fraction of it (eq 46's floor), leaving the rest to the observer's error.",
         1e-4, 1.0)
     convergence_eps_rel: float = param(
-        0.0, "Relative term of eq 46: reached when |e| < tol + eps_rel |goal| (0: off, the "
-        "absolute floor alone).", 0.0, 0.1)
+        0.0, "Relative term of eq 46: reached when |e| < reach_fraction tol + eps_rel |goal| "
+        "(0: off, the absolute floor alone).", 0.0, 0.1)
     convergence_floor: bool = param(
         True, "Eq 46 with its absolute floor, reach_fraction x goal_tolerance_m "
         "(PAPER_NOTES 9); false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, "

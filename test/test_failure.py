@@ -177,6 +177,8 @@ def test_markdown_has_one_row_per_run_and_dashes_for_missing_values(
         "run": "cascade (ok)", "goals reached": "2/2",
         "worst true final error [mm]": f"{max(FINAL_ERRORS_M) * 1e3:.1f}",
         "max cross-track [mm]": "30.0", "RMS cross-track [mm]": f"{rms * 1e3:.1f}",
+        "max heading deviation [deg]":
+            f"{math.degrees(table.metrics[0]['max_heading_deviation_rad']):.2f}",
         "route time [s]": "19.60", "peak wheel command [rad/s]": "7.50",
         "observer RMS position error [mm]": f"{math.hypot(2.0, 3.0):.1f}", "failure": "none",
     }

@@ -1,4 +1,4 @@
-# Ablation 02: 00 plus 01-01, and the physical, calibrated base model in the loops and the observer.
+# Ablation 02: 00 plus 01, and the physical, calibrated base model in the loops and the observer.
 # docs/ablation.md. Run: .venv/bin/omni-humanoid run config/ablation/02_physical_kinematics.yaml --lockstep --rtf 0
 name: ablation_02_physical_kinematics
 initial_pose:
