@@ -46,6 +46,10 @@ MOTOR_LIMIT = ROBOT.base.max_wheel_speed_rad_s
 CONFIGURED_DECEL = 0.7 * 0.8
 #: Station keeping at rest (a few mm of dither: encoder quantisation, accelerometer noise).
 AT_REST_M = 0.003
+#: After a cancel: held where it stopped, no drive back. The drive back this guards against
+#: moved 126-247 mm; station keeping right after a stop moved 2.44 mm in one run and
+#: 3.05 mm in another in 3 s, quiet station keeping 0.9-2.6 mm in 5 s (the station test).
+NO_DRIVE_BACK_M = 0.01
 
 
 def domain(offset: int) -> str:
@@ -438,7 +442,7 @@ def test_19_cancel_stops_within_the_braking_distance_and_holds_there(stack: Stac
     print(f"\ncancel at {speed:.3f} m/s: ran on {distance * 1e3:.1f} mm (limit "
           f"{limit * 1e3:.1f}); then moved {drift * 1e3:.2f} mm in 3 s; rest at {rest}")
     assert distance <= limit
-    assert drift < AT_REST_M  # holds where it came to rest: no drive back
+    assert drift < NO_DRIVE_BACK_M  # holds where it came to rest: no drive back
 
 
 def test_20_goal_at_the_tolerance_edge_is_reached_once_without_flapping(stack: Stack) -> None:
