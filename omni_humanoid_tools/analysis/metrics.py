@@ -305,6 +305,12 @@ class RunContext:
         return [c.goal for c in self.goals if c.goal.reached_s is not None]
 
     @property
+    def all_reached(self) -> bool:
+        """Every goal that was not cancelled was reached (and there was one)."""
+        return bool(self.goals) and len(self.reached) == sum(
+            not g.goal.cancelled for g in self.goals)
+
+    @property
     def deviation_m(self) -> FloatArray:
         """Cross-track deviation over the samples of all segments (m)."""
         parts = [c.deviation_m for c in self.goals if c.segment is not None]
@@ -377,8 +383,7 @@ RUN_METRICS: tuple[Metric[RunContext], ...] = (
            lambda c: len(c.goals)),
     Metric("reached_count", "", "goals reached", lambda c: len(c.reached)),
     Metric("all_reached", "", "every goal that was not cancelled was reached",
-           lambda c: bool(c.goals) and len(c.reached) == sum(
-               not g.goal.cancelled for g in c.goals)),
+           lambda c: c.all_reached),
     Metric("start_time_s", "s", "send time of the first goal (stamp clock)",
            lambda c: c.start_s),
     Metric("total_time_s", "s", "last reach time minus `start_time_s` (null if none reached)",
@@ -443,10 +448,8 @@ def compute_metrics(run: RunData) -> dict[str, Any]:
     # reached: the time a run goes on after it depends on when the harness stops it, so
     # a lockstep run's metrics would not repeat otherwise. The whole run else.
     route = context.total_time_s
-    finished = bool(context.goals) and len(context.reached) == sum(
-        not g.goal.cancelled for g in context.goals)
     errors = observer_errors(run, (context.start_s, context.start_s + route)
-                             if finished and route is not None else None)
+                             if context.all_reached and route is not None else None)
     loops = {}
     for node in reported_loops(run):
         topic = LOOP_OUTPUT_TOPICS[node]

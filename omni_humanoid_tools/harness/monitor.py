@@ -50,8 +50,9 @@ class _MonitorNode(LeanNode):
                 self.recorder_matched = {
                     kv.key.removeprefix(PUBLISHERS_KEY): int(kv.value) for kv in status.values
                     if kv.key.startswith(PUBLISHERS_KEY)}
-                self.recorder_goals_reached = max(self.recorder_goals_reached, *(
-                    int(kv.value) for kv in status.values if kv.key == GOALS_REACHED_KEY))
+                written = [int(kv.value) for kv in status.values
+                           if kv.key == GOALS_REACHED_KEY]
+                self.recorder_goals_reached = max([self.recorder_goals_reached, *written])
 
     def recorder_lagging(self) -> list[str]:
         """Recorded topics with publishers this node sees that the recorder has not
