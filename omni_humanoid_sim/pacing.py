@@ -85,6 +85,8 @@ class StepSchedule:
         (('clock', 'truth'), ('truth',), ('clock', 'truth'))
         >>> s.command_stamp_ns(4), s.command_stamp_ns(5)
         (8000000, None)
+        >>> s.next_event_step(0), s.next_event_step(2)
+        (2, 4)
     """
 
     def __init__(self, time_step_s: float, rates_hz: dict[str, float], *,
@@ -109,3 +111,13 @@ class StepSchedule:
         if self._command_every is None or step_count % self._command_every:
             return None
         return self.stamp_ns(step_count)
+
+    def next_event_step(self, step_count: int) -> int:
+        """The first step count after ``step_count`` that publishes an output or (in
+        lockstep) waits for a command: the steps in between are taken in the same wake,
+        since nothing can observe or change them (a command taken at that wake is the
+        one they would have used)."""
+        periods = list(self._every.values())
+        if self._command_every is not None:
+            periods.append(self._command_every)
+        return min(step_count + every - step_count % every for every in periods)

@@ -121,7 +121,9 @@ class PlantNode(LeanNode):
     def wake_at_s(self) -> float | None:
         if self.waiting is not None:
             return self.waiting[1] + self.config.lockstep_timeout_s
-        next_s = (self.plant.step_count + 1) * self.plant.time_step_s
+        # Wake when the next output is due, not at every physics step: the steps between
+        # two outputs run together (their command is the one taken at this wake).
+        next_s = self.schedule.next_event_step(self.plant.step_count) * self.plant.time_step_s
         due = self.pacer.wall_time_of(next_s)
         return time.monotonic() if due is None else due
 

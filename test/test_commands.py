@@ -14,7 +14,7 @@ from omni_humanoid_sim.commands import (
     check_joint_values,
     check_stamp,
 )
-from omni_humanoid_sim.pacing import Pacer, steps_per_sample
+from omni_humanoid_sim.pacing import Pacer, StepSchedule, steps_per_sample
 
 WHEELS = ("wheel_fl", "wheel_rl", "wheel_rr", "wheel_fr")
 
@@ -122,3 +122,20 @@ def test_pacer_says_when_a_sim_time_is_due() -> None:
     assert pacer.wall_time_of(0.1) is None  # not anchored yet
     pacer.steps_due(5.0, 1.0)
     assert pacer.wall_time_of(1.1) == pytest.approx(5.05)
+
+
+def test_step_schedule_outputs_and_lockstep_commands() -> None:
+    schedule = StepSchedule(0.002, {"clock": 50.0, "truth": 250.0}, command_rate_hz=250.0)
+    assert [schedule.outputs(k) for k in (0, 1, 2, 9, 10)] == [
+        ("clock", "truth"), (), ("truth",), (), ("clock", "truth")]
+    assert [schedule.command_stamp_ns(k) for k in (0, 1, 2, 3)] == [0, None, 4_000_000, None]
+    assert schedule.stamp_ns(7) == 14_000_000
+
+
+def test_the_plant_wakes_only_for_steps_that_publish_or_wait() -> None:
+    # Free-running: the 250 Hz outputs every 2 steps of 2 ms are the only events.
+    free = StepSchedule(0.002, {"clock": 50.0, "joints": 250.0, "truth": 250.0})
+    assert [free.next_event_step(k) for k in range(6)] == [2, 2, 4, 4, 6, 6]
+    # Slower outputs and a faster lockstep command: the command ticks are events too.
+    slow = StepSchedule(0.002, {"clock": 50.0, "truth": 100.0}, command_rate_hz=250.0)
+    assert [slow.next_event_step(k) for k in (0, 1, 2, 4, 5, 8, 9)] == [2, 2, 4, 5, 6, 10, 10]
