@@ -28,6 +28,7 @@ import yaml
 from fault_support import WHEELS, Watch, stamp_ns
 
 from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_control.core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_tools.bag.metadata import read_metadata
 from omni_humanoid_tools.bag.reader import BagReader
@@ -585,17 +586,26 @@ def test_24_split_bag_counts_add_up(stack: Stack) -> None:
 
 
 # -- kills (last: each restarts what it killed) -----------------------------------------
+def rest_after(w: Watch, t0: float) -> float:
+    """The first ground-truth stamp after ``t0`` at rest (< 1 cm/s), s of sim time.
+
+    Read from the samples, not from when the probe noticed: a probe that was starved of
+    CPU takes a backlog at once, and its newest sample can be far past the moment."""
+    return next(s.t for s in w.probe.truth if s.t > t0 and s.speed < 0.01)
+
+
 def kill_while_driving(stack: Stack, node: str, sig: signal.Signals) -> tuple[float, float]:
-    """Kill ``node`` at cruise speed; returns (time to zero wheel commands from the last
-    /cascade/accel_ref or kill, time to rest), both s of sim time; restarts the node."""
+    """Kill ``node`` at cruise speed; returns (time to zero wheel commands, time to rest),
+    both s of sim time from the killed node's last output; restarts the node."""
     w = stack.watch
     drive_to_speed(stack, 1.5)
-    killed_at = w.sim_time()
     stack.group.procs[node].send_signal(sig)
     w.wait_until(lambda: w.probe.truth[-1].speed < 0.01, 30.0, "rest")
-    rest_at = w.probe.truth[-1].t
-    if node == "velocity_loop":
-        killed_at = w.probe.accel_ref_stamps[-1]  # its last output: the kill came after
+    # Its last output marks the kill (within one of its periods: the kill came after).
+    last_outputs = {"velocity_loop": w.probe.accel_ref_stamps,
+                    "acceleration_loop": [t for t, _ in w.probe.wheel_cmds]}
+    killed_at = last_outputs[node][-1]
+    rest_at = rest_after(w, killed_at)
     zero_at = next((t for t, c in w.probe.wheel_cmds
                     if t > killed_at and np.all(c == 0.0)), math.inf)
     stack.group.procs[node].wait(timeout=10)
@@ -623,10 +633,11 @@ def test_11_sensor_node_killed_gives_a_safe_stop_and_a_truthful_diagnostic(
         stack: Stack) -> None:
     w = stack.watch
     drive_to_speed(stack, 1.5)
-    killed_at = w.sim_time()
     stack.group.procs["encoders"].send_signal(signal.SIGKILL)
     w.wait_until(lambda: w.probe.truth[-1].speed < 0.01, 30.0, "rest")
-    rest_s = w.probe.truth[-1].t - killed_at
+    # From the last encoder sample: the observer's input ends there.
+    killed_at = w.probe.sensor_stamp_ns[topics.ENCODERS.name] / NS_PER_S
+    rest_s = rest_after(w, killed_at) - killed_at
     level, message, values = w.diagnostic("fusion_observer", newer_than_s=1.0)
     loop_level, loop_message, _ = w.diagnostic("position_loop")
     print(f"\nencoders killed: at rest after {rest_s:.3f} s; fusion_observer: level {level} "
