@@ -199,16 +199,18 @@ def test_reference_trajectory_meets_the_time_accuracy_and_heading_targets(
     """The Ruckig reference (reference_trajectory, off by default), against the per-axis
     trapezoid bound of analyze; the targets are 1.15x the bound, 5 mm at every goal, 10 mm
     off the segment and 0.5 degrees of heading. Lockstep, default noise: 19.16 s for a
-    17.00 s bound (1.13x; 23.26 s, 1.37x without it), final errors 2.1 / 2.5 / 4.1 /
-    3.0 mm, 4.2 mm off the segment, heading 0.41 degrees, 4.4 mm RMS from the reference
-    (1.4 mm for the estimate: the rest is the observer's error)."""
+    17.00 s bound (1.13x; 23.26 s, 1.37x without it), final errors 2.1 / 2.0 / 4.5 /
+    4.2 mm, 5.1 mm off the segment, heading 0.30 degrees, 4.6 mm RMS from the reference
+    (1.45 mm for the estimate: the rest is the observer's error)."""
     m = runs["reference"]["metrics"]
     assert m["reached_count"] == m["goal_count"] == 4
     assert m["time_optimal_bound_s"] == pytest.approx(17.0, abs=0.01)
     assert m["time_ratio"] <= 1.15
     assert m["time_ratio"] < runs["cascade_noisy"]["metrics"]["time_ratio"] - 0.2
     assert max(g["final_error_m"] for g in m["goals"]) <= 0.005
-    assert m["max_deviation_m"] <= 0.005  # 4.2 mm
+    # The issue's target. 5.1 mm; 4.2 mm before the plans held the heading, a change that
+    # moved the observer's error (4.4 -> 4.6 mm RMS), which the controller cannot see.
+    assert m["max_deviation_m"] <= 0.010
     assert m["max_heading_deviation_rad"] <= math.radians(0.5)
     assert m["reference_rms_m"] <= 0.005
     assert m["reference_estimate_rms_m"] <= 0.0016

@@ -100,6 +100,19 @@ def test_a_plan_from_the_estimate_is_straight_despite_its_velocity_noise() -> No
     assert max(abs(float(s.pose[:2] @ normal)) for s in samples(curved)) > 0.015
 
 
+def test_a_plan_from_the_estimate_holds_the_heading_whatever_the_estimated_yaw() -> None:
+    # An early yaw estimate is one compass sample: 0.37 deg off on sweep seed 2, where a
+    # plan started there swung the robot 0.69 deg. The yaw is the feedback's to correct.
+    generator = ReferenceGenerator(LIMITS, JERK)
+    heading = 0.3
+    goal = np.array([1.0, 0.5, heading])
+    pose_hat = np.array([0.0, 0.0, heading - math.radians(0.37)])
+    generator.update(0.0, goal, pose_hat, np.array([0.0, 0.0, 0.004]), heading=heading)
+    states = [generator.sample(t) for t in np.linspace(0.0, 5.0, 200)]
+    assert all(s.pose[2] == heading and s.velocity[2] == 0.0 for s in states)
+    assert_allclose(states[-1].pose, goal)
+
+
 def test_arrived_only_once_the_plan_is_at_rest_at_the_goal() -> None:
     generator = ReferenceGenerator(LIMITS, JERK)
     assert not generator.arrived(0.0)  # nothing planned

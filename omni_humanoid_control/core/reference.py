@@ -19,8 +19,10 @@ allow. A plan from the *estimate* (the first one, after a reset, after a large t
 error) keeps only the part of the estimated velocity along the displacement: a first
 version kept all of it, and the estimate's noise-level velocity at rest (about 1 mm/s,
 in no particular direction) made every segment start curved, 19 mm off the segment in
-its first 0.1 m. A goal is reached only once the reference has arrived there
-(:meth:`ReferenceGenerator.arrived`), so the next segment starts from rest at the goal.
+its first 0.1 m. It also starts at the held heading rather than the estimated yaw, whose
+error is the feedback's to correct. A goal is reached only once the reference has
+arrived there (:meth:`ReferenceGenerator.arrived`), so the next segment starts from rest
+at the goal.
 """
 
 from __future__ import annotations
@@ -164,9 +166,10 @@ class ReferenceGenerator:
     A plan is made when the goal changes (the next goal, a pre-empting route, or a
     station to keep). It starts from the current reference state, so velocity and
     acceleration stay continuous, unless there is no plan yet or the robot is more than
-    ``replan_error_m`` off the reference: then it starts from the estimated pose and the
-    part of the estimated velocity along the way to the goal (zero acceleration; module
-    docstring), and a tracking re-plan is counted in :attr:`replans`.
+    ``replan_error_m`` off the reference: then it starts from the estimated position at
+    the goal's yaw (the held heading), with the part of the estimated velocity along the
+    way to the goal (zero acceleration; module docstring), and a tracking re-plan is
+    counted in :attr:`replans`.
 
     Args:
         limits: per-axis velocity and acceleration limits.
@@ -275,11 +278,17 @@ def waypoint_velocity(previous_xy: ArrayLike, waypoint_xy: ArrayLike, next_xy: A
 
 
 def _from_estimate(pose: FloatArray, velocity: FloatArray, goal: FloatArray) -> ReferenceState:
-    """A plan's start at the estimated ``pose`` with the part of ``velocity`` along the
-    displacement to ``goal`` (x, y, yaw; yaw wrapped), at zero acceleration."""
-    displacement = goal - pose
-    displacement[2] = wrap_angle(float(displacement[2]))
+    """A plan's start at the estimated position and the goal's yaw, with the part of
+    ``velocity`` along the displacement to ``goal``, at zero acceleration.
+
+    The yaw starts at the goal's (the held heading): the estimate's yaw off it is an
+    error for the yaw feedback, not a motion to plan. Planned from the estimate, a first
+    plan started at one early compass sample's noise (0.37 deg on sweep seed 2), and the
+    robot swung 0.69 deg while the filter settled."""
+    start = pose.copy()
+    start[2] = goal[2]
+    displacement = goal - start
     length = float(np.linalg.norm(displacement))
     along = velocity if length < 1e-9 else (
         displacement * float(displacement @ velocity) / length**2)
-    return ReferenceState(pose.copy(), np.asarray(along, dtype=np.float64), np.zeros(3))
+    return ReferenceState(start, np.asarray(along, dtype=np.float64), np.zeros(3))
