@@ -126,7 +126,9 @@ class FusionObserverNode(LeanNode):
             if estimate is None:
                 continue
             self.stale = self.observer.stale_sensors(estimate.t, self.config.stale_timeout_s)
-            if Sensor.ENCODERS not in self.stale:  # no odometry without the encoders
+            # No odometry without the encoders, and a stamp is published once (a repeat
+            # brings a passed-over sample: the loops would drop its stamp as out of order).
+            if Sensor.ENCODERS not in self.stale and not released.repeat:
                 self._publish(estimate, released.stamp_ns)
 
     def _take_encoders(self, msg: cdr.JointStateData) -> None:

@@ -154,6 +154,15 @@ def test_free_running_merge_passes_over_a_dead_stream() -> None:
     merge.push("imu", 4, "i4")
     assert merge.release(1.0) == [] and merge.lagging(4) == ["encoders"]
     (late,) = merge.release(1.006)
-    assert late.stamp_ns == 4 and not late.complete
+    assert late.stamp_ns == 4 and not late.complete and not late.repeat
     assert not merge.push("encoders", 3, "e3")  # older than what was released: dropped
     assert merge.dropped["encoders"] == 1
+    # The passed-over sample of the stamp released comes: taken, as a repeat of stamp 4
+    # (the observer must not publish that stamp twice).
+    assert merge.push("encoders", 4, "e4")
+    (repeat,) = merge.release(1.007)
+    assert (repeat.stamp_ns, repeat.samples, repeat.repeat) == (4, (("encoders", "e4"),), True)
+    merge.push("imu", 8, "i8")
+    merge.push("encoders", 8, "e8")
+    (after,) = merge.release(1.008)
+    assert after.stamp_ns == 8 and after.complete and not after.repeat

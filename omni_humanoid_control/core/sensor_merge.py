@@ -10,7 +10,9 @@ observer publishes its estimate for it.
 In lockstep a stream that has not caught up is waited for. Free-running, a stream that
 lags by more than ``grace_s`` of wall time is passed over (its samples are taken when
 they come; one older than what was released is dropped and counted), so a dead sensor
-costs the other stream at most that delay.
+costs the other stream at most that delay. The passed-over stream's sample of the stamp
+just released, when it comes, is released again as a *repeat*: the observer takes it,
+but the estimate of that stamp has been published already.
 """
 
 from __future__ import annotations
@@ -29,11 +31,14 @@ class Released:
         stamp_ns: their stamp.
         samples: (stream, value) pairs.
         complete: every stream had reached the stamp (false when one was passed over).
+        repeat: the stamp was released before, without these samples (they came after
+            their stream was passed over).
     """
 
     stamp_ns: int
     samples: tuple[tuple[str, Any], ...]
     complete: bool
+    repeat: bool = False
 
 
 class SampleMerge:
@@ -100,9 +105,10 @@ class SampleMerge:
                 queue = self._pending[stream]
                 if queue and queue[0][0] == stamp:
                     samples.append((stream, queue.popleft()[1]))
+            repeat = stamp == self._released_ns
             self._released_ns = stamp
             self._waiting_since = None
-            out.append(Released(stamp, tuple(samples), not lagging))
+            out.append(Released(stamp, tuple(samples), not lagging, repeat))
 
     def _passed_over(self, stamp_ns: int, wall_s: float) -> bool:
         if self.lockstep:
