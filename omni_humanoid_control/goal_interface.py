@@ -24,7 +24,11 @@ from omni_humanoid_control.core.checks import FloatArray
 from omni_humanoid_control.core.convergence import ConvergenceCriterion
 from omni_humanoid_control.core.goals import Goal, GoalFollower, GoalRejectedError, Workspace
 from omni_humanoid_control.core.limits import AxisLimits
-from omni_humanoid_control.core.reference import waypoint_velocity
+from omni_humanoid_control.core.reference import (
+    ReferenceGenerator,
+    ReferenceState,
+    waypoint_velocity,
+)
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.params import NodeConfig, ParameterError, param
 from omni_humanoid_ros.qos import profile_for
@@ -127,10 +131,22 @@ class GoalInterface:
         """True while a queued goal has not been reached."""
         return self.follower.queue.current is not None
 
-    def passing_velocity(self, position_xy: FloatArray, heading: float, limits: AxisLimits,
-                         fraction: float) -> FloatArray | None:
+    def follow_reference(self, reference: ReferenceGenerator, t_s: float, goal: FloatArray,
+                         pose: FloatArray, velocity: FloatArray, heading: float,
+                         limits: AxisLimits, fraction: float, lead_s: float
+                         ) -> tuple[ReferenceState, FloatArray]:
+        """The reference at ``t_s`` (s) for ``goal`` (re-planned as needed; a waypoint to
+        pass is planned to with :func:`reference.waypoint_velocity` at ``fraction``), and
+        its velocity ``lead_s`` ahead, the feed-forward."""
+        now = reference.update(t_s, goal, pose, velocity, heading=heading,
+                               target_velocity=self._passing_velocity(pose[:2], heading,
+                                                                      limits, fraction))
+        return now, reference.sample(t_s + lead_s).velocity
+
+    def _passing_velocity(self, position_xy: FloatArray, heading: float, limits: AxisLimits,
+                          fraction: float) -> FloatArray | None:
         """The velocity (3,) to pass the current goal with, if it is a waypoint to pass
-        (:func:`reference.waypoint_velocity`, from the last goal, else ``position_xy``)."""
+        (from the last goal, else ``position_xy``)."""
         goal, after = self.follower.queue.current, self.follower.next_goal
         if goal is None or not goal.passing or after is None:
             return None
@@ -140,11 +156,15 @@ class GoalInterface:
                                  limits, fraction)
 
     def check_reached(self, position_xy: FloatArray, stamp: Time, *,
-                      passed: bool = False) -> Goal | None:
+                      reference: ReferenceGenerator | None = None, t_s: float = 0.0
+                      ) -> Goal | None:
         """Pop and announce (stamped ``stamp``, the tick's time) the current goal if
-        ``position_xy`` meets the criterion, or, with ``passed``, if it is a waypoint its
-        reference has passed."""
-        goal = self.follower.check_reached(position_xy, passed=passed)
+        ``position_xy`` meets the criterion. With a ``reference``, only once it has
+        arrived by ``t_s`` (s) (so the next plan starts from rest at the goal), and a
+        waypoint to pass once its reference has passed it."""
+        if reference is not None and not reference.arrived(t_s):
+            return None
+        goal = self.follower.check_reached(position_xy, passed=reference is not None)
         if goal is None:
             return None
         msg = PointStamped()

@@ -91,11 +91,8 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
     def step(self, tick: Tick) -> None:
         pose, velocity_hat = self.value(tick, "odom")
         heading_ref = self.goals.heading(pose)
-        if self.reference is None or self.reference.arrived(tick.t_s):
-            # With a reference, a goal is reached once the reference is at rest there (a
-            # waypoint to pass: once the reference has passed it).
-            self.goals.check_reached(pose[:2], self.stamp(tick),
-                                     passed=self.reference is not None)
+        self.goals.check_reached(pose[:2], self.stamp(tick), reference=self.reference,
+                                 t_s=tick.t_s)
         target = self.goals.target()
         if target is None:
             self.converged = True
@@ -104,13 +101,11 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
         self.converged = not self.goals.active
         goal, feed_forward = np.array([target.x, target.y, heading_ref]), None
         if self.reference is not None:
-            passing = self.goals.passing_velocity(pose[:2], heading_ref, self.limits,
-                                                  self.config.waypoint_speed_fraction)
-            now = self.reference.update(tick.t_s, goal, pose, velocity_hat, heading=heading_ref,
-                                        target_velocity=passing)
             # The pose now, its velocity reference_lead_s ahead (as the cascade).
-            ahead = self.reference.sample(tick.t_s + self.config.reference_lead_s)
-            goal, feed_forward = now.pose, ahead.velocity
+            now, feed_forward = self.goals.follow_reference(
+                self.reference, tick.t_s, goal, pose, velocity_hat, heading_ref, self.limits,
+                self.config.waypoint_speed_fraction, self.config.reference_lead_s)
+            goal = now.pose
             self._publish_reference(tick, now)
         velocity = self.pid.update(goal, pose, tick.dt_s, feed_forward)
         body = rotate_world_to_body(velocity, float(pose[2]))

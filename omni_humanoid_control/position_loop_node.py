@@ -116,11 +116,8 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
     def step(self, tick: Tick) -> None:
         pose, velocity = self.value(tick, "odom")
         heading_ref = self.goals.heading(pose)
-        if self.reference is None or self.reference.arrived(tick.t_s):
-            # With a reference, a goal is reached once the reference is at rest there (a
-            # waypoint to pass: once the reference has passed it).
-            self.goals.check_reached(pose[:2], self.stamp(tick),
-                                     passed=self.reference is not None)
+        self.goals.check_reached(pose[:2], self.stamp(tick), reference=self.reference,
+                                 t_s=tick.t_s)
         drive = self.route.update(self.goals.target(), pose[:2], velocity[:2],
                                   self.goals.follower.route_id)
         if drive.braking:
@@ -133,13 +130,11 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         goal = np.array([drive.goal_xy[0], drive.goal_xy[1], heading_ref])
         target, feed_forward, samples = goal, None, None
         if self.reference is not None:
-            passing = self.goals.passing_velocity(pose[:2], heading_ref, self.limits,
-                                                  self.config.waypoint_speed_fraction)
-            now = self.reference.update(tick.t_s, goal, pose, velocity, heading=heading_ref,
-                                        target_velocity=passing)
             # The pose now, its velocity reference_lead_s ahead.
+            now, feed_forward = self.goals.follow_reference(
+                self.reference, tick.t_s, goal, pose, velocity, heading_ref, self.limits,
+                self.config.waypoint_speed_fraction, self._lead_s)
             target = now.pose
-            feed_forward = self.reference.sample(tick.t_s + self._lead_s).velocity
             samples = ReferenceSamples(self._reference_spacing_s, tuple(
                 self.reference.sample(tick.t_s + k * self._reference_spacing_s)
                 for k in range(self._reference_count)))
