@@ -84,6 +84,26 @@ def test_free_running_passes_over_a_dead_producer_after_the_grace() -> None:
     assert late.inputs["accel_ref"] == (0, "r0")  # the newest there is, stale by its stamp
 
 
+def test_a_dead_producer_costs_a_backlog_one_grace_not_one_per_tick() -> None:
+    # The 50 Hz accel_ref stops after 0 ms while odom comes five ticks at a time (a loop
+    # catching up). Each tick waiting its own 5 ms grace held the 250 Hz loop at 200 Hz
+    # until the backlog overflowed and ticks were skipped (92 on a loaded start-up).
+    sched = TickScheduler(250.0, {"odom": 250.0, "accel_ref": 50.0}, grace_s=0.005)
+    sched.offer("accel_ref", 0, "r0")
+    sched.offer("odom", 0, "o0")
+    assert [t.t_ns for t in sched.due(10.0)] == [0]
+    sched.offer("odom", 40 * MS, "o10")
+    assert [t.t_ns for t in sched.due(10.0)] == [4 * MS, 8 * MS, 12 * MS, 16 * MS]
+    assert sched.due(10.001) == []  # 20 ms waits for accel_ref ...
+    late = sched.due(10.0051)  # ... once: the ticks due with it follow at once
+    assert [t.t_ns for t in late] == [20 * MS + k * 4 * MS for k in range(6)]
+    assert [t.complete for t in late] == [False] * 6
+    sched.offer("odom", 44 * MS, "o11")  # a tick due later gets its own grace
+    assert sched.due(10.0052) == []
+    assert [t.t_ns for t in sched.due(10.0103)] == [44 * MS]
+    assert sched.missed == 0
+
+
 def test_backlog_beyond_the_limit_is_counted_as_missed() -> None:
     sched = TickScheduler(250.0, {"odom": 250.0}, max_backlog=10)
     sched.offer("odom", 0, None)

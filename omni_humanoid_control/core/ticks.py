@@ -234,7 +234,12 @@ class TickScheduler:
             ticks.append(Tick(t, dt_ns / NS_PER_S,
                               {n: h.at(t) for n, h in self.inputs.items()}, complete))
             self._next_ns = t + self.period_ns
-            self._due_since = None
+            # After a tick run without an input, the ticks already due with it share its
+            # grace: a dead producer costs a backlog one grace, not one per tick (5 ms a
+            # tick held a 250 Hz loop at 200 Hz until ticks were skipped).
+            carried = (not complete and self._due_since is not None
+                       and self._next_ns <= self.time_ns)
+            self._due_since = (self._next_ns, self._due_since[1]) if carried else None
         return ticks
 
     def _may_run(self, t_ns: int, complete: bool, ready: bool, wall_s: float) -> bool:
