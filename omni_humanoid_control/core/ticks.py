@@ -237,9 +237,9 @@ class TickScheduler:
             # After a tick run without an input, the ticks already due with it share its
             # grace: a dead producer costs a backlog one grace, not one per tick (5 ms a
             # tick held a 250 Hz loop at 200 Hz until ticks were skipped).
-            carried = (not complete and self._due_since is not None
-                       and self._next_ns <= self.time_ns)
-            self._due_since = (self._next_ns, self._due_since[1]) if carried else None
+            since = self._due_since
+            carried = not complete and since is not None and self._next_ns <= self.time_ns
+            self._due_since = (self._next_ns, since[1]) if carried and since else None
         return ticks
 
     def _may_run(self, t_ns: int, complete: bool, ready: bool, wall_s: float) -> bool:
