@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -13,6 +14,7 @@ from rclpy.signals import SignalHandlerOptions
 from omni_humanoid_control.core.robot_config import RobotConfigError
 from omni_humanoid_ros.params import ParameterError
 from omni_humanoid_ros.runtime import LeanNode, NodeRuntime
+from omni_humanoid_ros.scheduling import SCHED_POLICY_ENV, apply_sched_policy
 
 
 def run_node(factory: Callable[[], LeanNode], args: list[str] | None = None) -> int:
@@ -34,8 +36,14 @@ def run_nodes(factories: Sequence[Callable[[], LeanNode]], args: list[str] | Non
     on the command line overrides it. A bad parameter or robot config is reported on
     stderr and gives exit code 2, not a traceback. Returns the process exit code (a node
     may set ``exit_code`` to end the process with an error of its own, e.g. the plant's
-    lockstep timeout).
+    lockstep timeout). ``OMNI_HUMANOID_SCHED_POLICY`` (:data:`SCHED_POLICY_ENV`), if
+    set, is applied first; a bad value also gives exit code 2.
     """
+    try:
+        policy = apply_sched_policy(os.environ.get(SCHED_POLICY_ENV))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     argv = list(sys.argv if args is None else args)
     argv[1:1] = ["--ros-args", "-p", "use_sim_time:=true", "--"]
     # SIGINT/SIGTERM only set a flag that the loop reads after its wait: rclpy's own
@@ -51,6 +59,8 @@ def run_nodes(factories: Sequence[Callable[[], LeanNode]], args: list[str] | Non
         for factory in factories:
             nodes.append(factory())
         runtime = NodeRuntime(*nodes)
+        if policy is not None:
+            nodes[0].get_logger().info(f"scheduling policy {policy} ({SCHED_POLICY_ENV})")
         while rclpy.ok() and not stop and all(n.exit_code is None for n in nodes):
             runtime.spin_once()
         code = next((n.exit_code for n in nodes if n.exit_code is not None), 0)

@@ -237,6 +237,18 @@ def test_bad_scenario_exits_2_naming_the_key(tmp_path: Path) -> None:
     assert "tolerance" in proc.stderr
 
 
+def _policies(pids: list[int]) -> set[int]:
+    """The scheduling policies of every thread of ``pids``."""
+    found = set()
+    for pid in pids:
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            try:
+                found.add(os.sched_getscheduler(int(tid)))
+            except ProcessLookupError:  # the thread ended meanwhile
+                continue
+    return found
+
+
 def test_sigint_stops_every_node_and_exits_1(tmp_path: Path) -> None:
     path = write_scenario(tmp_path, "interrupted", sensor_noise="none")
     dom = domain(60)
@@ -251,6 +263,8 @@ def test_sigint_stops_every_node_and_exits_1(tmp_path: Path) -> None:
         if "sending goals" in line:
             break
     assert len(live_processes_on_domain(dom)) >= 9, "".join(lines)
+    # Every thread of every node, the DDS ones too, runs under the harness's SCHED_BATCH.
+    assert _policies(live_processes_on_domain(dom)) == {os.SCHED_BATCH}
     harness.send_signal(signal.SIGINT)
     rest, _ = harness.communicate(timeout=60)
     assert harness.returncode == 1, "".join(lines) + rest

@@ -31,7 +31,7 @@ from omni_humanoid_tools.bag.reader import BagReader
 from omni_humanoid_tools.errors import RunError
 from omni_humanoid_tools.harness.processes import ProcessGroup
 from omni_humanoid_tools.harness.run import fresh_domain_id, run_scenario
-from omni_humanoid_tools.harness.scenario import Scenario
+from omni_humanoid_tools.harness.scenario import DEFAULT_SCHED_POLICY, Scenario
 from omni_humanoid_tools.harness.stack import params_files_for
 
 
@@ -46,9 +46,11 @@ def _messages_between(bag_dir: Path, start_s: float, end_s: float) -> int:
 
 
 def bench_stack(scenario: Scenario, out_dir: Path, *, rtf: float, lockstep: bool,
-                compose: bool = False) -> dict[str, Any]:
+                compose: bool = False, sched_policy: str = DEFAULT_SCHED_POLICY
+                ) -> dict[str, Any]:
     """Run ``scenario`` and measure it (module docstring)."""
     result = run_scenario(scenario, out_dir, rtf=rtf, lockstep=lockstep, compose=compose,
+                          sched_policy=sched_policy,
                           progress=lambda text: print(text, file=sys.stderr))
     route = result.route
     if route is None:
@@ -76,6 +78,7 @@ def bench_stack(scenario: Scenario, out_dir: Path, *, rtf: float, lockstep: bool
         "rtf_target": rtf,
         "lockstep": lockstep,
         "composed": compose,
+        "sched_policy": sched_policy,
         "goals_reached": f"{result.goals_reached}/{result.goals_total}",
         "route_wall_s": route.wall_s,
         "route_sim_s": route.sim_s,

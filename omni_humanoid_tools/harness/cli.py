@@ -20,8 +20,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from omni_humanoid_ros.scheduling import SCHED_POLICIES
 from omni_humanoid_tools.errors import BagInputError, RunError, ScenarioError
-from omni_humanoid_tools.harness.scenario import DEFAULT_RTF
+from omni_humanoid_tools.harness.scenario import DEFAULT_RTF, DEFAULT_SCHED_POLICY
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -73,7 +74,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     try:
         result = run_scenario(scenario, args.out, rtf=args.rtf, lockstep=args.lockstep,
-                              compose=args.compose)
+                              compose=args.compose, sched_policy=args.sched_policy)
     except RunError as exc:
         print(f"omni-humanoid run: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -97,6 +98,16 @@ def _add_run(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compose", action="store_true",
                         help="run every node but the recorder in one process (cheaper; not "
                              "the default)")
+    _add_sched_policy(parser)
+
+
+def _add_sched_policy(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sched-policy", choices=tuple(SCHED_POLICIES),
+                        default=DEFAULT_SCHED_POLICY,
+                        help="Linux scheduling policy of every node process: batch "
+                             "(SCHED_BATCH: a woken node does not preempt a running one) or "
+                             f"other (SCHED_OTHER, Linux's default) (default "
+                             f"{DEFAULT_SCHED_POLICY})")
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -129,7 +140,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             return EXIT_BAD_INPUT
         try:
             result = bench_stack(scenario, args.bags, rtf=args.rtf, lockstep=args.lockstep,
-                                 compose=args.compose)
+                                 compose=args.compose, sched_policy=args.sched_policy)
         except RunError as exc:
             print(f"omni-humanoid bench: error: {exc}", file=sys.stderr)
             return EXIT_FAILED
@@ -154,6 +165,7 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lockstep", action="store_true", help="stack: run in lockstep")
     parser.add_argument("--compose", action="store_true",
                         help="stack: every node but the recorder in one process")
+    _add_sched_policy(parser)
     parser.add_argument("--bags", type=Path, default=Path("bags"),
                         help="stack: folder for the run's bag (default: bags)")
     parser.add_argument("--rate-hz", type=float, default=250.0,

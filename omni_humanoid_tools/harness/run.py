@@ -22,13 +22,14 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
+from omni_humanoid_ros.scheduling import SCHED_POLICIES, SCHED_POLICY_ENV
 from omni_humanoid_tools.analysis.report import analyze as analyze_bag
 from omni_humanoid_tools.analysis.report import format_metrics
 from omni_humanoid_tools.analysis.run_data import RUN_PARAMS_FILE
 from omni_humanoid_tools.errors import BagInputError, RunError
 from omni_humanoid_tools.harness.monitor import RunMonitor
 from omni_humanoid_tools.harness.processes import ProcessGroup
-from omni_humanoid_tools.harness.scenario import DEFAULT_RTF, Scenario
+from omni_humanoid_tools.harness.scenario import DEFAULT_RTF, DEFAULT_SCHED_POLICY, Scenario
 from omni_humanoid_tools.harness.stack import (
     node_overrides,
     node_set,
@@ -237,6 +238,7 @@ def run_scenario(
     rtf: float = DEFAULT_RTF,
     lockstep: bool = False,
     compose: bool = False,
+    sched_policy: str = DEFAULT_SCHED_POLICY,
     progress: Progress = print,
     analyze: bool = True,
 ) -> RunResult:
@@ -245,11 +247,16 @@ def run_scenario(
     ``lockstep``: the plant waits for the chain at every tick (docs/lockstep.md), so the
     same scenario and seed give the same run bit for bit; ``rtf`` 0 is then as fast as
     the machine allows. ``compose``: every node but the recorder in one process (not the
-    default; ``harness/composed.py``).
+    default; ``harness/composed.py``). ``sched_policy``: a key of
+    ``scheduling.SCHED_POLICIES``, the Linux scheduling policy of every node process.
 
     Raises:
+        ValueError: ``sched_policy`` is not one of them.
         RunError: the graph did not come up, or a node died during the run.
     """
+    if sched_policy not in SCHED_POLICIES:
+        raise ValueError(f"sched_policy must be one of {', '.join(SCHED_POLICIES)}, "
+                         f"got {sched_policy!r}")
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     bag_dir = out_dir / f"{scenario.name}_{scenario.controller}_{stamp}"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -259,12 +266,14 @@ def run_scenario(
     domain = fresh_domain_id()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
+    env[SCHED_POLICY_ENV] = sched_policy
     # The harness's own node: localhost discovery too (read at rclpy.init).
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     overrides = node_overrides(scenario, bag_dir, rtf, lockstep=lockstep)
     group = ProcessGroup(env, log_dir)
     nodes = node_set(scenario.controller)
-    mode = ("lockstep, " if lockstep else "") + ("composed, " if compose else "") + f"rtf {rtf:g}"
+    mode = (("lockstep, " if lockstep else "") + ("composed, " if compose else "")
+            + f"rtf {rtf:g}, {SCHED_POLICIES[sched_policy]}")
     progress(f"run {scenario.name} ({scenario.controller}, {mode}) on ROS_DOMAIN_ID={domain}:"
              f" {len(scenario.goals)} goals, output {bag_dir}")
     wall0 = time.monotonic()
