@@ -107,6 +107,11 @@ acceleration_loop:
     # yaw is 0): 'command' takes the loop's own previous command, 'measured' the published 0
     # (Table 1 as printed: the integrator never closes).
     yaw_acceleration_feedback: command
+    # Anti-wind-up: the integrated velocity command stays within max_acceleration x this of
+    # the observed velocity, so a plant that does not follow (e.g. before its /wheel_cmd
+    # subscription has matched) cannot wind it up into a lurch. 0.1 m/s with the default
+    # limits; normal runs stay within 0.025 m/s and 0.05 rad/s of it. Range [0.01, 10].
+    windup_horizon_s: 0.125
 pid_baseline:
   ros__parameters:
     # PID tick rate in sim time (Hz). Range [5, 1000].

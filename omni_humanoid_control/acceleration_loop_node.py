@@ -45,6 +45,12 @@ class AccelerationLoopConfig(LoopConfig):
         "command", "u''_hat of step 3 (eq 44) for yaw, which the IMU does not measure "
         "(/observer/accel's yaw is 0): 'command' takes the loop's own previous command, "
         "'measured' the published 0 (Table 1 as printed: the integrator never closes).")
+    windup_horizon_s: float = param(
+        0.125, "Anti-wind-up: the integrated velocity command stays within max_acceleration "
+        "x this of the observed velocity, so a plant that does not follow (e.g. before its "
+        "/wheel_cmd subscription has matched) cannot wind it up into a lurch. 0.1 m/s with "
+        "the default limits; normal runs stay within 0.025 m/s and 0.05 rad/s of it.",
+        0.01, 10.0)
 
     def __post_init__(self) -> None:
         if self.yaw_acceleration_feedback not in YAW_ACCELERATION_FEEDBACK:
@@ -66,8 +72,10 @@ class AccelerationLoopNode(LoopNode[AccelerationLoopConfig]):
                          {"accel_ref": "velocity_rate_hz", "accel": "observer_rate_hz",
                           "odom": "observer_rate_hz"}, trigger="odom")
         yaw_measured = self.config.yaw_acceleration_feedback == "measured"
-        self.loop = AccelerationLoop(self.kinematics, self.limits, self.config.accel_gain,
-                                     measured_axes=(True, True, yaw_measured))
+        self.loop = AccelerationLoop(
+            self.kinematics, self.limits, self.config.accel_gain,
+            measured_axes=(True, True, yaw_measured),
+            windup_margin=self.config.windup_horizon_s * np.asarray(self.limits.max_acceleration))
         self.wheel_names = list(self.robot.base.wheel_names)
         self.was_stale = True
         self.cmd_pub = self.publisher(topics.WHEEL_CMD)
@@ -84,7 +92,7 @@ class AccelerationLoopNode(LoopNode[AccelerationLoopConfig]):
             self.was_stale = False
         accel_ref = self.value(tick, "accel_ref")
         wheel_cmd, accel_cmd = self.loop.update(accel_ref, self.value(tick, "accel"),
-                                                float(pose[2]), tick.dt_s)
+                                                float(pose[2]), tick.dt_s, velocity_hat)
         self.converged = ACCELERATION_CONVERGED.converged(accel_ref, accel_cmd)
         self._publish(tick, wheel_cmd, accel_cmd)
 

@@ -223,6 +223,37 @@ def test_feedback_3_is_the_trapezoid_integral_of_the_commands() -> None:
     assert loop.velocity_cmd[0] == pytest.approx(0.5 * 25 * dt, rel=0.2)
 
 
+def test_a_plant_that_does_not_follow_cannot_wind_the_velocity_command_up() -> None:
+    # The start-up lurch: the loop commands, the plant (its /wheel_cmd not yet matched)
+    # stays still. Unbounded, the integral runs to the velocity limit in half a second,
+    # and the robot lurches at that speed once the commands arrive; bounded, it stays
+    # within the margin of the observed (zero) velocity.
+    margin = np.array([0.1, 0.1, 0.25])
+    free = AccelerationLoop(KIN, LIMITS, accel_gain=0.3)
+    bounded = AccelerationLoop(KIN, LIMITS, accel_gain=0.3, windup_margin=margin)
+    for _ in range(250):  # 1 s at 250 Hz, asking 0.8 m/s^2 along x and 2 rad/s^2 of yaw
+        wheels_free, _ = free.update((0.8, 0.0, 2.0), np.zeros(3), 0.0, 0.004, np.zeros(3))
+        wheels, _ = bounded.update((0.8, 0.0, 2.0), np.zeros(3), 0.0, 0.004, np.zeros(3))
+    assert_allclose(free.velocity_cmd, [0.4, 0.0, 1.0], atol=1e-9)  # the velocity limits
+    assert_allclose(np.abs(bounded.velocity_cmd), margin * [1, 0, 1], atol=1e-12)
+    assert np.max(np.abs(wheels)) < 0.3 * np.max(np.abs(wheels_free))
+
+
+def test_the_wind_up_bound_changes_nothing_while_the_plant_follows() -> None:
+    # Within the margin the bound is inactive: the same commands to the last bit.
+    free = AccelerationLoop(KIN, LIMITS, accel_gain=0.3)
+    bounded = AccelerationLoop(KIN, LIMITS, accel_gain=0.3, windup_margin=(0.1, 0.1, 0.25))
+    v_hat = np.zeros(3)
+    for k in range(200):
+        a_ref = (0.6 * math.sin(k / 20), -0.4, 1.5 * math.cos(k / 30))
+        expected = free.update(a_ref, np.zeros(3), 0.1, 0.004)
+        got = bounded.update(a_ref, np.zeros(3), 0.1, 0.004, v_hat)
+        assert all(np.array_equal(e, g) for e, g in zip(expected, got, strict=True))
+        v_hat = bounded.velocity_cmd - 0.02  # a plant 0.02 behind the command
+    with pytest.raises(ValueError, match="windup_margin must be positive"):
+        AccelerationLoop(KIN, LIMITS, accel_gain=0.3, windup_margin=(0.1, 0.0, 0.25))
+
+
 def test_limit_modes() -> None:
     v = [0.8, 0.2, 0.0]
     bound = LIMITS.max_velocity

@@ -33,7 +33,7 @@ def test_files_restate_every_default() -> None:
     assert shared["acceleration_rate_hz"] == LoopConfig().acceleration_rate_hz == 250.0
     assert shared["max_velocity"] == [0.4, 0.4, 1.0]
     assert cascade["acceleration_loop"]["ros__parameters"] == {
-        "accel_gain": 0.1, "yaw_acceleration_feedback": "command"}
+        "accel_gain": 0.1, "yaw_acceleration_feedback": "command", "windup_horizon_s": 0.125}
     sensors = yaml.safe_load((CONFIG / "sensors.yaml").read_text())
     assert sensors["encoders"]["ros__parameters"]["pulses_per_rev"] == 2048
     assert "robot_config" not in shared  # left to the command line

@@ -340,12 +340,18 @@ class AccelerationLoop:
             An accelerometer gives no yaw acceleration: for an unmeasured axis the loop
             takes its own previous command as u''_hat, so step 3 relaxes to the
             reference instead of integrating an error that never closes.
+        windup_margin: (3,) per-axis bound (m/s, m/s, rad/s) on the integrated velocity
+            command's distance from the observed velocity, when :meth:`update` is given
+            it (anti-wind-up; None: no bound). A plant that does not follow, e.g. one
+            whose /wheel_cmd subscription has not matched yet, then cannot wind the
+            integral up into a lurch when it starts to follow.
     """
 
     kinematics: BaseKinematics
     limits: AxisLimits
     accel_gain: float
     measured_axes: tuple[bool, bool, bool] = (True, True, True)
+    windup_margin: FloatArray | None = None
     wheel_accel: FloatArray = field(default_factory=lambda: np.zeros(4))
     accel_cmd_prev: FloatArray = field(default_factory=lambda: np.zeros(3))
     velocity_cmd: FloatArray = field(default_factory=lambda: np.zeros(3))
@@ -353,6 +359,10 @@ class AccelerationLoop:
     def __post_init__(self) -> None:
         if not 0.0 < self.accel_gain <= 1.0:
             raise ValueError(f"accel_gain must be in (0, 1], got {self.accel_gain}")
+        if self.windup_margin is not None:
+            self.windup_margin = finite_vector(self.windup_margin, 3, "windup_margin")
+            if np.any(self.windup_margin <= 0.0):
+                raise ValueError(f"windup_margin must be positive, got {self.windup_margin}")
 
     def reset(self, velocity_world: ArrayLike | None = None) -> None:
         """Forget the state (after a fault or a stop); optionally start from a velocity."""
@@ -364,7 +374,8 @@ class AccelerationLoop:
         )
 
     def update(
-        self, accel_ref_world: ArrayLike, accel_hat_world: ArrayLike, yaw_hat: float, dt: float
+        self, accel_ref_world: ArrayLike, accel_hat_world: ArrayLike, yaw_hat: float, dt: float,
+        velocity_hat_world: ArrayLike | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """One tick. Returns ``(wheel_rate_cmd (4,) rad/s, accel_cmd_world (3,))``.
 
@@ -373,6 +384,8 @@ class AccelerationLoop:
             accel_hat_world: (3,) observed acceleration, odom.
             yaw_hat: fused yaw, rad.
             dt: time since the previous tick, s.
+            velocity_hat_world: (3,) observed velocity, odom: with ``windup_margin``, the
+                integrated velocity command stays within the margin of it.
         """
         a_ref = finite_vector(accel_ref_world, 3, "accel_ref_world")
         a_hat = np.where(self.measured_axes, finite_vector(accel_hat_world, 3, "accel_hat_world"),
@@ -397,10 +410,13 @@ class AccelerationLoop:
             # Keep the successive approximation inside the limits (no wind-up).
             self.wheel_accel = inverse @ rotate_world_to_body(limited, yaw_hat)
         # Table 1 feedback 3 (step 4 -> 5), eq. (25): u'_{t+1} = integral of u''_{t+1} dt
-        self.velocity_cmd = self.limits.apply(
-            self.velocity_cmd + 0.5 * dt * (limited + self.accel_cmd_prev),
-            self.limits.max_velocity,
-        )
+        velocity_cmd = self.velocity_cmd + 0.5 * dt * (limited + self.accel_cmd_prev)
+        if self.windup_margin is not None and velocity_hat_world is not None:
+            # Anti-wind-up (ours, not the paper's): no further than the margin from u'_hat.
+            v_hat = finite_vector(velocity_hat_world, 3, "velocity_hat_world")
+            velocity_cmd = np.clip(velocity_cmd, v_hat - self.windup_margin,
+                                   v_hat + self.windup_margin)
+        self.velocity_cmd = self.limits.apply(velocity_cmd, self.limits.max_velocity)
         self.accel_cmd_prev = limited
         # eq. (38), Prop. 6, Table 1 step 5: Phi'_{t+1} = Phi'_t + (1/r) K+ (u'_{t+1} - u'_t);
         # with Phi'_t the image of u'_t the increments cancel to (1/r) K+ u'_{t+1}.
