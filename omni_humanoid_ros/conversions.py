@@ -20,7 +20,7 @@ from geometry_msgs.msg import Quaternion
 from sensor_msgs.msg import JointState
 
 from omni_humanoid_control.core import kinematics
-from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_control.core.checks import FloatArray, all_finite
 from omni_humanoid_ros import cdr
 
 WORLD_FRAME = "odom"
@@ -70,7 +70,7 @@ def named_values(names: Sequence[str], values: Sequence[float], wanted: Sequence
     if missing:
         raise ValueError(f"JointState lacks joints {missing}")
     out = np.array([values[index[n]] for n in wanted], dtype=np.float64)
-    if not np.all(np.isfinite(out)):
+    if not all_finite(out):
         raise ValueError(f"JointState {what} has non-finite values: {out}")
     return out
 
@@ -97,7 +97,7 @@ def decode_pose(data: bytes) -> tuple[int, FloatArray] | None:
     """(stamp ns, (x, y, yaw)) of an Odometry, or None if not finite."""
     odom = cdr.decode_odometry(data)
     pose = odometry_pose(odom)
-    return (odom.stamp_ns, pose) if bool(np.all(np.isfinite(pose))) else None
+    return (odom.stamp_ns, pose) if all_finite(pose) else None
 
 
 def decode_pose_velocity(data: bytes) -> tuple[int, tuple[FloatArray, FloatArray]] | None:
@@ -105,15 +105,14 @@ def decode_pose_velocity(data: bytes) -> tuple[int, tuple[FloatArray, FloatArray
     odom = cdr.decode_odometry(data)
     pose = odometry_pose(odom)
     velocity = odometry_world_velocity(odom, float(pose[2]))
-    ok = bool(np.all(np.isfinite(pose)) and np.all(np.isfinite(velocity)))
-    return (odom.stamp_ns, (pose, velocity)) if ok else None
+    return (odom.stamp_ns, (pose, velocity)) if all_finite(pose, velocity) else None
 
 
 def decode_planar(data: bytes) -> tuple[int, FloatArray] | None:
     """(stamp ns, (x, y, angular z)) of an AccelStamped or TwistStamped, or None if not finite."""
     msg = cdr.decode_vector6(data)
     value = np.array([msg.values[0], msg.values[1], msg.values[5]])
-    return (msg.stamp_ns, value) if bool(np.all(np.isfinite(value))) else None
+    return (msg.stamp_ns, value) if all_finite(value) else None
 
 
 def planar_bytes(stamp_ns: int, vector: Floats, frame_id: str = WORLD_FRAME) -> bytes:

@@ -61,8 +61,9 @@ def run_nodes(factories: Sequence[Callable[[], LeanNode]], args: list[str] | Non
         runtime = NodeRuntime(*nodes)
         if policy is not None:
             nodes[0].get_logger().info(f"scheduling policy {policy} ({SCHED_POLICY_ENV})")
-        while rclpy.ok() and not stop and all(n.exit_code is None for n in nodes):
-            runtime.spin_once()
+        while not stop and all(n.exit_code is None for n in nodes):
+            if not runtime.spin_once():  # the context was shut down
+                break
         code = next((n.exit_code for n in nodes if n.exit_code is not None), 0)
     except (ParameterError, RobotConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)

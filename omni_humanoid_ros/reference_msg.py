@@ -13,6 +13,7 @@ from geometry_msgs.msg import Transform, Twist
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from omni_humanoid_control.core.checks import all_finite
 from omni_humanoid_control.core.reference import ReferenceSamples, ReferenceState
 from omni_humanoid_ros.conversions import (
     BODY_FRAME,
@@ -66,7 +67,7 @@ def decode_reference(data: bytes) -> tuple[int, ReferenceSamples] | None:
         values = np.array([t.translation.x, t.translation.y, yaw_from_quaternion(t.rotation),
                            v.linear.x, v.linear.y, v.angular.z,
                            a.linear.x, a.linear.y, a.angular.z])
-        if not bool(np.all(np.isfinite(values))):
+        if not all_finite(values):
             return None
         states.append(ReferenceState(values[0:3], values[3:6], values[6:9]))
     return stamp_to_ns(msg.header.stamp), ReferenceSamples(spacing_ns / 1e9, tuple(states))

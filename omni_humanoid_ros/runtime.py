@@ -217,12 +217,12 @@ class NodeRuntime:
         self._wait_set = _rclpy.WaitSet(len(subs), 1, 0, 0, len(services), 0,
                                         self._context.handle)
 
-    def spin_once(self, timeout_s: float = MAX_WAIT_S) -> None:
+    def spin_once(self, timeout_s: float = MAX_WAIT_S) -> bool:
         """Wait for what the nodes wait on (at most ``timeout_s`` or their earliest
         deadline), take every pending message and request, then call each
-        :meth:`LeanNode.on_wake`."""
+        :meth:`LeanNode.on_wake`. Returns False once the context is shut down."""
         if not self._context.ok():
-            return
+            return False
         self._rebuild()
         now = time.monotonic()
         deadlines = [d for d in (n.next_deadline_s() for n in self.nodes) if d is not None]
@@ -238,7 +238,7 @@ class NodeRuntime:
         ws.add_guard_condition(self._wake.handle)
         ws.wait(int(wait_s * 1e9))
         if not self._context.ok():
-            return
+            return False
         for take in self._takers:
             take()
         for index, service in enumerate(self._services):
@@ -248,7 +248,7 @@ class NodeRuntime:
         for node in self.nodes:
             node.run_timers(now)
             node.on_wake(now)
-
+        return True
 
     @staticmethod
     def _serve(service: Any) -> None:

@@ -22,7 +22,7 @@ import pybullet as pb
 from numpy.typing import ArrayLike
 from pybullet_utils import bullet_client
 
-from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_control.core.checks import FloatArray, all_finite
 from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2, RobotConfig
 from omni_humanoid_sim import robot_model
 
@@ -182,7 +182,7 @@ class MecanumPlant:
             ValueError: for a wrong shape or a non-finite value (nothing is applied).
         """
         rates = np.asarray(rates_rad_s, dtype=np.float64)
-        if rates.shape != (4,) or not np.all(np.isfinite(rates)):
+        if rates.shape != (4,) or not all_finite(rates):
             raise ValueError(f"wheel rates must be 4 finite numbers, got {rates_rad_s!r}")
         limit = self.cfg.base.max_wheel_speed_rad_s
         clipped = np.clip(rates, -limit, limit)

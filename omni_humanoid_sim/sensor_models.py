@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_control.core.checks import FloatArray, all_finite
 from omni_humanoid_control.core.kinematics import wrap_angle
 from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2
 
@@ -94,7 +94,7 @@ class EncoderModel:
             ValueError: for a wrong shape or non-finite angles (the counter is unchanged).
         """
         angles = np.asarray(true_angles_rad, dtype=np.float64)
-        if angles.shape != self._count.shape or not np.all(np.isfinite(angles)):
+        if angles.shape != self._count.shape or not all_finite(angles):
             raise ValueError(f"need {self._count.size} finite angles, got {true_angles_rad!r}")
         crossed = np.floor(angles / self.resolution_rad).astype(np.int64)
         delta = crossed - self._crossed

@@ -406,7 +406,9 @@ class AccelerationLoop:
             self.kinematics.forward(self.wheel_accel - accel_hat_wheels), yaw_hat
         )
         limited = self.limits.apply(accel_cmd, self.limits.max_acceleration)
-        if not np.allclose(limited, accel_cmd):
+        # np.allclose's rule (rtol 1e-5, atol 1e-8) on three finite numbers, without its cost
+        if not all(abs(lim - cmd) <= 1e-8 + 1e-5 * abs(cmd)
+                   for lim, cmd in zip(limited.tolist(), accel_cmd.tolist(), strict=True)):
             # Keep the successive approximation inside the limits (no wind-up).
             self.wheel_accel = inverse @ rotate_world_to_body(limited, yaw_hat)
         # Table 1 feedback 3 (step 4 -> 5), eq. (25): u'_{t+1} = integral of u''_{t+1} dt

@@ -15,6 +15,30 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 
 
+def all_finite(*values: npt.ArrayLike) -> bool:
+    """True if every entry of every value is finite (False for any NaN or infinity).
+
+    The same answer as ``np.isfinite(value).all()`` for each, several times faster on the
+    few numbers of a message or a loop state, which is what the nodes check at 250 Hz.
+
+    Example:
+        >>> all_finite(1.0, [2.0, 3.0], np.zeros((2, 2)))
+        True
+        >>> all_finite(np.array([1.0, np.inf]))
+        False
+    """
+    for value in values:
+        if isinstance(value, np.ndarray):
+            items = value.ravel().tolist()
+        elif isinstance(value, float | int):
+            items = [value]
+        else:
+            items = np.asarray(value, dtype=np.float64).ravel().tolist()
+        if not all(map(math.isfinite, items)):
+            return False
+    return True
+
+
 def finite_array(value: npt.ArrayLike, name: str, shape: tuple[int, ...] | None = None
                  ) -> FloatArray:
     """``value`` as a float array, checked to be finite (and of ``shape`` if given).
@@ -33,7 +57,7 @@ def finite_array(value: npt.ArrayLike, name: str, shape: tuple[int, ...] | None 
     array = np.asarray(value, dtype=np.float64)
     if shape is not None and array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not all_finite(array):
         raise ValueError(f"{name} must be finite, got {array!r}")
     return array
 

@@ -14,6 +14,7 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 
+from omni_humanoid_control.core.checks import all_finite
 from omni_humanoid_control.core.encoder_odometry import EncoderOdometry, OdometryCorrection
 from omni_humanoid_control.core.kinematics import rotation, wrap_angle
 from omni_humanoid_control.core.numerics import BackwardDerivative
@@ -175,8 +176,7 @@ class FusionObserver:
         return self._fusion.gyro_bias_rad_s
 
     def _check(self, sensor: Sensor, t: float, *fields: npt.ArrayLike) -> Verdict:
-        values = [np.asarray(f, dtype=np.float64) for f in (t, *fields)]
-        if not all(np.all(np.isfinite(v)) for v in values):
+        if not all_finite(t, *fields):
             return Verdict.NON_FINITE
         if sensor in self._stamps and t <= self._stamps[sensor]:
             return Verdict.OUT_OF_ORDER

@@ -28,7 +28,7 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_control.core.checks import FloatArray, all_finite
 
 
 class Verdict(Enum):
@@ -139,7 +139,7 @@ def _usable(covariance: Sequence[float] | npt.NDArray[np.float64]) -> bool:
     if cov.size != 9 or cov[0] == -1.0:  # REP-145 / sensor_msgs: -1 = field not provided
         return False
     diagonal = cov[[0, 4, 8]]
-    return bool(np.all(np.isfinite(cov)) and np.all(diagonal >= 0.0))
+    return all_finite(cov) and bool((diagonal >= 0.0).all())
 
 
 def imu_fields(orientation_covariance: Sequence[float] | npt.NDArray[np.float64],
