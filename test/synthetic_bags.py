@@ -114,12 +114,15 @@ def _odometry(ns: int, x: float, y: float, yaw: float, vx_body: float, vy_body: 
 def write_synthetic_bag(
     bag_dir: Path, *, controller: str, lateral: tuple[float, float] = (0.02, -0.03),
     use_path: bool = False, max_bag_duration_s: float = 0.0,
+    drop_truth_s: tuple[float, float] | None = None,
 ) -> Design:
     """Write the synthetic run to ``bag_dir`` and return its design.
 
     With ``use_path`` the goals come as one /goal_path that replaces a queued /goal_point
     (which therefore counts as a cancelled goal), else as two /goal_point messages. With
-    ``max_bag_duration_s`` the bag is split into files of that much log time.
+    ``max_bag_duration_s`` the bag is split into files of that much log time. With
+    ``drop_truth_s`` the ground-truth samples stamped in that (start, end) interval are
+    left out, as a recorder that lost them would.
     """
     ns_grid = [round(k * DT_S * 1e9) for k in range(round(END_S / DT_S) + 1)]
     t = np.array([stamp_seconds(ns) for ns in ns_grid])
@@ -131,8 +134,9 @@ def write_synthetic_bag(
     vx_body, vy_body = c * kin["vx"] + s * kin["vy"], -s * kin["vx"] + c * kin["vy"]
     half = len(t) // 2
     for i, ns in enumerate(ns_grid):
-        messages.append((ns, "/sim/ground_truth", _odometry(
-            ns, kin["x"][i], kin["y"][i], kin["yaw"][i], vx_body[i], vy_body[i])))
+        if drop_truth_s is None or not drop_truth_s[0] < t[i] < drop_truth_s[1]:
+            messages.append((ns, "/sim/ground_truth", _odometry(
+                ns, kin["x"][i], kin["y"][i], kin["yaw"][i], vx_body[i], vy_body[i])))
         if i % 2 == 0:
             dyaw = OBSERVER_DYAW_RAD[0] if i < half else OBSERVER_DYAW_RAD[1]
             dy = OBSERVER_DY_M if (i // 2) % 2 == 0 else -OBSERVER_DY_M

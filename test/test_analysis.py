@@ -18,7 +18,7 @@ from synthetic_bags import Design, kinematics, write_synthetic_bag
 from omni_humanoid_tools.analysis.comparison import compare
 from omni_humanoid_tools.analysis.figures import FIGURE_NAMES
 from omni_humanoid_tools.analysis.metrics import compute_metrics, cross_track, period_statistics
-from omni_humanoid_tools.analysis.report import analyze, metrics_markdown
+from omni_humanoid_tools.analysis.report import analyze, format_metrics, metrics_markdown
 from omni_humanoid_tools.analysis.run_data import GoalEvent, load_run
 from omni_humanoid_tools.analysis.timeline import goal_timeline
 from omni_humanoid_tools.harness import cli
@@ -249,6 +249,26 @@ def test_analysis_needs_no_rclpy() -> None:
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             timeout=60, check=True)
     assert result.stdout.strip() == "[]"
+
+
+def test_a_complete_record_has_no_truth_gap(cascade_metrics: dict[str, Any]) -> None:
+    assert cascade_metrics["truth_missing_samples"] == 0
+    assert cascade_metrics["truth_longest_gap_s"] == pytest.approx(syn.DT_S, abs=1e-9)
+    assert "WARNING" not in format_metrics(cascade_metrics)
+
+
+def test_lost_ground_truth_is_counted_and_warned_about(tmp_path: Path) -> None:
+    # A recorder on a machine loaded past its cores once lost 684 ms of every 250 Hz topic
+    # in a lockstep run: a goal reached inside the gap got the truth of 0.4 s earlier as
+    # its "final error" (34 mm instead of 3). The metrics say so.
+    bag_dir = tmp_path / "lossy_run"
+    write_synthetic_bag(bag_dir, controller="cascade", drop_truth_s=(5.0, 5.5))
+    metrics = analyze(bag_dir)
+    # stamps 5.01 .. 5.49 (49 samples at 10 ms) are gone: one interval of 0.5 s
+    assert metrics["truth_missing_samples"] == 49
+    assert metrics["truth_longest_gap_s"] == pytest.approx(0.5, abs=1e-9)
+    assert "WARNING: 49 ground-truth samples are missing (the longest gap 0.500 s)" in (
+        format_metrics(metrics))
 
 
 def test_docs_list_every_metric_with_its_unit() -> None:

@@ -363,6 +363,24 @@ def _peak_acceleration(c: RunContext) -> float | None:
     return _max(np.hypot(ax, ay)) if len(t) >= 3 else None
 
 
+def truth_gaps(t_s: FloatArray) -> tuple[int, float | None]:
+    """(samples missing, longest interval s) of the ground-truth stamps ``t_s``.
+
+    The period is the median interval; each interval of 1.5 periods or more misses
+    round(interval / period) - 1 samples.
+
+    Example:
+        >>> truth_gaps(np.array([0.0, 0.004, 0.008, 0.02, 0.024]))
+        (2, 0.012)
+    """
+    if len(t_s) < 2:
+        return 0, None
+    intervals = np.diff(t_s)
+    period = float(np.median(intervals))
+    gaps = intervals[intervals >= 1.5 * period]
+    return int(np.sum(np.round(gaps / period) - 1)), round(float(intervals.max()), 9)
+
+
 def _reference_rms(c: RunContext, track: Track | None) -> float | None:
     """RMS planar distance of ``track`` to the reference over the route (module table)."""
     reference = c.run.reference_pose
@@ -412,6 +430,13 @@ RUN_METRICS: tuple[Metric[RunContext], ...] = (
            lambda c: None if c.run.limits is None else list(c.run.limits.max_acceleration)),
     Metric("duration_s", "s", "span of the ground-truth stamps",
            lambda c: float(c.run.truth.t_s[-1] - c.run.truth.t_s[0])),
+    Metric("truth_missing_samples", "", "ground-truth samples missing from the bag: each "
+           "interval of 1.5 median periods or more counts its periods less one. Not 0: the "
+           "recorder lost messages (a machine loaded past its cores), and the metrics near "
+           "a gap come from samples further away", lambda c: truth_gaps(c.run.truth.t_s)[0]),
+    Metric("truth_longest_gap_s", "s", "longest interval between two ground-truth stamps "
+           "(the plant's period, 0.004, when none is missing)",
+           lambda c: truth_gaps(c.run.truth.t_s)[1]),
     Metric("max_final_error_m", "m", "largest `final_error_m` of the reached goals",
            lambda c: _max(np.array([g.final_error_m for g in c.goals
                                     if g.goal.reached_s is not None])), "max final error"),

@@ -77,6 +77,10 @@ def format_metrics(metrics: dict[str, Any]) -> str:
 
     lines = [f"{metrics['bag']}: {metrics['reached_count']}/{metrics['goal_count']} goals "
              f"reached, total time {run('total_time_s', 2)}",
+             *([f"  WARNING: {metrics['truth_missing_samples']} ground-truth samples are "
+                f"missing (the longest gap {metrics['truth_longest_gap_s']:.3f} s): the "
+                "recorder lost messages, and the metrics near the gaps are unreliable"]
+               if metrics["truth_missing_samples"] else []),
              f"  time-optimal bound {run('time_optimal_bound_s', 2)} (limits from "
              f"{metrics['bound_limits_source'] or 'n/a'}), time / bound "
              f"{run('time_ratio', 2)}"]
