@@ -64,6 +64,11 @@ base:
     - [315.0, 1.00003, -0.2035]
     - [330.0, 0.99981, -0.0259]
     - [345.0, 1.00034, +0.0014]
+  # The body trails the position its wheels report by this much motion (s): the compliant
+  # tread shears under the traction (3.6 mm at 0.4 m/s), and gives it back when the base
+  # stops, so the rest-to-rest gains and table above cannot see it. Fitted over moves in
+  # 8 directions by the same calibration; the observer subtracts it times its velocity.
+  odometry_lag_s: 0.0090
 trunk:
   height_m: 0.45
   radius_m: 0.09

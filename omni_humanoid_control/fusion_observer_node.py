@@ -80,7 +80,10 @@ class FusionObserverNode(LeanNode):
                 yaw_process_std_rad_sqrt_s=config.yaw_process_std_rad_sqrt_s,
                 bias_process_std_rad_s_sqrt_s=config.bias_process_std_rad_s_sqrt_s,
                 max_wheel_rate_rad_s=config.encoder_rate_margin
-                * robot.base.max_wheel_speed_rad_s)
+                * robot.base.max_wheel_speed_rad_s,
+                odometry_lag_s=(robot.base.odometry_lag_s if correction is not None
+                                and config.odometry_lag_compensation else 0.0),
+                missed_pulse_probability=config.encoder_missed_pulse_probability)
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.wheel_names = list(robot.base.wheel_names)
@@ -97,8 +100,11 @@ class FusionObserverNode(LeanNode):
             self.subscribe(topic, partial(self._push, sensor.value), raw=True)
         self.every(1.0, self._publish_diagnostics)
         table = "none" if correction is None else f"{correction.directions_rad.size} directions"
+        lag_s = self.observer.odometry_lag_s
         self.get_logger().info(f"fusion_observer: {mode.value} fusion, {kinematics_mode.value} "
-                               f"kinematics, odometry direction table: {table}, start pose "
+                               f"kinematics, odometry direction table: {table}, odometry "
+                               f"lag {lag_s * 1e3:.1f} ms, missed pulses compensated "
+                               f"{config.encoder_missed_pulse_probability:g}, start pose "
                                f"{[x, y, yaw]}" + (", lockstep" if config.lockstep else ""))
 
     def _push(self, stream: str, data: bytes) -> None:

@@ -63,6 +63,18 @@ class FusionObserverConfig(LockstepParam, RobotConfigParam):
         3, "Samples between the three points of eq 19 for the published velocity "
         "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",
         1, 50)
+    odometry_lag_compensation: bool = param(
+        False, "Report the odometry's position less robot.yaml's odometry_lag_s times the "
+        "velocity: the body trails its wheels by about 9 ms of motion (the tread's shear). "
+        "Physical kinematics only. Off by default: the published results were measured "
+        "without it (with it, four_points' observer error is 2.4-2.7 mm RMS instead of "
+        "4.4-4.7; docs/plant.md \"Traction lag\").")
+    encoder_missed_pulse_probability: float = param(
+        0.0, "The encoders' missed_pulse_probability (config/sensors.yaml: 0.001), "
+        "compensated: the wheel angles are divided by 1 - p, the share of the motion the "
+        "encoders count on average. 0: none (the default, as the published results were "
+        "measured; omni-humanoid run sets 0 when the scenario's sensor_noise is none).",
+        0.0, 0.5)
 
     def __post_init__(self) -> None:
         KinematicsMode(self.kinematics_mode)

@@ -15,12 +15,19 @@ the plant alone (no ROS), each move a trapezoid speed profile from rest to rest:
    and a rotation: robot.yaml's ``base.odometry_direction_table_deg``, used by the
    observer (``encoder_odometry.OdometryCorrection``).
 
-Both run their moves on a :class:`Drive` (the plant and its wheel odometry), which
+3. ``calibrate_odometry_lag`` drives the fully corrected model in ``LAG_DIRECTIONS_DEG``
+   and fits, over each whole move, the lead of the odometry over the true position as a
+   time: the compliant tread lets the body trail its wheels by about 9 ms of motion
+   (3.6 mm at 0.4 m/s), which the rest-to-rest gains and table cannot see: robot.yaml's
+   ``base.odometry_lag_s``, used by the observer.
+
+All run their moves on a :class:`Drive` (the plant and its wheel odometry), which
 ``omni_humanoid_sim.odometry_check`` (``omni-humanoid bench odometry``) shares to check
 the shipped gains and table out of sample.
 
-``python -m omni_humanoid_sim.calibrate`` measures both (the table relative to the new
-gains) and prints them as robot.yaml lines; the moves run in parallel processes.
+``python -m omni_humanoid_sim.calibrate`` measures all three (the table relative to the
+new gains, the lag relative to both) and prints them as robot.yaml lines; the moves run
+in parallel processes.
 """
 
 from __future__ import annotations
@@ -55,6 +62,8 @@ REST_STEPS = 250
 TABLE_SPEED_M_S = 0.4
 TABLE_ACCEL_M_S2 = 0.8
 TABLE_DIRECTIONS_DEG = tuple(float(d) for d in range(0, 360, 15))
+#: Odometry-lag moves: the body directions (deg) of the table moves the lag is fitted on.
+LAG_DIRECTIONS_DEG = tuple(float(d) for d in range(0, 360, 45))
 #: Heading hold of the table moves (rad/s per rad of yaw error).
 YAW_HOLD_GAIN = 5.0
 
@@ -157,6 +166,11 @@ class Drive:
         for _ in range(REST_STEPS // COMMAND_PERIOD_STEPS):
             self._advance()
 
+    @property
+    def command_period_s(self) -> float:
+        """The time between two samples of ``on_sample`` (s)."""
+        return self._plant.time_step_s * COMMAND_PERIOD_STEPS
+
     def displacement(self) -> Move:
         """What the plant did since the start, in the start frame."""
         back = rotation(-self._start.yaw_rad)
@@ -209,6 +223,22 @@ def _direction_row(cfg: RobotConfig, direction_deg: float) -> tuple[float, float
     return (direction_deg, abs(gain), math.degrees(math.atan2(gain.imag, gain.real)))
 
 
+def _lag_terms(cfg: RobotConfig, direction_deg: float) -> tuple[float, float]:
+    """(sum of lead . v, sum of v . v) over one move: the least-squares lag's two sums."""
+    kin = BaseKinematics.from_geometry(cfg.base, KinematicsMode.PHYSICAL)
+    heading = math.radians(direction_deg)
+    twist = np.array([math.cos(heading), math.sin(heading), 0.0]) * TABLE_SPEED_M_S
+    samples: list[Move] = []
+    with Drive(cfg, kin, correction=OdometryCorrection.from_geometry(cfg.base),
+               on_sample=samples.append) as plant:
+        plant.leg(twist, TABLE_ACCEL_M_S2, hold_yaw=True)
+        dt = plant.command_period_s
+    true = np.array([m.true_xy_m for m in samples])
+    lead = np.array([m.corrected_xy_m for m in samples]) - true
+    velocity = np.gradient(true, dt, axis=0)
+    return float(np.sum(lead * velocity)), float(np.sum(velocity * velocity))
+
+
 def _workers(jobs: int) -> int:
     return max(1, min(jobs, os.cpu_count() or 1))
 
@@ -233,17 +263,33 @@ def calibrate_direction_table(
         return list(pool.map(partial(_direction_row, config), directions_deg))
 
 
+def calibrate_odometry_lag(cfg: RobotConfig | None = None,
+                           directions_deg: Sequence[float] = LAG_DIRECTIONS_DEG) -> float:
+    """Measure the odometry's lead over the true position as a time (s), against ``cfg``'s
+    gains and direction table: the least-squares ``tau`` of ``odometry - true = tau v``
+    over every sample of the moves. About 3.5 s of simulated motion per direction."""
+    config = cfg or load_robot_config()
+    with ProcessPoolExecutor(_workers(len(directions_deg))) as pool:
+        terms = list(pool.map(partial(_lag_terms, config), directions_deg))
+    return sum(t[0] for t in terms) / sum(t[1] for t in terms)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Print the measured gains and direction table as robot.yaml lines."""
+    """Print the measured gains, direction table and lag as robot.yaml lines."""
     argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args(argv)
     cfg = load_robot_config()
     gains = calibrate_body_gains(cfg)
     print("  body_axis_gains: [" + ", ".join(f"{g:.4f}" for g in gains) + "]")
     calibrated = dataclasses.replace(cfg, base=dataclasses.replace(cfg.base,
                                                                    body_axis_gains=gains))
+    table = calibrate_direction_table(calibrated)
     print("  odometry_direction_table_deg:")
-    for direction, scale, rotation_deg in calibrate_direction_table(calibrated):
+    for direction, scale, rotation_deg in table:
         print(f"    - [{direction:5.1f}, {scale:.5f}, {rotation_deg:+.4f}]")
+    with_table = dataclasses.replace(calibrated, base=dataclasses.replace(
+        calibrated.base, odometry_direction_table=tuple(
+            (math.radians(d), scale, math.radians(r)) for d, scale, r in table)))
+    print(f"  odometry_lag_s: {calibrate_odometry_lag(with_table):.4f}")
     return 0
 
 

@@ -7,6 +7,7 @@ summed over the segments. Issue 14 quotes 17.0 s for four_points with the shippe
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 from pathlib import Path
@@ -231,3 +232,16 @@ def test_the_harness_records_what_it_gives_the_nodes(tmp_path: Path) -> None:
     assert source == "params.yaml" and limits is not None
     assert limits.max_velocity == (0.4, 0.4, 1.0)
     assert limits.max_acceleration == (0.5, 0.6, 2.0)
+
+
+def test_noise_free_encoders_are_not_compensated_for_missed_pulses(tmp_path: Path) -> None:
+    # A sweep --params file may ask the observer to compensate the default noise's
+    # missed pulses; a noise-free scenario's encoders miss none, so the harness says 0.
+    scenario = load_scenario(REPO / "config" / "scenarios" / "four_points.yaml")
+    scenario.params["fusion_observer"] = {"encoder_missed_pulse_probability": 0.001}
+    noisy = node_overrides(scenario, tmp_path / "bag", 1.0)
+    assert noisy["fusion_observer"]["encoder_missed_pulse_probability"] == 0.001
+    clean = dataclasses.replace(scenario, sensor_noise="none")
+    overrides = node_overrides(clean, tmp_path / "bag", 1.0)
+    assert overrides["encoders"]["noise_free"] is True
+    assert overrides["fusion_observer"]["encoder_missed_pulse_probability"] == 0.0

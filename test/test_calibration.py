@@ -15,8 +15,11 @@ from omni_humanoid_control.core.robot_config import load_robot_config
 from omni_humanoid_sim.calibrate import (
     TABLE_ACCEL_M_S2,
     TABLE_SPEED_M_S,
+    Drive,
+    Move,
     calibrate_body_gains,
     calibrate_direction_table,
+    calibrate_odometry_lag,
     drive,
 )
 
@@ -70,3 +73,31 @@ def test_direction_table_corrects_an_unmeasured_direction(direction_deg: float) 
     # near the diagonals, where the rotation peaks sharply, midpoints keep up to 0.12 %)
     assert residual < 0.001, (plain, residual)
     assert residual < plain / 2.0, (plain, residual)
+
+
+def test_shipped_odometry_lag_matches_a_fresh_calibration() -> None:
+    # 8.98 ms measured, shipped rounded to 9.0 ms.
+    assert calibrate_odometry_lag(load_robot_config()) == pytest.approx(
+        load_robot_config().base.odometry_lag_s, abs=2e-4)
+
+
+def test_the_odometry_lag_brings_the_moving_odometry_to_the_truth() -> None:
+    # Another direction and speed than the calibration's (20 deg, 0.25 m/s): during the
+    # move the corrected odometry leads the body by lag x velocity (2.2 mm at cruise);
+    # less that, it follows the truth to a tenth (measured 1.83 -> 0.18 mm RMS). The
+    # velocity is the odometry's own, as the observer has it.
+    cfg = load_robot_config()
+    heading = math.radians(20.0)
+    samples: list[Move] = []
+    with Drive(cfg, BaseKinematics.from_geometry(cfg.base),
+               correction=OdometryCorrection.from_geometry(cfg.base),
+               on_sample=samples.append) as plant:
+        plant.leg(np.array([math.cos(heading), math.sin(heading), 0.0]) * 0.25,
+                  TABLE_ACCEL_M_S2, hold_yaw=True, cruise_s=1.0)
+        dt = plant.command_period_s
+    odometry = np.array([m.corrected_xy_m for m in samples])
+    true = np.array([m.true_xy_m for m in samples])
+    lagged = odometry - cfg.base.odometry_lag_s * np.gradient(odometry, dt, axis=0)
+    before = float(np.sqrt(np.mean(np.sum((odometry - true) ** 2, axis=1))))
+    after = float(np.sqrt(np.mean(np.sum((lagged - true) ** 2, axis=1))))
+    assert after < 0.3 * before, (before, after)

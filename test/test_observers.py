@@ -409,6 +409,55 @@ def test_odometry_correction_applies_to_velocity_and_position() -> None:
                     0.306 * np.array([math.cos(turned), math.sin(turned)]), atol=1e-9)
 
 
+def test_the_odometry_lag_moves_the_position_back_by_lag_times_velocity() -> None:
+    # robot.yaml's odometry_lag_s: the body trails its wheels by 9 ms of motion, so at
+    # 0.3 m/s along (0.6, -0.8) the estimate sits 2.7 mm behind the odometry's position;
+    # the velocity is the odometry's, and at rest the two positions agree.
+    observers = [FusionObserver(FORWARD, VARIANCES, initial_pose=(0.0, 0.0, 0.0),
+                                odometry_lag_s=lag) for lag in (0.0, 0.009)]
+    twist = np.array([0.18, -0.24, 0.0])
+    for t in np.arange(0.0, 1.0001, 0.004):
+        for observer in observers:
+            observer.update_imu(float(t), 0.0, 0.0, [0.0, 0.0])
+            observer.update_encoders(float(t), INVERSE @ twist * t)
+    moving = [o.estimate() for o in observers]
+    for t in np.arange(1.004, 1.5001, 0.004):  # stopped at the pose of t = 1 s
+        for observer in observers:
+            observer.update_imu(float(t), 0.0, 0.0, [0.0, 0.0])
+            observer.update_encoders(float(t), INVERSE @ twist)
+    resting = [o.estimate() for o in observers]
+    assert all(e is not None for e in moving + resting)
+    plain, lagged = moving
+    assert plain is not None and lagged is not None
+    assert_allclose([plain.x - lagged.x, plain.y - lagged.y], 0.009 * twist[:2], atol=1e-12)
+    assert (lagged.vx_body, lagged.vy_body) == (plain.vx_body, plain.vy_body)
+    assert observers[1].odometry_lag_s == 0.009
+    rest_plain, rest_lagged = resting
+    assert rest_plain is not None and rest_lagged is not None
+    assert_allclose([rest_lagged.x, rest_lagged.y], [rest_plain.x, rest_plain.y], atol=1e-12)
+    with pytest.raises(ValueError, match="odometry_lag_s"):
+        FusionObserver(FORWARD, VARIANCES, odometry_lag_s=-0.001)
+
+
+def test_missed_pulses_are_compensated_by_their_probability() -> None:
+    # Encoders that miss 1 % of the pulses report 0.99 of each wheel's angle: told so,
+    # the observer divides it back out; told nothing, it falls 1 % short.
+    observers = [FusionObserver(FORWARD, VARIANCES, initial_pose=(0.0, 0.0, 0.0),
+                                missed_pulse_probability=p) for p in (0.0, 0.01)]
+    twist = np.array([0.3, 0.1, 0.0])
+    for t in np.arange(0.0, 2.0001, 0.004):
+        for observer in observers:
+            observer.update_imu(float(t), 0.0, 0.0, [0.0, 0.0])
+            observer.update_encoders(float(t), 0.99 * INVERSE @ twist * t)
+    plain, compensated = (o.estimate() for o in observers)
+    assert plain is not None and compensated is not None
+    assert_allclose([plain.x, plain.y], 0.99 * 2.0 * twist[:2], atol=1e-9)
+    assert_allclose([compensated.x, compensated.y], 2.0 * twist[:2], atol=1e-9)
+    assert_allclose([compensated.vx_body, compensated.vy_body], twist[:2], atol=1e-9)
+    with pytest.raises(ValueError, match="missed_pulse_probability"):
+        FusionObserver(FORWARD, VARIANCES, missed_pulse_probability=1.0)
+
+
 #: fusion_observer's default stds (config/observer.yaml), squared
 NODE_VARIANCES = SensorVariances(0.05**2, 0.01**2, 0.05**2, 0.02**2, 0.5**2, 0.01**2)
 

@@ -124,6 +124,12 @@ class FusionObserver:
             and of the gyro bias (its random walk, rad/s/sqrt(s)).
         max_wheel_rate_rad_s: the fastest plausible wheel speed (rad/s; the motor limit
             with a margin); None checks no wheel speed.
+        odometry_lag_s: the body trails the position the wheels report by this much
+            motion (robot.yaml ``odometry_lag_s``): the estimate is the odometry's
+            position minus this times the velocity.
+        missed_pulse_probability: the share of pulses the encoders miss: the wheel
+            angles are divided by ``1 - p``, the share of the motion they count on
+            average (0: taken as they are).
 
     Raises:
         ValueError: for a bad forward matrix or non-finite initial pose.
@@ -146,6 +152,8 @@ class FusionObserver:
         yaw_process_std_rad_sqrt_s: float = 0.005,
         bias_process_std_rad_s_sqrt_s: float = 0.001,
         max_wheel_rate_rad_s: float | None = None,
+        odometry_lag_s: float = 0.0,
+        missed_pulse_probability: float = 0.0,
     ) -> None:
         self._fusion = make_fusion(
             mode, variances, bias_time_constant_s=gyro_bias_time_constant_s,
@@ -154,6 +162,13 @@ class FusionObserver:
         start = (0.0, 0.0) if initial_pose is None else initial_pose[:2]
         self._odometry = EncoderOdometry(forward_matrix, start, rate_stride=encoder_rate_stride,
                                          correction=odometry_correction)
+        if not (math.isfinite(odometry_lag_s) and odometry_lag_s >= 0.0):
+            raise ValueError(f"odometry_lag_s must be >= 0, got {odometry_lag_s}")
+        self._odometry_lag_s = odometry_lag_s
+        if not 0.0 <= missed_pulse_probability < 1.0:
+            raise ValueError("missed_pulse_probability must be in [0, 1), got "
+                             f"{missed_pulse_probability}")
+        self._pulse_share = 1.0 - missed_pulse_probability
         self._yaw0 = None if initial_pose is None else float(initial_pose[2])
         if self._yaw0 is not None and not math.isfinite(self._yaw0):
             raise ValueError(f"initial yaw must be finite, got {self._yaw0}")
@@ -169,6 +184,11 @@ class FusionObserver:
     def sources(self) -> YawSources:
         """The latest yaw and yaw rate of each source (read them; do not change them)."""
         return self._sources
+
+    @property
+    def odometry_lag_s(self) -> float:
+        """The lag subtracted from the odometry's position (s of motion)."""
+        return self._odometry_lag_s
 
     @property
     def gyro_bias_rad_s(self) -> float:
@@ -199,6 +219,10 @@ class FusionObserver:
         phi = np.asarray(wheel_angles, dtype=np.float64)
         if phi.shape != (4,):
             raise ValueError(f"wheel_angles must have shape (4,), got {phi.shape}")
+        if self._pulse_share != 1.0:
+            # eq. (18) counts each pulse with probability 1 - p: on average the angle
+            # is (1 - p) times the wheel's (not in the paper: a known sensor fault rate)
+            phi = phi / self._pulse_share
         if self._yaw0 is None:
             return Verdict.WAITING
         verdict = self._check(Sensor.ENCODERS, t, phi)
@@ -302,8 +326,10 @@ class FusionObserver:
         v_body = self._odometry.body_velocity
         v_world = to_world @ v_body
         a_world = to_world @ self._accel_body
-        # constant velocity from the newest encoder sample to t (zero-order hold)
-        x, y = self._odometry.position + v_world * (t - self._stamps.get(Sensor.ENCODERS, t))
+        # constant velocity from the newest encoder sample to t (zero-order hold), less the
+        # distance the body trails the wheels by (the tread's lag; not in the paper)
+        hold_s = t - self._stamps.get(Sensor.ENCODERS, t) - self._odometry_lag_s
+        x, y = self._odometry.position + v_world * hold_s
         return Estimate(
             t=t,
             x=float(x),

@@ -47,6 +47,9 @@ class BaseGeometry:
         odometry_direction_table: rows (direction rad, scale, rotation rad) of the
             observer's direction-dependent odometry correction, relative to the axis
             gains (``encoder_odometry.OdometryCorrection``); empty = none.
+        odometry_lag_s: how far (s of motion) the compliant tread lets the body trail
+            the position its wheels report, measured by the same calibration: the
+            observer reports the odometry's position minus this times its velocity.
     """
 
     wheel_names: tuple[str, ...]
@@ -70,6 +73,7 @@ class BaseGeometry:
     roller_contact_damping_n_s_m: float
     body_axis_gains: tuple[float, float, float] = (1.0, 1.0, 1.0)
     odometry_direction_table: tuple[tuple[float, float, float], ...] = ()
+    odometry_lag_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -171,6 +175,13 @@ def _gains(values: Any) -> tuple[float, float, float]:
     return (gains[0], gains[1], gains[2])
 
 
+def _lag(value: Any) -> float:
+    lag = float(value)
+    if not (math.isfinite(lag) and 0.0 <= lag <= 0.1):
+        raise RobotConfigError(f"base.odometry_lag_s must be in [0, 0.1] s, got {value!r}")
+    return lag
+
+
 def _direction_table(rows: Any) -> tuple[tuple[float, float, float], ...]:
     where = "base.odometry_direction_table_deg"
     if not isinstance(rows, list):
@@ -245,6 +256,7 @@ def _parse_base(b: dict[str, Any]) -> BaseGeometry:
         roller_contact_damping_n_s_m=_positive(b, "roller_contact_damping_n_s_m", "base"),
         body_axis_gains=_gains(b.get("body_axis_gains", [1.0, 1.0, 1.0])),
         odometry_direction_table=_direction_table(b.get("odometry_direction_table_deg", [])),
+        odometry_lag_s=_lag(b.get("odometry_lag_s", 0.0)),
     )
 
 

@@ -68,6 +68,8 @@ def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float, *,
         overrides["plant"]["lockstep_command_rate_hz"] = float(rate)
     for node, params in scenario.params.items():
         overrides.setdefault(node, {}).update(params)
+    if scenario.sensor_noise == "none":  # noise-free encoders miss no pulse
+        overrides["fusion_observer"]["encoder_missed_pulse_probability"] = 0.0
     return overrides
 
 
