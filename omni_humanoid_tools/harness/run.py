@@ -43,8 +43,12 @@ GRAPH_TIMEOUT_S = 90.0
 RECORDER_CATCH_UP_S = 10.0
 #: Wall time without sim time advancing after which a run is given up (s).
 STALL_TIMEOUT_S = 30.0
-#: The recorder runs at a lower CPU priority: on two cores the whole stack is close to
-#: saturating them, and the recorder can absorb delays in its queues; the loops cannot.
+#: Free-running, the recorder runs at a lower CPU priority: on two cores the whole stack
+#: is close to saturating them, and the recorder can absorb delays in its queues; the
+#: loops cannot. Not in lockstep, where the loops wait for each other whatever the load
+#: and the stack takes every core it is given: at niceness 10, two lockstep runs at once
+#: (`sweep`'s default) starved the recorder for up to 0.14 s (0.7 s with a third beside
+#: them), and 15 of the 60 runs of a sweep lost ground-truth samples (1-41 of them).
 RECORDER_NICENESS = 10
 
 #: The ROS_DOMAIN_IDs a run may take (FastDDS allows at most 232).
@@ -284,7 +288,7 @@ def run_scenario(
                          for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         group.start("recorder", params_files_for("recorder", overrides["recorder"], work),
-                    niceness=RECORDER_NICENESS)
+                    niceness=0 if lockstep else RECORDER_NICENESS)
         if compose:
             group.start("composed", params_files_for_nodes(nodes, overrides, work),
                         composed=nodes)
