@@ -618,7 +618,10 @@ def test_01_upstream_loop_killed_gives_zero_output_then_rest(stack: Stack) -> No
     zero_s, rest_s = kill_while_driving(stack, "velocity_loop", signal.SIGKILL)
     print(f"\nvelocity_loop killed: /wheel_cmd zero after {zero_s:.3f} s, at rest after "
           f"{rest_s:.3f} s (sim)")
-    assert zero_s <= 0.2 + 0.02  # the stale timeout, plus one tick of the velocity loop
+    # The stale timeout; plus one velocity tick, as the probe may miss the killed node's
+    # last message; plus one acceleration tick, the first past the timeout on its 4 ms
+    # grid. Typically 0.200 s; a fresh clone's make test once measured 0.224 s, that case.
+    assert zero_s <= 0.2 + 0.02 + 0.004 + 1e-9
     assert rest_s <= 0.5
 
 
