@@ -109,6 +109,16 @@ def still(stack: Stack, seconds: float = 1.0) -> float:
     return max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
 
 
+def settle(stack: Stack, within_m: float = 0.001, window_s: float = 0.5,
+           tries: int = 20) -> None:
+    """Spin until the robot moves less than ``within_m`` in ``window_s`` of sim time: the
+    case before may have left it on its way back to its station."""
+    for _ in range(tries):
+        if still(stack, window_s) < within_m:
+            return
+    raise AssertionError(f"the robot did not settle within {tries * window_s:g} s")
+
+
 def plant_rejections(stack: Stack, reason: str) -> int:
     return int(stack.watch.diagnostic("plant")[2].get(f"rejected_wheel_{reason}", "0"))
 
@@ -211,6 +221,9 @@ def encoder_sample(positions: tuple[float, ...], names: tuple[str, ...] = WHEELS
 
 
 def test_08_bad_encoder_samples_are_rejected_and_nothing_moves(stack: Stack) -> None:
+    # Case 07 throws the robot off its station; a fresh clone's make test once measured
+    # 5.05 mm of "motion" here, the loaded stack still bringing it back.
+    settle(stack)
     w = stack.watch
     before = observer_counts(stack)
     start, t0 = w.position(), w.sim_time()
