@@ -118,8 +118,9 @@ class RunMonitor:
         """Block until the plant, the observer, the controller and the recorder are up.
 
         Up means: the plant publishes /clock (free-running: and sim time runs), the
-        observer publishes /observer/odom, two subscribers (the controller and the
-        recorder) listen on the goal topic, matched with this node's publisher, and the
+        observer publishes /observer/odom, the controller /wheel_cmd, two subscribers (the
+        controller and the recorder) listen on the goal topic, matched with this node's
+        publisher, and the
         recorder has matched every publisher of the recorded topics that this node sees
         (its /diagnostics say so), so that the bag misses nothing of the route.
 
@@ -141,16 +142,22 @@ class RunMonitor:
             clock_up = (node.count_publishers(topics.CLOCK.name) >= 1 if self.lockstep
                         else self.sim_time_s > 0.0)
             observer_up = node.count_publishers(topics.OBSERVER_ODOM.name) >= 1
+            # The recorder is checked against the publishers this node sees: it must see
+            # the controller's too, or a late one is recorded from its first match only
+            # (a lockstep bag under load once lacked the first 0.87 s of /wheel_cmd).
+            controller_up = node.count_publishers(topics.WHEEL_CMD.name) >= 1
             goal_listeners = node.count_subscribers(goal_topic.name)
             # Discovery is per endpoint: also wait until our goal publisher has matched.
             matched = publisher.get_subscription_count() >= 2
-            if (clock_up and observer_up and goal_listeners >= 2 and matched
-                    and not node.recorder_lagging()):
+            if (clock_up and observer_up and controller_up and goal_listeners >= 2
+                    and matched and not node.recorder_lagging()):
                 return
         raise RunError(
             f"the graph did not come up within {timeout_s:g} s (plant clock: "
             f"{node.count_publishers(topics.CLOCK.name) >= 1}, observer publishing: "
-            f"{node.count_publishers(topics.OBSERVER_ODOM.name) >= 1}, {goal_topic.name} "
+            f"{node.count_publishers(topics.OBSERVER_ODOM.name) >= 1}, controller "
+            f"publishing: {node.count_publishers(topics.WHEEL_CMD.name) >= 1}, "
+            f"{goal_topic.name} "
             f"listeners: {node.count_subscribers(goal_topic.name)}, recorder not yet matched "
             f"on: {', '.join(node.recorder_lagging()) or 'none'})")
 
