@@ -120,9 +120,9 @@ class RunMonitor:
         Up means: the plant publishes /clock (free-running: and sim time runs), the
         observer publishes /observer/odom, the controller /wheel_cmd, two subscribers (the
         controller and the recorder) listen on the goal topic, matched with this node's
-        publisher, and the
-        recorder has matched every publisher of the recorded topics that this node sees
-        (its /diagnostics say so), so that the bag misses nothing of the route.
+        publisher, and the recorder has matched every publisher of the recorded topics
+        that this node sees (its /diagnostics say so), so that the bag misses nothing of
+        the route.
 
         ``check_stop`` is called on every iteration; it raises to abort the wait.
 
