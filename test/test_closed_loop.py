@@ -18,6 +18,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -72,35 +73,46 @@ def run_cli(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[int, s
     return proc.returncode, proc.stdout + proc.stderr, runs[-1] if runs else out
 
 
-LOCKSTEP = ("--lockstep", "--rtf", "0")
+#: Lockstep runs in one process (--compose): the same bag as one process per node
+#: (test_lockstep.py), at about 1 core each, so two of them share the machine.
+LOCKSTEP = ("--lockstep", "--rtf", "0", "--compose")
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any]]:
     """The recorded routes: in lockstep (exact, repeatable numbers) the cascade noise-free
-    and noisy, the PID and a 30-degree start; free-running at real time, the noisy cascade."""
+    and noisy, the PID and a 30-degree start; free-running at real time, the noisy cascade.
+    The free-running run goes first and alone (its timing depends on the load); the
+    lockstep runs then go two at a time (their bags do not depend on it)."""
     tmp = tmp_path_factory.mktemp("routes")
     variants = {
+        "free_running": ("four_points_free", {"sensor_noise": "default"}, ()),
         "cascade": ("four_points_clean", {"sensor_noise": "none"}, LOCKSTEP),
         "cascade_noisy": ("four_points_noisy", {"sensor_noise": "default"}, LOCKSTEP),
         "pid": ("four_points_pid", {"sensor_noise": "none", "controller": "pid"}, LOCKSTEP),
         "yaw30": ("yaw30", {"sensor_noise": "none", "goals": [[1.0, 0.5], [2.0, 2.0]],
                             "initial_pose": {"x": 0.0, "y": 0.0, "yaw": math.radians(30.0)}},
                   LOCKSTEP),
-        "free_running": ("four_points_free", {"sensor_noise": "default"}, ()),
         "reference": ("four_points_reference", {"sensor_noise": "default", "params": {
             node: {"reference_trajectory": True} for node in ("position_loop",
                                                                "velocity_loop")}}, LOCKSTEP),
     }
-    results = {}
-    for i, (key, (name, changes, extra)) in enumerate(variants.items()):
+
+    def run(i: int, key: str) -> dict[str, Any]:
+        name, changes, extra = variants[key]
         code, output, run_dir = run_cli(write_scenario(tmp, name, **changes), tmp / key, i,
                                         *extra)
         metrics_path = run_dir / "metrics.json"
         assert metrics_path.is_file(), f"{key}: no metrics.json (exit {code})\n{output[-3000:]}"
-        results[key] = {"code": code, "output": output, "dir": run_dir,
-                        "metrics": json.loads(metrics_path.read_text())}
         print(f"\n{key}: exit {code}\n" + "\n".join(output.splitlines()[-14:]))
+        return {"code": code, "output": output, "dir": run_dir,
+                "metrics": json.loads(metrics_path.read_text())}
+
+    keys = list(variants)
+    results = {keys[0]: run(0, keys[0])}
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {key: pool.submit(run, i, key) for i, key in enumerate(keys) if i > 0}
+        results.update((key, future.result()) for key, future in futures.items())
     return results
 
 

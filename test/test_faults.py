@@ -137,7 +137,10 @@ def inject_wheel_commands(stack: Stack, rates: list[float], offset_s: float,
 # -- commands into the plant ------------------------------------------------------------
 def rejected_while_still(stack: Stack, reason: str, label: str, rates: list[float],
                          offset_s: float) -> None:
-    """Inject 20 commands; all 20 must be rejected for ``reason`` and the robot stay put."""
+    """Inject 20 commands; all 20 must be rejected for ``reason`` and the robot stay put.
+    It settles first, as case 08 does: in one loaded CI run the robot moved 3.3 and 4.6 mm
+    during cases 05 and 06 (unsettled after the start or case 04; the log cannot say)."""
+    settle(stack)
     before = plant_rejections(stack, reason)
     start = stack.watch.position()
     inject_wheel_commands(stack, rates, offset_s=offset_s)
@@ -679,6 +682,8 @@ def run_cli(tmp: Path, offset: int, scenario: dict[str, Any], *extra: str
     return proc.returncode, proc.stdout + proc.stderr, metrics
 
 
+#: Lockstep harness runs in one process (the same bag as one per node: test_lockstep.py).
+LOCKSTEP = ("--lockstep", "--rtf", "0", "--compose")
 SHORT = {"goals": [[0.5, 0.25]], "tolerance": 0.01, "seed": 1, "sensor_noise": "default"}
 
 
@@ -688,7 +693,7 @@ def test_15_clock_slower_than_a_loop_is_reported_and_the_loops_keep_their_rate(
     grids (they wake less often and run the due ticks), and the run reports the rates."""
     code, out, metrics = run_cli(tmp_path, 10, {
         **SHORT, "name": "slow_clock", "timeout": 30.0,
-        "params": {"plant": {"clock_rate_hz": 5.0}}}, "--lockstep", "--rtf", "0")
+        "params": {"plant": {"clock_rate_hz": 5.0}}}, *LOCKSTEP)
     assert code == 0, out[-2000:]
     assert metrics is not None
     loops = metrics["loops"]
@@ -701,8 +706,7 @@ def test_15_clock_slower_than_a_loop_is_reported_and_the_loops_keep_their_rate(
 
 def test_18_goal_unreachable_in_time_exits_1_with_the_reason(tmp_path: Path) -> None:
     code, out, _ = run_cli(tmp_path, 11, {
-        **SHORT, "name": "too_far", "goals": [[4.0, 0.0]], "timeout": 3.0},
-        "--lockstep", "--rtf", "0")
+        **SHORT, "name": "too_far", "goals": [[4.0, 0.0]], "timeout": 3.0}, *LOCKSTEP)
     print(f"\nunreachable in time: exit {code}; " + " / ".join(
         line for line in out.splitlines() if "timeout" in line or "goals reached" in line))
     assert code == 1
