@@ -26,13 +26,18 @@ from contextlib import ExitStack
 from dataclasses import dataclass
 from typing import Any, cast
 
+from rclpy.clock import ROSClock
+from rclpy.clock_type import ClockType
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
+from rclpy.time import Time
+from rclpy.time_source import TimeSource
 
+from omni_humanoid_ros import cdr
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.topics import Topic, message_class
 
@@ -113,7 +118,9 @@ class LeanNode(Node):
     def clock_subscription(self) -> Subscription | None:
         """The /clock subscription of rclpy's time source (use_sim_time), if any."""
         if self._clock_cache is None or self._clock_cache[0] != self._entity_version:
-            clock = next((s for s in self.subscriptions if s.topic_name == "/clock"), None)
+            clock = next((s for s in self.subscriptions
+                          if getattr(s.callback, "__func__", None) is TimeSource.clock_callback),
+                         None)
             self._clock_cache = (self._entity_version, clock)
         return self._clock_cache[1]
 
@@ -171,6 +178,29 @@ def _taker(sub: Subscription) -> Callable[[], None]:
     return take_all
 
 
+def _clock_taker(sub: Subscription, clock: ROSClock) -> Callable[[], None]:
+    """A function that takes every pending /clock message of rclpy's time source as bytes
+    and sets ``clock`` to the newest, as ``TimeSource.clock_callback`` would, without a
+    message object per take: building them was about a fifth of a slow loop's CPU. A time
+    before the epoch is skipped (rclpy's callback raises on it)."""
+    take, msg_type = sub.handle.take_message, sub.msg_type
+
+    def take_all() -> None:
+        newest = None
+        for _ in range(MAX_TAKE):
+            taken = take(msg_type, True)
+            if taken is None:
+                break
+            newest = taken[0]
+        if newest is not None:
+            stamp_ns = cdr.header_stamp_ns(newest)
+            if stamp_ns >= 0:
+                clock.set_ros_time_override(Time(nanoseconds=stamp_ns,
+                                                 clock_type=ClockType.ROS_TIME))
+
+    return take_all
+
+
 class NodeRuntime:
     """The single-threaded loop of one or more :class:`LeanNode` (module docstring).
 
@@ -213,7 +243,10 @@ class NodeRuntime:
         self._stack.enter_context(self._wake.handle)
         self._stack.enter_context(cast("Any", self._context.handle))
         self._subs, self._services, self._entities = subs, services, key
-        self._takers = [_taker(s) for s in subs]
+        clocks = {id(c): node.get_clock() for node in self.nodes
+                  if (c := node.clock_subscription()) is not None}
+        self._takers = [_clock_taker(s, cast("ROSClock", clocks[id(s)])) if id(s) in clocks
+                        else _taker(s) for s in subs]
         self._wait_set = _rclpy.WaitSet(len(subs), 1, 0, 0, len(services), 0,
                                         self._context.handle)
 
