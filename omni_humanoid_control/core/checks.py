@@ -62,6 +62,18 @@ def finite_array(value: npt.ArrayLike, name: str, shape: tuple[int, ...] | None 
     return array
 
 
+def finite_float(value: npt.ArrayLike, name: str) -> float:
+    """``value`` as a float, checked to be finite; ValueError naming ``name`` otherwise.
+
+    Example:
+        >>> finite_float(2, "t")
+        2.0
+    """
+    if isinstance(value, float | int) and math.isfinite(value):
+        return float(value)
+    return float(finite_array(value, name))
+
+
 def finite_vector(value: npt.ArrayLike, size: int, name: str) -> FloatArray:
     """``value`` as a finite float (size,) array; ValueError naming ``name`` otherwise."""
     return finite_array(value, name, (size,))

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -36,6 +36,7 @@ from omni_humanoid_control.core.kinematics import rotation
 from omni_humanoid_control.core.numerics import (
     BackwardDerivative,
     TrapezoidIntegrator,
+    lagrange_backward_derivative,
     three_point_backward_derivative,
 )
 from omni_humanoid_control.core.robot_config import BaseGeometry
@@ -165,6 +166,14 @@ class OdometryCorrection:
 
     directions_rad: FloatArray
     gains: NDArray[np.complex128]
+    _periodic: tuple[FloatArray, FloatArray, FloatArray] = field(
+        init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # The periodic extension that gain() interpolates in, built once: one turn up.
+        theta = np.append(self.directions_rad, self.directions_rad[0] + 2.0 * math.pi)
+        gains = np.append(self.gains, self.gains[0])
+        object.__setattr__(self, "_periodic", (theta, gains.real.copy(), gains.imag.copy()))
 
     @classmethod
     def identity(cls) -> OdometryCorrection:
@@ -205,11 +214,10 @@ class OdometryCorrection:
 
     def gain(self, direction_rad: float) -> complex:
         """The interpolated complex gain for travel in ``direction_rad``."""
-        theta = np.append(self.directions_rad, self.directions_rad[0] + 2.0 * math.pi)
-        gains = np.append(self.gains, self.gains[0])
+        theta, real, imag = self._periodic
         # periodic: a direction below the first entry is taken one turn up
-        x = (direction_rad - self.directions_rad[0]) % (2.0 * math.pi) + self.directions_rad[0]
-        return complex(np.interp(x, theta, gains.real), np.interp(x, theta, gains.imag))
+        x = (direction_rad - theta[0]) % (2.0 * math.pi) + theta[0]
+        return complex(np.interp(x, theta, real), np.interp(x, theta, imag))
 
     def apply(self, translation_xy: ArrayLike) -> FloatArray:
         """The corrected (2,) body translation (or velocity) of a measured one."""
@@ -294,7 +302,7 @@ class EncoderOdometry:
         if self._stride > 1 and len(self._history) == self._history.maxlen:
             (t0, p0), (t1, p1), (t2, p2) = (self._history[i] for i in (0, self._stride, -1))
             # eq. (19), corrected, on samples `stride` apart: the published velocity
-            smooth = three_point_backward_derivative((t0, t1, t2), np.stack((p0, p1, p2)))
+            smooth = lagrange_backward_derivative(t0, t1, t2, p0, p1, p2)
         first_velocity = self.rate_rad_s is None
         fine = encoder_body_twist(self._forward, phi_dot)  # Prop. 3, eqs. (21)-(22), (24)
         twist = encoder_body_twist(self._forward, smooth)

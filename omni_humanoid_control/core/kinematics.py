@@ -64,6 +64,9 @@ def wrap_angle(angle_rad: float | FloatArray) -> float | FloatArray:
         >>> wrap_angle(-math.pi)
         3.141592653589793
     """
+    if isinstance(angle_rad, float | int):  # the same numbers: Python's % is numpy's mod
+        scalar = math.pi - (math.pi - float(angle_rad)) % (2.0 * math.pi)
+        return math.pi if scalar <= -math.pi else scalar
     wrapped = math.pi - np.mod(math.pi - np.asarray(angle_rad, dtype=np.float64), 2.0 * math.pi)
     wrapped = np.where(wrapped <= -math.pi, math.pi, wrapped)  # rounding at the boundary
     if isinstance(angle_rad, np.ndarray):

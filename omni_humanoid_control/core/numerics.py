@@ -15,10 +15,9 @@ Errata followed here (see ``docs/equations.md``):
 
 from __future__ import annotations
 
-import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.core.checks import FloatArray, finite_array
+from omni_humanoid_control.core.checks import FloatArray, finite_array, finite_float
 
 
 def three_point_backward_derivative(
@@ -57,11 +56,21 @@ def three_point_backward_derivative(
     h2 = t[2] - t[1]
     if h1 <= 0.0 or h2 <= 0.0:
         raise ValueError(f"times must be strictly increasing, got {t.tolist()}")
+    return lagrange_backward_derivative(float(t[0]), float(t[1]), float(t[2]), f[0], f[1], f[2])
+
+
+def lagrange_backward_derivative(t0: float, t1: float, t2: float, f0: FloatArray,
+                                 f1: FloatArray, f2: FloatArray) -> FloatArray:
+    """The formula of :func:`three_point_backward_derivative` on samples the caller has
+    checked (finite, ``t0 < t1 < t2``, one shape), without checking them again: the
+    observer takes three derivatives per 250 Hz sample."""
+    h1 = t1 - t0
+    h2 = t2 - t1
     # eq. (19), corrected: PAPER_NOTES 3 (Lagrange three-point backward formula)
     result: FloatArray = (
-        h2 / (h1 * (h1 + h2)) * f[0]
-        - (h1 + h2) / (h1 * h2) * f[1]
-        + (h1 + 2.0 * h2) / (h2 * (h1 + h2)) * f[2]
+        h2 / (h1 * (h1 + h2)) * f0
+        - (h1 + h2) / (h1 * h2) * f1
+        + (h1 + 2.0 * h2) / (h2 * (h1 + h2)) * f2
     )
     return result
 
@@ -101,7 +110,7 @@ class BackwardDerivative:
                 previous sample, or the shape of ``value`` changed. The state is then
                 unchanged.
         """
-        t_s = float(finite_array(t, "t"))
+        t_s = finite_float(t, "t")
         f = finite_array(value, "value")
         if self._times:
             if t_s <= self._times[-1]:
@@ -117,7 +126,8 @@ class BackwardDerivative:
                 self._times[1] - self._times[0]
             )
             return slope
-        return three_point_backward_derivative(self._times, np.stack(self._values))
+        (t0, t1, t2), (f0, f1, f2) = self._times, self._values
+        return lagrange_backward_derivative(t0, t1, t2, f0, f1, f2)
 
 
 class TrapezoidIntegrator:
@@ -167,7 +177,7 @@ class TrapezoidIntegrator:
                 shape of ``f`` is not the integral's. The state is then
                 unchanged.
         """
-        t_s = float(finite_array(t, "t"))
+        t_s = finite_float(t, "t")
         f_k = finite_array(f, "f")
         if f_k.shape != self._value.shape:
             raise ValueError(f"f shape {f_k.shape} does not match integral {self._value.shape}")
@@ -205,8 +215,8 @@ def composite_trapezoid(samples: npt.ArrayLike, t_start: float, t_end: float) ->
             ``t_end <= t_start``.
     """
     f = finite_array(samples, "samples")
-    t0 = float(finite_array(t_start, "t_start"))
-    t_n = float(finite_array(t_end, "t_end"))
+    t0 = finite_float(t_start, "t_start")
+    t_n = finite_float(t_end, "t_end")
     if f.ndim < 1 or f.shape[0] < 2:
         raise ValueError(f"need at least two samples, got shape {f.shape}")
     if t_n <= t0:

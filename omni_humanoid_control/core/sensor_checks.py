@@ -21,6 +21,7 @@ Non-finite values and stamps that do not increase are the observer's own checks
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -28,7 +29,7 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.core.checks import FloatArray, all_finite
+from omni_humanoid_control.core.checks import FloatArray
 
 
 class Verdict(Enum):
@@ -135,11 +136,10 @@ class ImuFields:
 
 
 def _usable(covariance: Sequence[float] | npt.NDArray[np.float64]) -> bool:
-    cov = np.asarray(covariance, dtype=np.float64).reshape(-1)
-    if cov.size != 9 or cov[0] == -1.0:  # REP-145 / sensor_msgs: -1 = field not provided
+    cov = np.asarray(covariance, dtype=np.float64).ravel().tolist()
+    if len(cov) != 9 or cov[0] == -1.0:  # REP-145 / sensor_msgs: -1 = field not provided
         return False
-    diagonal = cov[[0, 4, 8]]
-    return all_finite(cov) and bool((diagonal >= 0.0).all())
+    return all(map(math.isfinite, cov)) and cov[0] >= 0.0 and cov[4] >= 0.0 and cov[8] >= 0.0
 
 
 def imu_fields(orientation_covariance: Sequence[float] | npt.NDArray[np.float64],
