@@ -152,6 +152,15 @@ def test_wrap_angle_arrays() -> None:
     assert_allclose(result, [math.pi, 4.0 - 2 * math.pi, 2 * math.pi - 4.0])
 
 
+@given(st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=20))
+def test_wrap_angle_of_a_scalar_is_the_array_result_bit_for_bit(angles: list[float]) -> None:
+    """A scalar takes a path without numpy (for the 250 Hz observer): the same numbers."""
+    values = [*angles, -math.pi, math.pi, 3 * math.pi]
+    scalars = [wrap_angle(a) for a in values]
+    arrays = wrap_angle(np.array(values))
+    assert arrays.tolist() == scalars
+
+
 @pytest.mark.parametrize("mode", list(FusionMode))
 def test_fusing_179_and_minus_179_degrees_gives_180(mode: FusionMode) -> None:
     yaw, _ = fuse_yaw(np.radians([179.0, -179.0]), [1.0, 1.0], mode=mode)
