@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 from hypothesis import given, settings
@@ -16,7 +17,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from recorder_support import assert_same, index_of, make_message
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.serde import SerdeError
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from synthetic_bags import write_synthetic_bag
 
 from omni_humanoid_ros.params import ParameterError
@@ -48,7 +49,13 @@ from omni_humanoid_tools.bag.recorder_config import RecorderConfig
 from omni_humanoid_tools.bag.recovery import recover
 from omni_humanoid_tools.bag.scan import scan_mcap
 from omni_humanoid_tools.bag.writer import BagWriter
-from omni_humanoid_tools.errors import BagExistsError, BagInputError, CdrError, NotABagError
+from omni_humanoid_tools.errors import (
+    BagExistsError,
+    BagInputError,
+    CdrError,
+    MessageDefinitionError,
+    NotABagError,
+)
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 GARBAGE = bytes(range(0xA0, 0xB3))  # 19 stale bytes past the CDR end
@@ -96,6 +103,42 @@ def test_cdr_length_cuts_stale_bytes(type_name: str) -> None:
     assert_same(deserialize_message(data, message_class(type_name)), original)
     with pytest.raises(CdrError):
         _measurer(type_name).length(data[: exact - 1])
+
+
+INNER = "uint16 x\nstring s\nfloat64 y\n"
+NESTED = ("uint8 a\nInner[2] pair\nstring[2] labels\nInner[] items\nint16[] shorts\n"
+          "float64 tail\n")
+NESTED_STORE = get_typestore(Stores.ROS2_JAZZY)
+NESTED_STORE.register({**get_types_from_msg(INNER, "test_msgs/msg/Inner"),
+                       **get_types_from_msg(NESTED, "test_msgs/msg/Nested")})
+
+
+@settings(max_examples=80, deadline=None)
+@given(a=st.integers(0, 255), strings=st.lists(ROS_TEXT, min_size=5, max_size=5),
+       items=st.lists(st.tuples(st.integers(0, 65535), ROS_TEXT), max_size=3),
+       shorts=st.lists(st.integers(-32768, 32767), max_size=4))
+def test_cdr_length_of_nested_fixed_arrays_and_sequences(
+        a: int, strings: list[str], items: list[tuple[int, str]], shorts: list[int]) -> None:
+    """The flat plan (runs of fixed fields, inlined nested messages and fixed arrays) on a
+    type that has each: the exact length rosbags' serializer gives, at any alignment."""
+    inner = NESTED_STORE.types["test_msgs/msg/Inner"]
+    msg = NESTED_STORE.types["test_msgs/msg/Nested"](
+        a=a, pair=[inner(x=1, s=strings[0], y=0.5), inner(x=2, s=strings[1], y=1.5)],
+        labels=strings[2:4], items=[inner(x=x, s=text, y=2.5) for x, text in items],
+        shorts=np.array(shorts, dtype=np.int16), tail=float(len(strings[4])))
+    data = NESTED_STORE.serialize_cdr(msg, "test_msgs/msg/Nested")
+    types = parse_full_text("test_msgs/msg/Nested",
+                            f"{NESTED}{DELIMITER}MSG: test_msgs/Inner\n{INNER}")
+    measurer = CdrMeasurer("test_msgs/msg/Nested", types)
+    assert measurer.length(bytes(data) + GARBAGE) == len(data)
+    with pytest.raises(CdrError):
+        measurer.length(bytes(data)[:-1])
+
+
+def test_a_type_that_contains_itself_is_refused() -> None:
+    types = parse_full_text("test_msgs/msg/Loop", "test_msgs/Loop[2] again\n")
+    with pytest.raises(MessageDefinitionError, match="contains itself"):
+        CdrMeasurer("test_msgs/msg/Loop", types)
 
 
 def test_rosbags_rejects_untrimmed_buffers() -> None:

@@ -23,7 +23,6 @@ from __future__ import annotations
 import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from enum import Enum
 
 from omni_humanoid_tools.bag.message_definitions import ArrayKind, Field, normalize_type
 from omni_humanoid_tools.errors import CdrError, MessageDefinitionError
@@ -39,23 +38,88 @@ _U32_LE = struct.Struct("<I")
 _U32_BE = struct.Struct(">I")
 
 
-class _Kind(Enum):
-    PRIMITIVE = 1
-    STRING = 2
-    MESSAGE = 3
-
-
 @dataclass(frozen=True)
-class _Step:
-    kind: _Kind
-    array: ArrayKind
-    count: int  # elements of a fixed array, 1 for a scalar
-    size: int = 0  # primitive size in bytes
-    type: str = ""  # nested message type
+class _Op:
+    """One step of a compiled plan: a run of fixed-size fields, a string, or a sequence
+    of primitives of one size, of strings or of messages."""
+
+    kind: str  # "run", "string", "primitives", "strings" or "messages"
+    advance: tuple[int, ...] = ()  # run: bytes advanced from a start position p, by p % 8
+    size: int = 0  # primitives: element size in bytes
+    plan: tuple[_Op, ...] = ()  # messages: the element's plan
 
 
 def _align(pos: int, alignment: int) -> int:
     return (pos + alignment - 1) & -alignment
+
+
+def _run_advance(items: Sequence[tuple[int, int]]) -> tuple[int, ...]:
+    """The bytes that fixed fields (size, count) take from each start position modulo 8:
+    alignment is at most 8, so the start's residue decides every padding."""
+    advance = []
+    for start in range(8):
+        pos = start
+        for size, count in items:
+            if count:
+                pos = _align(pos, size) + size * count
+        advance.append(pos - start)
+    return tuple(advance)
+
+
+class _Compiler:
+    """Flattens a type into ops: nested messages and fixed arrays are inlined, and each
+    stretch of fixed-size fields between variable ones becomes one run."""
+
+    def __init__(self, types: Mapping[str, Sequence[Field]]) -> None:
+        self._types = types
+        self._open: set[str] = set()
+
+    def plan(self, type_name: str) -> tuple[_Op, ...]:
+        ops: list[_Op] = []
+        run: list[tuple[int, int]] = []
+        self._emit(type_name, ops, run)
+        if run:
+            ops.append(_Op("run", _run_advance(run)))
+        return tuple(ops)
+
+    def _emit(self, type_name: str, ops: list[_Op], run: list[tuple[int, int]]) -> None:
+        if type_name not in self._types:
+            raise MessageDefinitionError(f"definition of {type_name!r} is missing")
+        if type_name in self._open:
+            raise MessageDefinitionError(f"{type_name!r} contains itself")
+        fields = self._types[type_name]
+        if not fields:  # an empty struct is serialized as one uint8
+            run.append((1, 1))
+        self._open.add(type_name)
+        for field in fields:
+            if field.type == "wstring":
+                raise MessageDefinitionError(
+                    f"{type_name}.{field.name}: wstring fields are not supported"
+                )
+            if field.array is ArrayKind.SEQUENCE:
+                if run:
+                    ops.append(_Op("run", _run_advance(run)))
+                    run.clear()
+                if field.type in PRIMITIVE_SIZES:
+                    ops.append(_Op("primitives", size=PRIMITIVE_SIZES[field.type]))
+                elif field.type == "string":
+                    ops.append(_Op("strings"))
+                else:
+                    ops.append(_Op("messages", plan=self.plan(field.type)))
+                continue
+            count = field.length if field.array is ArrayKind.FIXED else 1
+            if field.type in PRIMITIVE_SIZES:
+                run.append((PRIMITIVE_SIZES[field.type], count))
+            elif field.type == "string":
+                for _ in range(count):
+                    if run:
+                        ops.append(_Op("run", _run_advance(run)))
+                        run.clear()
+                    ops.append(_Op("string"))
+            else:
+                for _ in range(count):
+                    self._emit(field.type, ops, run)
+        self._open.discard(type_name)
 
 
 class CdrMeasurer:
@@ -67,39 +131,15 @@ class CdrMeasurer:
             :func:`omni_humanoid_tools.bag.message_definitions.parse_full_text`.
 
     Raises:
-        MessageDefinitionError: a needed type is missing, or uses ``wstring``.
+        MessageDefinitionError: a needed type is missing, contains itself, or uses
+            ``wstring``.
     """
 
     def __init__(self, type_name: str, types: Mapping[str, Sequence[Field]]) -> None:
         self._root = normalize_type(type_name)
-        self._plans: dict[str, tuple[_Step, ...]] = {}
-        self._compile(self._root, types)
-
-    def _compile(self, type_name: str, types: Mapping[str, Sequence[Field]]) -> None:
-        if type_name in self._plans:
-            return
-        if type_name not in types:
-            raise MessageDefinitionError(f"definition of {type_name!r} is missing")
-        fields = types[type_name]
-        steps: list[_Step] = []
-        if not fields:  # an empty struct is serialized as one uint8
-            steps.append(_Step(_Kind.PRIMITIVE, ArrayKind.SCALAR, 1, 1))
-        self._plans[type_name] = ()  # guards against recursion while compiling
-        for field in fields:
-            count = field.length if field.array is ArrayKind.FIXED else 1
-            if field.type in PRIMITIVE_SIZES:
-                size = PRIMITIVE_SIZES[field.type]
-                steps.append(_Step(_Kind.PRIMITIVE, field.array, count, size))
-            elif field.type == "string":
-                steps.append(_Step(_Kind.STRING, field.array, count))
-            elif field.type == "wstring":
-                raise MessageDefinitionError(
-                    f"{type_name}.{field.name}: wstring fields are not supported"
-                )
-            else:
-                self._compile(field.type, types)
-                steps.append(_Step(_Kind.MESSAGE, field.array, count, type=field.type))
-        self._plans[type_name] = tuple(steps)
+        # The recorder measures every message it writes (2000 a second in a run): one
+        # flat plan instead of a walk of the nested definitions.
+        self._plan = _Compiler(types).plan(self._root)
 
     def length(self, data: bytes | bytearray | memoryview) -> int:
         """The number of bytes the message occupies, header included (bytes).
@@ -111,7 +151,7 @@ class CdrMeasurer:
             raise CdrError(f"{self._root}: not a plain CDR buffer (header {bytes(data[:4])!r})")
         u32 = _U32_LE if data[1] == 1 else _U32_BE
         body = memoryview(data)[4:]
-        end = self._skip(self._root, body, 0, u32)
+        end = self._skip(self._plan, body, 0, u32)
         if end > len(body):
             raise CdrError(f"{self._root}: buffer of {len(data)} bytes is truncated")
         return end + 4
@@ -122,22 +162,26 @@ class CdrMeasurer:
             raise CdrError(f"{self._root}: buffer is truncated")
         return u32.unpack_from(body, pos)[0], pos + 4
 
-    def _skip(self, type_name: str, body: memoryview, pos: int, u32: struct.Struct) -> int:
-        for step in self._plans[type_name]:
-            count = step.count
-            if step.array is ArrayKind.SEQUENCE:
-                count, pos = self._count(body, pos, u32)
-            if count == 0:
+    def _skip(self, plan: tuple[_Op, ...], body: memoryview, pos: int,
+              u32: struct.Struct) -> int:
+        for op in plan:
+            kind = op.kind
+            if kind == "run":
+                pos += op.advance[pos & 7]
                 continue
-            if step.kind is _Kind.PRIMITIVE:
-                pos = _align(pos, step.size) + step.size * count
-            elif step.kind is _Kind.STRING:
+            count, pos = self._count(body, pos, u32)
+            if kind == "string":
+                pos += count
+            elif kind == "primitives":
+                if count:
+                    pos = _align(pos, op.size) + op.size * count
+            elif kind == "strings":
                 for _ in range(count):
                     length, pos = self._count(body, pos, u32)
                     pos += length
             else:
                 for _ in range(count):
-                    pos = self._skip(step.type, body, pos, u32)
+                    pos = self._skip(op.plan, body, pos, u32)
             if pos > len(body):
                 raise CdrError(f"{self._root}: buffer is truncated")
         return pos
