@@ -112,7 +112,8 @@ def still(stack: Stack, seconds: float = 1.0) -> float:
 def settle(stack: Stack, within_m: float = 0.001, window_s: float = 0.5,
            tries: int = 20) -> None:
     """Spin until the robot moves less than ``within_m`` in ``window_s`` of sim time: the
-    case before may have left it on its way back to its station."""
+    case before may have left it on its way back to its station. Every case that asserts
+    the robot stays put starts with it, so that it measures its own fault only."""
     for _ in range(tries):
         if still(stack, window_s) < within_m:
             return
@@ -293,6 +294,7 @@ def imu_sample(gyro: float = 0.0, accel: tuple[float, float] = (0.0, 0.0),
 
 
 def test_09_bad_imu_values_and_covariances_move_nothing(stack: Stack) -> None:
+    settle(stack)  # case 08 drove to a goal: the approach may still creep
     w = stack.watch
     before = observer_counts(stack)
     start, t0 = w.position(), w.sim_time()
@@ -319,6 +321,7 @@ def test_09_bad_imu_values_and_covariances_move_nothing(stack: Stack) -> None:
 
 
 def test_10_out_of_order_sensor_stamps_are_dropped(stack: Stack) -> None:
+    settle(stack)
     w = stack.watch
     before = observer_counts(stack)
     start, t0 = w.position(), w.sim_time()
@@ -338,6 +341,7 @@ def test_10_out_of_order_sensor_stamps_are_dropped(stack: Stack) -> None:
 # -- /clock faults ----------------------------------------------------------------------
 def no_lurch(stack: Stack, inject_clock: list[int], seconds: float = 1.5) -> tuple[float, float]:
     """Inject /clock stamps; returns (largest true speed m/s, displacement m) meanwhile."""
+    settle(stack)
     w = stack.watch
     start, t0 = w.position(), w.sim_time()
     n_cmds = len(w.probe.wheel_cmds)
@@ -375,6 +379,7 @@ def test_16_repeated_clock_stamp_causes_no_lurch(stack: Stack) -> None:
 
 def test_14_clock_stalling_then_resuming_causes_no_lurch(stack: Stack) -> None:
     """The plant (the clock's source) stops for 2 s of wall time (SIGSTOP), then goes on."""
+    settle(stack)
     w = stack.watch
     start, t0 = w.position(), w.sim_time()
     plant = stack.group.procs["plant"]
@@ -399,6 +404,7 @@ def test_14_clock_stalling_then_resuming_causes_no_lurch(stack: Stack) -> None:
 
 # -- goals ------------------------------------------------------------------------------
 def test_17_invalid_goals_are_rejected_and_nothing_moves(stack: Stack) -> None:
+    settle(stack)
     w = stack.watch
     start, t0 = w.position(), w.sim_time()
     w.probe.send_goal(math.nan, 1.0)
