@@ -28,7 +28,6 @@ from omni_humanoid_control.core.arm_kinematics import (
 from omni_humanoid_control.core.arm_motion import (
     ArmMotion,
     ArmTargetRejectedError,
-    arm_step,
     solve_arm_target,
 )
 from omni_humanoid_control.core.robot_config import ArmGeometry, load_robot_config
@@ -183,29 +182,6 @@ def test_closest_reachable_point() -> None:
     assert_allclose(closest_reachable_point([0.0, 0.05], short), [0.0, 0.2])
     assert_allclose(closest_reachable_point([0.0, 0.0], short), [0.2, 0.0])
     check_reachable(closest_reachable_point([3.0, 4.0], LENGTHS), LENGTHS)
-
-
-def test_arm_step_is_rate_limited_and_converges() -> None:
-    dt = 0.02
-    target = np.array([0.2, 0.35])
-    theta = np.array([-1.5, 0.3, 0.0])
-    for _ in range(400):
-        command = arm_step(theta, target, dt, ARM)
-        assert np.max(np.abs(command - theta)) <= ARM.max_joint_speed_rad_s * dt + 1e-12
-        assert np.all(command >= LOW) and np.all(command <= HIGH)
-        theta = command  # an ideal position servo
-    assert np.hypot(*(forward_kinematics(theta, LENGTHS) - target)) < 1e-4
-
-
-def test_arm_step_rejects_bad_inputs() -> None:
-    with pytest.raises(ValueError, match="dt"):
-        arm_step(np.zeros(3), [0.3, 0.0], 0.0, ARM)
-    with pytest.raises(ValueError, match="finite"):
-        arm_step([0.0, math.nan, 0.0], [0.3, 0.0], 0.02, ARM)
-    with pytest.raises(ValueError, match="shape"):
-        arm_step(np.zeros(2), [0.3, 0.0], 0.02, ARM)
-    with pytest.raises(ValueError, match="gain"):
-        arm_step(np.zeros(3), [0.3, 0.0], 0.02, ARM, gain=0.0)
 
 
 def test_arm_geometry_is_the_configured_one() -> None:

@@ -181,48 +181,6 @@ def solve_arm_target(
     )
 
 
-def arm_step(
-    theta_measured: npt.ArrayLike,
-    target: npt.ArrayLike,
-    dt: float,
-    arm: ArmGeometry,
-    *,
-    gain: float = 0.5,
-    damping_m: float = 0.01,
-) -> FloatArray:
-    """Next joint position command: one rate-limited Prop. 1 step (for the arm node).
-
-    It takes one iteration of :func:`solve_arm_target` from the measured joints, with
-    the joint increment capped at ``arm.max_joint_speed_rad_s * dt``, and clips the
-    result to the joint limits. It is local and does not check reachability: an
-    unreachable target draws the hand towards the nearest reachable point, and a joint
-    limit may stall it. Check new targets with :func:`solve_arm_target`.
-
-    Args:
-        theta_measured: (3,) measured joint angles, rad.
-        target: (2,) hand target (x forward, y up) in m from the shoulder.
-        dt: time until the next command, s, positive.
-        arm: link lengths, gear ratios, joint limits and joint speed limit.
-        gain: step fraction in (0, 1].
-        damping_m: damped least-squares lambda in m, positive.
-
-    Returns:
-        (3,) joint position command theta in rad.
-
-    Raises:
-        ValueError: for bad shapes, non-finite inputs, ``dt <= 0`` or bad options.
-    """
-    _check_options(gain, damping_m)
-    check_dt(dt)
-    low, high = _limits(arm)
-    theta = np.clip(finite_vector(theta_measured, 3, "theta_measured"), low, high)
-    goal = finite_vector(target, 2, "target")
-    step, _ = _prop1_increment(
-        theta, goal, arm, gain, damping_m, arm.max_joint_speed_rad_s * dt
-    )
-    return np.clip(theta + step, low, high)
-
-
 def joint_step_towards(
     theta_measured: npt.ArrayLike, theta_goal: npt.ArrayLike, max_step_rad: float
 ) -> FloatArray:
