@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import Any, Self, TypeVar, cast
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
 T = TypeVar("T")
@@ -102,7 +103,15 @@ class NodeConfig:
         for spec in cls.specs():
             if not node.has_parameter(spec.name):
                 default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-                node.declare_parameter(spec.name, default, _descriptor(spec))
+                try:
+                    node.declare_parameter(spec.name, default, _descriptor(spec))
+                except InvalidParameterTypeException as exc:
+                    integer_given = "of type 'INTEGER'" in str(exc)
+                    hint = (" (a float parameter: give it a decimal point, as in 5.0)"
+                            if isinstance(spec.default, float) and integer_given else "")
+                    raise ParameterError(f"parameter {spec.name!r}: {exc}{hint}") from exc
+                except InvalidParameterValueException as exc:  # outside the descriptor's range
+                    raise ParameterError(f"parameter {spec.name!r}: {exc}") from exc
             values[spec.name] = check_value(spec, node.get_parameter(spec.name).value)
         return cls.from_params(values)
 

@@ -317,7 +317,7 @@ SUBCOMMANDS: dict[str, Subcommand] = {
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand of :data:`SUBCOMMANDS`."""
     parser = argparse.ArgumentParser(
-        prog="omni-humanoid", description="omni_humanoid harness: run, analyse, compare, bench"
+        prog="omni-humanoid", description="omni_humanoid harness: " + ", ".join(SUBCOMMANDS)
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, command in SUBCOMMANDS.items():
