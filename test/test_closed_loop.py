@@ -241,12 +241,18 @@ def test_rotated_start_still_drives_straight_segments(runs: dict[str, dict[str, 
 # --- the harness itself (before the live stack, which would load the machine) ----------
 
 
-def test_bad_scenario_exits_2_naming_the_key(tmp_path: Path) -> None:
-    path = write_scenario(tmp_path, "bad", tolerance=-1.0)
+@pytest.mark.parametrize(("changes", "key"), [
+    ({"tolerance": -1.0}, "tolerance: must be positive"),
+    ({"goals": [[1.0, 0.0], [2.0]]}, "goals[1]: expected [x, y]"),
+    ({"tolerence": 0.01}, "unknown key 'tolerence'"),
+])
+def test_bad_scenario_exits_2_naming_the_file_and_the_key(
+        tmp_path: Path, changes: dict[str, Any], key: str) -> None:
+    path = write_scenario(tmp_path, "bad", **changes)
     proc = subprocess.run([*CLI, "run", str(path)], capture_output=True, text=True,
                           timeout=60, check=False)
     assert proc.returncode == 2
-    assert "tolerance" in proc.stderr
+    assert f"error: {path}: {key}" in proc.stderr
 
 
 def _policies(pids: list[int]) -> set[int]:

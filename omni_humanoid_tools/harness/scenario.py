@@ -69,17 +69,24 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
     """Validate a parsed scenario mapping.
 
     Raises:
-        ScenarioError: naming the bad key, for unknown keys, missing keys, wrong types
-            and out-of-range values.
+        ScenarioError: naming ``source`` and the bad key, for unknown keys, missing keys,
+            wrong types and out-of-range values.
     """
+    try:
+        return _parse(data)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def _parse(data: Any) -> Scenario:
     if not isinstance(data, dict):
-        raise ScenarioError(f"{source}: the top level must be a mapping")
+        raise ScenarioError("the top level must be a mapping")
     unknown = sorted(set(data) - _KEYS)
     if unknown:
-        raise ScenarioError(f"{source}: unknown key {unknown[0]!r} (known: {sorted(_KEYS)})")
+        raise ScenarioError(f"unknown key {unknown[0]!r} (known: {sorted(_KEYS)})")
     for key in ("name", "goals", "tolerance", "timeout"):
         if key not in data:
-            raise ScenarioError(f"{source}: missing key {key!r}")
+            raise ScenarioError(f"missing key {key!r}")
     name = data["name"]
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
         raise ScenarioError(f"name: must be letters, digits, '_', '-' or '.', got {name!r}")
