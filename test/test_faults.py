@@ -339,14 +339,16 @@ def test_10_out_of_order_sensor_stamps_are_dropped(stack: Stack) -> None:
 
 
 # -- /clock faults ----------------------------------------------------------------------
-def no_lurch(stack: Stack, inject_clock: list[int], seconds: float = 1.5) -> tuple[float, float]:
-    """Inject /clock stamps; returns (largest true speed m/s, displacement m) meanwhile."""
+def no_lurch(stack: Stack, offsets_ns: list[int], seconds: float = 1.5) -> tuple[float, float]:
+    """Once settled, inject /clock stamps ``offsets_ns`` from the current sim time; returns
+    (largest true speed m/s, displacement m) meanwhile."""
     settle(stack)
     w = stack.watch
     start, t0 = w.position(), w.sim_time()
+    now = stamp_ns(w)
     n_cmds = len(w.probe.wheel_cmds)
-    for ns in inject_clock:
-        w.probe.publish_raw(topics.CLOCK.name, cdr.encode_clock(ns))
+    for offset in offsets_ns:
+        w.probe.publish_raw(topics.CLOCK.name, cdr.encode_clock(now + offset))
         w.spin_wall(0.01)
     w.spin_sim(seconds)
     samples = w.truth_since(t0)
@@ -357,22 +359,19 @@ def no_lurch(stack: Stack, inject_clock: list[int], seconds: float = 1.5) -> tup
 
 
 def test_12_clock_jumping_back_causes_no_lurch(stack: Stack) -> None:
-    now = stamp_ns(stack.watch)
-    speed, moved = no_lurch(stack, [now - 5 * 10**9, now - 5 * 10**9 + 20_000_000])
+    speed, moved = no_lurch(stack, [-5 * 10**9, -5 * 10**9 + 20_000_000])
     print(f"\nclock back: peak speed {speed * 1e3:.1f} mm/s, moved {moved * 1e3:.2f} mm")
     assert speed < 0.02 and moved < AT_REST_M
 
 
 def test_13_clock_jumping_forward_causes_no_lurch(stack: Stack) -> None:
-    now = stamp_ns(stack.watch)
-    speed, moved = no_lurch(stack, [now + 30 * 10**9, now + 30 * 10**9 + 20_000_000])
+    speed, moved = no_lurch(stack, [30 * 10**9, 30 * 10**9 + 20_000_000])
     print(f"\nclock forward: peak speed {speed * 1e3:.1f} mm/s, moved {moved * 1e3:.2f} mm")
     assert speed < 0.02 and moved < AT_REST_M
 
 
 def test_16_repeated_clock_stamp_causes_no_lurch(stack: Stack) -> None:
-    now = stamp_ns(stack.watch)
-    speed, moved = no_lurch(stack, [now] * 10)
+    speed, moved = no_lurch(stack, [0] * 10)
     print(f"\nrepeated clock: peak speed {speed * 1e3:.1f} mm/s, moved {moved * 1e3:.2f} mm")
     assert speed < 0.02 and moved < AT_REST_M
 
@@ -549,19 +548,25 @@ def stamps(bag: Path, topic: str) -> np.ndarray:
             [topic])))
 
 
-def assert_contiguous(bag: Path, topic: str, period_ns: int, since_s: float) -> int:
-    """Every tick of a single-publisher reliable topic from ``since_s`` (the recorder
-    ready) to the last recorded message is there once: nothing was lost. Returns the
-    count; prints how many the recorder missed before it was ready."""
+def assert_complete(stack: Stack, bag: Path, topic: str, period_ns: int,
+                    since_s: float) -> int:
+    """Every message of a single-publisher reliable topic from ``since_s`` (the recorder
+    ready) to the last recorded one is in the bag, once: nothing was lost. The reference
+    is the probe's own copy of the stream, so ticks the loaded chain never published
+    (a CI run once showed a 104 ms gap in /wheel_cmd) are not counted as the recorder's;
+    they are printed. Returns the count."""
     got = stamps(bag, topic)
-    early = got[got < since_s * 1e9]
     got = got[got >= since_s * 1e9]
     assert got.size > 10, (topic, got.size)
-    steps = np.diff(got)
-    assert np.all(steps == period_ns), (topic, sorted(set(steps.tolist()))[:5])
-    if early.size:
-        missing = round((got[0] - early[0]) / period_ns) - early.size
-        print(f"  {topic}: {missing} missing among the {early.size} recorded before ready")
+    assert np.unique(got).size == got.size, (topic, "duplicates")
+    seen = (stack.watch.probe.wheel_cmds if topic == topics.WHEEL_CMD.name
+            else [(t, None) for t in stack.watch.probe.accel_ref_stamps])
+    published = {round(t * 1e9) for t, _ in seen if since_s * 1e9 <= round(t * 1e9) <= got[-1]}
+    missing = sorted(published - set(got.tolist()))
+    assert not missing, (topic, len(missing), missing[:5])
+    skipped = int(np.sum(np.diff(got) // period_ns - 1))
+    if skipped:
+        print(f"  {topic}: the stream itself skipped {skipped} ticks (none lost by the recorder)")
     return int(got.size)
 
 
@@ -569,8 +574,8 @@ def test_22_recorder_sigterm_finishes_a_complete_bag(stack: Stack) -> None:
     bag, ready, _ = record(stack, "bag22", 3.0)
     code, elapsed = stop_recorder(stack, signal.SIGTERM)
     meta = read_metadata(bag)
-    wheel = assert_contiguous(bag, topics.WHEEL_CMD.name, 4_000_000, ready)
-    refs = assert_contiguous(bag, topics.ACCEL_REF.name, 20_000_000, ready)
+    wheel = assert_complete(stack, bag, topics.WHEEL_CMD.name, 4_000_000, ready)
+    refs = assert_complete(stack, bag, topics.ACCEL_REF.name, 20_000_000, ready)
     print(f"\nrecorder SIGTERM: exit {code} after {elapsed:.2f} s; {meta.message_count} "
           f"messages; /wheel_cmd {wheel} and /cascade/accel_ref {refs}, none missing")
     assert code == 0 and elapsed <= 5.0
@@ -584,9 +589,9 @@ def test_23_recorder_sigkill_then_recover_loses_at_most_the_unflushed_period(
     result = subprocess.run([*CLI, "recover", str(bag)], capture_output=True, text=True,
                             timeout=60, check=False)
     assert result.returncode == 0, result.stderr
-    wheel = assert_contiguous(bag, topics.WHEEL_CMD.name, 4_000_000, ready)
+    wheel = assert_complete(stack, bag, topics.WHEEL_CMD.name, 4_000_000, ready)
     lost_s = killed_sim - stamps(bag, topics.WHEEL_CMD.name)[-1] / 1e9
-    print(f"\nrecorder SIGKILL (exit {code}): recovered {wheel} /wheel_cmd, contiguous; the "
+    print(f"\nrecorder SIGKILL (exit {code}): recovered {wheel} /wheel_cmd, none lost; the "
           f"last is {lost_s:.2f} s of sim time before the kill (flush period 1 s)")
     # flush_period_s 1.0 of wall time at real time, plus the 20 ms poll
     assert lost_s <= 1.0 + 0.1
@@ -597,7 +602,7 @@ def test_24_split_bag_counts_add_up(stack: Stack) -> None:
     code, _ = stop_recorder(stack, signal.SIGINT)
     meta = read_metadata(bag)
     files = meta.files
-    wheel = assert_contiguous(bag, topics.WHEEL_CMD.name, 4_000_000, ready)
+    wheel = assert_complete(stack, bag, topics.WHEEL_CMD.name, 4_000_000, ready)
     print(f"\nsplit bag: exit {code}, {len(files)} files of "
           f"{[f.message_count for f in files]} messages, total {meta.message_count}; "
           f"/wheel_cmd {wheel} contiguous across the files")
