@@ -30,11 +30,13 @@ from fault_support import WHEELS, Watch, stamp_ns
 from omni_humanoid_control.core.robot_config import load_robot_config
 from omni_humanoid_control.core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
+from omni_humanoid_ros.scheduling import SCHED_POLICY_ENV
 from omni_humanoid_tools.bag.metadata import read_metadata
 from omni_humanoid_tools.bag.reader import BagReader
 from omni_humanoid_tools.bag.recorder_node import PUBLISHERS_KEY
 from omni_humanoid_tools.harness.processes import ProcessGroup
-from omni_humanoid_tools.harness.scenario import load_scenario
+from omni_humanoid_tools.harness.run import RECORDER_NICENESS
+from omni_humanoid_tools.harness.scenario import DEFAULT_SCHED_POLICY, load_scenario
 from omni_humanoid_tools.harness.stack import node_overrides, node_set, params_files_for
 
 pytestmark = pytest.mark.integration
@@ -70,8 +72,11 @@ class Stack:
         self.scenario = load_scenario(scenario_path)
         self.tmp = tmp
         self.dom = domain(0)
+        # As `omni-humanoid run` starts a stack: every node under the harness's default
+        # scheduling policy, the recorder (started by cases 22-24) at lower priority.
         env = dict(os.environ, ROS_DOMAIN_ID=self.dom, PYTHONUNBUFFERED="1",
-                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                   **{SCHED_POLICY_ENV: DEFAULT_SCHED_POLICY})
         self.group = ProcessGroup(env, tmp)
         self.overrides = node_overrides(self.scenario, tmp / "unused_bag", 1.0)
         for name in node_set("cascade"):
@@ -80,7 +85,8 @@ class Stack:
 
     def start(self, name: str, **params: Any) -> None:
         overrides = {**self.overrides.get(name, {}), **params}
-        self.group.start(name, params_files_for(name, overrides, self.tmp))
+        self.group.start(name, params_files_for(name, overrides, self.tmp),
+                         niceness=RECORDER_NICENESS if name == "recorder" else 0)
 
     def close(self) -> None:
         self.watch.close()
