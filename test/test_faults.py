@@ -496,8 +496,9 @@ def test_station_keeping_drifts_less_than_before_while_a_node_starts(stack: Stac
     (the start starved the loops of CPU); this checks it stays under that 10 mm. Station
     keeping holds the estimate, so the true pose wanders with the observer's noise even
     on a quiet machine: that drift over 5 s is measured first, for comparison. Measured
-    0.9-2.6 mm quiet and 0.8-7.7 mm with the recorder starting: the start still costs
-    up to 5 mm on some runs (free-running, 2 cores)."""
+    0.9-2.6 mm quiet and 0.8-7.7 mm with the recorder starting, while this stack ran under
+    SCHED_OTHER with the recorder at normal priority; 1.54 mm as the harness starts them
+    (SCHED_BATCH, niceness 10), 8.89 mm with a CPU burner beside it."""
     w = stack.watch
 
     def drift_over(seconds: float) -> float:
