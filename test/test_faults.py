@@ -264,10 +264,15 @@ def test_08_encoder_counter_reset_while_driving_is_re_baselined(stack: Stack) ->
     w = stack.watch
     start = w.position()
     resets_before = int(w.diagnostic("fusion_observer")[2]["encoder_resets"])
+    # The goal 0.4 m along +x of the estimate, which the earlier cases leave some mm off
+    # the truth (case 07's slip: 3.5-24 mm): a goal in true coordinates would make the
+    # true path a diagonal by that much (a fresh clone: 20.6 mm "cross-track" from an
+    # estimate 20.5 mm off, of which the reset changed 0.6 mm).
+    offset = w.probe.odom[-1][1] - start
     goal = start + np.array([0.4, 0.0])
     reached = len(w.probe.reached)
     t0 = w.sim_time()
-    w.probe.send_goal(float(goal[0]), float(goal[1]))
+    w.probe.send_goal(float(goal[0] + offset[0]), float(goal[1] + offset[1]))
     w.wait_until(lambda: w.position()[0] > start[0] + 0.15, 30.0, "the robot to drive")
     error_before = w.estimate_error()
     w.reset_encoders()
