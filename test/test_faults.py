@@ -560,20 +560,24 @@ def stamps(bag: Path, topic: str) -> np.ndarray:
             [topic])))
 
 
-def assert_complete(stack: Stack, bag: Path, topic: str, period_ns: int,
+def wheel_cmd_stamps(stack: Stack) -> list[float]:
+    """The stamps (s) of every /wheel_cmd the probe received."""
+    return [t for t, _ in stack.watch.probe.wheel_cmds]
+
+
+def assert_complete(bag: Path, topic: str, published_s: list[float], period_ns: int,
                     since_s: float) -> int:
     """Every message of a single-publisher reliable topic from ``since_s`` (the recorder
     ready) to the last recorded one is in the bag, once: nothing was lost. The reference
-    is the probe's own copy of the stream, so ticks the loaded chain never published
-    (a CI run once showed a 104 ms gap in /wheel_cmd) are not counted as the recorder's;
-    they are printed. Returns the count."""
+    is the probe's own copy of the stream (``published_s``, its stamps), so ticks the
+    loaded chain never published (a fresh clone once showed a 104 ms gap in /wheel_cmd)
+    are not counted as the recorder's; they are printed. Returns the count."""
     got = stamps(bag, topic)
     got = got[got >= since_s * 1e9]
     assert got.size > 10, (topic, got.size)
     assert np.unique(got).size == got.size, (topic, "duplicates")
-    seen = (stack.watch.probe.wheel_cmds if topic == topics.WHEEL_CMD.name
-            else [(t, None) for t in stack.watch.probe.accel_ref_stamps])
-    published = {round(t * 1e9) for t, _ in seen if since_s * 1e9 <= round(t * 1e9) <= got[-1]}
+    published = {ns for ns in (round(t * 1e9) for t in published_s)
+                 if since_s * 1e9 <= ns <= got[-1]}
     missing = sorted(published - set(got.tolist()))
     assert not missing, (topic, len(missing), missing[:5])
     skipped = int(np.sum(np.diff(got) // period_ns - 1))
@@ -586,8 +590,9 @@ def test_22_recorder_sigterm_finishes_a_complete_bag(stack: Stack) -> None:
     bag, ready, _ = record(stack, "bag22", 3.0)
     code, elapsed = stop_recorder(stack, signal.SIGTERM)
     meta = read_metadata(bag)
-    wheel = assert_complete(stack, bag, topics.WHEEL_CMD.name, 4_000_000, ready)
-    refs = assert_complete(stack, bag, topics.ACCEL_REF.name, 20_000_000, ready)
+    wheel = assert_complete(bag, topics.WHEEL_CMD.name, wheel_cmd_stamps(stack), 4_000_000, ready)
+    refs = assert_complete(bag, topics.ACCEL_REF.name, stack.watch.probe.accel_ref_stamps,
+                           20_000_000, ready)
     print(f"\nrecorder SIGTERM: exit {code} after {elapsed:.2f} s; {meta.message_count} "
           f"messages; /wheel_cmd {wheel} and /cascade/accel_ref {refs}, none missing")
     assert code == 0 and elapsed <= 5.0
@@ -601,7 +606,7 @@ def test_23_recorder_sigkill_then_recover_loses_at_most_the_unflushed_period(
     result = subprocess.run([*CLI, "recover", str(bag)], capture_output=True, text=True,
                             timeout=60, check=False)
     assert result.returncode == 0, result.stderr
-    wheel = assert_complete(stack, bag, topics.WHEEL_CMD.name, 4_000_000, ready)
+    wheel = assert_complete(bag, topics.WHEEL_CMD.name, wheel_cmd_stamps(stack), 4_000_000, ready)
     lost_s = killed_sim - stamps(bag, topics.WHEEL_CMD.name)[-1] / 1e9
     print(f"\nrecorder SIGKILL (exit {code}): recovered {wheel} /wheel_cmd, none lost; the "
           f"last is {lost_s:.2f} s of sim time before the kill (flush period 1 s)")
@@ -614,10 +619,10 @@ def test_24_split_bag_counts_add_up(stack: Stack) -> None:
     code, _ = stop_recorder(stack, signal.SIGINT)
     meta = read_metadata(bag)
     files = meta.files
-    wheel = assert_complete(stack, bag, topics.WHEEL_CMD.name, 4_000_000, ready)
+    wheel = assert_complete(bag, topics.WHEEL_CMD.name, wheel_cmd_stamps(stack), 4_000_000, ready)
     print(f"\nsplit bag: exit {code}, {len(files)} files of "
           f"{[f.message_count for f in files]} messages, total {meta.message_count}; "
-          f"/wheel_cmd {wheel} contiguous across the files")
+          f"/wheel_cmd {wheel} none lost across the files")
     assert code == 0 and len(files) >= 2
     assert sum(f.message_count for f in files) == meta.message_count
     assert sum(t.message_count for t in meta.topics) == meta.message_count

@@ -66,6 +66,13 @@ def _run_advance(items: Sequence[tuple[int, int]]) -> tuple[int, ...]:
     return tuple(advance)
 
 
+def _close_run(ops: list[_Op], run: list[tuple[int, int]]) -> None:
+    """End the stretch of fixed-size fields collected so far as one run op (if any)."""
+    if run:
+        ops.append(_Op("run", _run_advance(run)))
+        run.clear()
+
+
 class _Compiler:
     """Flattens a type into ops: nested messages and fixed arrays are inlined, and each
     stretch of fixed-size fields between variable ones becomes one run."""
@@ -78,8 +85,7 @@ class _Compiler:
         ops: list[_Op] = []
         run: list[tuple[int, int]] = []
         self._emit(type_name, ops, run)
-        if run:
-            ops.append(_Op("run", _run_advance(run)))
+        _close_run(ops, run)
         return tuple(ops)
 
     def _emit(self, type_name: str, ops: list[_Op], run: list[tuple[int, int]]) -> None:
@@ -97,9 +103,7 @@ class _Compiler:
                     f"{type_name}.{field.name}: wstring fields are not supported"
                 )
             if field.array is ArrayKind.SEQUENCE:
-                if run:
-                    ops.append(_Op("run", _run_advance(run)))
-                    run.clear()
+                _close_run(ops, run)
                 if field.type in PRIMITIVE_SIZES:
                     ops.append(_Op("primitives", size=PRIMITIVE_SIZES[field.type]))
                 elif field.type == "string":
@@ -112,9 +116,7 @@ class _Compiler:
                 run.append((PRIMITIVE_SIZES[field.type], count))
             elif field.type == "string":
                 for _ in range(count):
-                    if run:
-                        ops.append(_Op("run", _run_advance(run)))
-                        run.clear()
+                    _close_run(ops, run)
                     ops.append(_Op("string"))
             else:
                 for _ in range(count):
