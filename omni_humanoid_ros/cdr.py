@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 _LE = b"\x00\x01\x00\x00"  # CDR_LE encapsulation
 _NS = 1_000_000_000
@@ -41,20 +41,30 @@ class _Reader:
         if rem:
             self.pos += size - rem
 
+    def _unpack(self, fields: str, size: int) -> tuple[Any, ...]:
+        try:
+            values = struct.unpack_from(self.end + fields, self.data, self.pos)
+        except struct.error:  # raised for a buffer that ends too soon
+            raise ValueError(f"CDR buffer of {len(self.data)} bytes ends inside a field "
+                             f"at byte {self.pos}") from None
+        self.pos += size
+        return values
+
     def u32(self) -> int:
         self._align(4)
-        (value,) = struct.unpack_from(self.end + "I", self.data, self.pos)
-        self.pos += 4
+        (value,) = self._unpack("I", 4)
         return int(value)
 
     def stamp_ns(self) -> int:
         self._align(4)
-        sec, nanosec = struct.unpack_from(self.end + "iI", self.data, self.pos)
-        self.pos += 8
+        sec, nanosec = self._unpack("iI", 8)
         return int(sec) * _NS + int(nanosec)
 
     def string(self) -> str:
         length = self.u32()
+        if not 0 < length <= len(self.data) - self.pos:  # the length counts the NUL
+            raise ValueError(f"CDR string of length {length} at byte {self.pos} of "
+                             f"{len(self.data)}")
         text = self.data[self.pos:self.pos + length - 1].decode()
         self.pos += length
         return text
@@ -63,9 +73,7 @@ class _Reader:
         if not count:
             return ()
         self._align(8)
-        values = struct.unpack_from(f"{self.end}{count}d", self.data, self.pos)
-        self.pos += 8 * count
-        return values
+        return self._unpack(f"{count}d", 8 * count)
 
     def double_seq(self) -> tuple[float, ...]:
         return self.doubles(self.u32())

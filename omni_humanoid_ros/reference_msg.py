@@ -51,7 +51,10 @@ def reference_bytes(stamp_ns: int, samples: ReferenceSamples) -> bytes:
 def decode_reference(data: bytes) -> tuple[int, ReferenceSamples] | None:
     """(stamp ns, samples) of a reference published by :func:`reference_bytes`; None if a
     value is not finite. ValueError for another layout."""
-    msg = deserialize_message(data, MultiDOFJointTrajectory)
+    try:
+        msg = deserialize_message(data, MultiDOFJointTrajectory)
+    except RuntimeError as exc:  # rclpy's RMWError, e.g. for a buffer cut short
+        raise ValueError(f"not a MultiDOFJointTrajectory: {exc}") from None
     points = msg.points
     if not points or any(len(p.transforms) != 1 or len(p.velocities) != 1
                          or len(p.accelerations) != 1 for p in points):

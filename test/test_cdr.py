@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 import pytest
@@ -100,3 +101,32 @@ def test_clock_and_bad_input() -> None:
         cdr.decode_odometry(b"\x07\x07")
     with pytest.raises(ValueError, match="6 values"):
         cdr.encode_vector6(0, "odom", [1.0])
+
+
+_ODOMETRY = cdr.OdometryData(7_000_000_123, "odom", "base_link", tuple(range(7)),
+                             tuple(range(36)), tuple(range(6)), tuple(range(36)))
+_ENCODED = {
+    "joint_state": (cdr.decode_joint_state, cdr.encode_joint_state(cdr.JointStateData(
+        5_000_000_000, ("front_left", "rear_right"), (1.0, 2.0), (3.0,), (), "base"))),
+    "odometry": (cdr.decode_odometry, cdr.encode_odometry(_ODOMETRY)),
+    "vector6": (cdr.decode_vector6, cdr.encode_vector6(9, "base_link", [1, 2, 3, 4, 5, 6])),
+    "header": (cdr.header_stamp_ns, cdr.encode_clock(12_345)),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(_ENCODED))
+def test_a_buffer_cut_short_raises_value_error_or_decodes_the_same(kind: str) -> None:
+    # A raw subscription passes on whatever a publisher sent; the nodes catch ValueError
+    # only, so a truncated buffer must raise that (struct.error would end the node).
+    decode, data = _ENCODED[kind]
+    whole = decode(data)
+    for cut in range(len(data)):
+        with contextlib.suppress(ValueError):
+            assert decode(data[:cut]) == whole
+
+
+def test_a_string_longer_than_its_buffer_is_refused() -> None:
+    data = bytearray(cdr.encode_vector6(9, "base_link", [1, 2, 3, 4, 5, 6]))
+    data[12:16] = (1000).to_bytes(4, "little")  # the frame_id's length
+    with pytest.raises(ValueError, match="string of length 1000"):
+        cdr.decode_vector6(bytes(data))

@@ -175,6 +175,10 @@ def test_reference_message_round_trip() -> None:
         assert_allclose(b.pose, a.pose, atol=1e-12)
         assert b.velocity.tolist() == a.velocity.tolist()
         assert b.acceleration.tolist() == a.acceleration.tolist()
+    # Cut short, it is refused with the ValueError a loop counts as malformed (rclpy
+    # raises RuntimeError, which would end the node).
+    with pytest.raises(ValueError, match="not a MultiDOFJointTrajectory"):
+        decode_reference(reference_bytes(12_500_000_000, samples)[:40])
 
 
 def test_a_waypoint_plan_ends_at_the_waypoint_with_its_velocity() -> None:
