@@ -31,9 +31,9 @@ from rclpy.subscription import Subscription
 from omni_humanoid_control.core.kinematics import BaseKinematics
 from omni_humanoid_control.core.loop_health import InputFreshness, LoopRateMonitor
 from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
-from omni_humanoid_control.core.ticks import NS_PER_S, Tick, TickScheduler
+from omni_humanoid_control.core.ticks import NS_PER_S, Deferred, Tick, TickScheduler
 from omni_humanoid_control.loop_config import LoopConfig
-from omni_humanoid_ros import topics
+from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import ns_to_stamp
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array, number
 from omni_humanoid_ros.runtime import LeanNode
@@ -93,26 +93,51 @@ class LoopNode(LeanNode, Generic[C]):
     def input(self, name: str, topic: topics.Topic,
               decode: Callable[[bytes], tuple[int, Any] | None]) -> Subscription:
         """Subscribe input ``name`` (raw CDR): ``decode(data)`` gives (stamp ns, value), or
-        None to drop the message."""
+        None to drop the message. An input published faster than the loop ticks is decoded
+        only for the messages its ticks use (the header stamp orders the rest), so a
+        malformed message no tick uses is not counted."""
 
-        def callback(data: bytes) -> None:
+        def checked(data: bytes) -> tuple[int, Any] | None:
             try:
                 decoded = decode(data)
             except ValueError as exc:
                 self.rejected[topic.name, "malformed"] += 1
                 self.get_logger().warning(f"{topic.name} ignored: {exc}",
                                           throttle_duration_sec=1.0)
-                return
+                return None
             if decoded is None:
                 self.rejected[topic.name, "non_finite"] += 1
-                return
-            self._last_input_wall = time.monotonic()
-            if not self.scheduler.offer(name, decoded[0], decoded[1]):
-                self.rejected[topic.name, "out_of_order"] += 1
+            return decoded
 
-        sub = self.subscribe(topic, callback, polled=name != self._trigger, raw=True)
+        def callback(data: bytes) -> None:
+            decoded = checked(data)
+            if decoded is not None:
+                self._offer(topic, name, decoded[0], decoded[1])
+
+        def deferred(data: bytes) -> None:
+            try:
+                stamp_ns = cdr.header_stamp_ns(data)
+            except ValueError:
+                checked(data)  # counts and logs it
+                return
+            self._offer(topic, name, stamp_ns, Deferred(data))
+
+        def value_of(data: bytes) -> Any:
+            decoded = checked(data)
+            return None if decoded is None else decoded[1]
+
+        lazy = self.scheduler.inputs[name].producer_period_ns < self.scheduler.period_ns
+        if lazy:
+            self.scheduler.defer(name, value_of)
+        sub = self.subscribe(topic, deferred if lazy else callback,
+                             polled=name != self._trigger, raw=True)
         self._inputs[name] = sub
         return sub
+
+    def _offer(self, topic: topics.Topic, name: str, stamp_ns: int, value: Any) -> None:
+        self._last_input_wall = time.monotonic()
+        if not self.scheduler.offer(name, stamp_ns, value):
+            self.rejected[topic.name, "out_of_order"] += 1
 
     def waiting_on(self) -> Iterable[Subscription]:
         """The trigger, and the inputs a due tick still waits for (all before the first)."""

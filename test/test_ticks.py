@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from omni_humanoid_control.core.sensor_merge import SampleMerge
-from omni_humanoid_control.core.ticks import TickScheduler, last_due_ns, period_ns
+from omni_humanoid_control.core.ticks import Deferred, TickScheduler, last_due_ns, period_ns
 
 MS = 1_000_000
 
@@ -111,6 +111,45 @@ def test_backlog_beyond_the_limit_is_counted_as_missed() -> None:
     ticks = sched.due(0.0)
     assert len(ticks) == 10 and ticks[-1].t_ns == 100 * MS and sched.missed == 16
     assert ticks[1].dt_s == pytest.approx(0.004)
+
+
+def _slow_loop(bad: set[int], lazy: bool, lockstep: bool) -> tuple[list[Any], list[int]]:
+    """A 10 Hz loop on 250 Hz odometry for 0.5 s, the messages of ``bad`` indices refused
+    by the decoder: offered decoded (refused ones left out) or deferred."""
+    decoded: list[int] = []
+
+    def decode(k: int) -> str | None:
+        decoded.append(k)
+        return None if k in bad else f"o{k}"
+
+    sched = TickScheduler(10.0, {"odom": 250.0}, lockstep=lockstep)
+    if lazy:
+        sched.defer("odom", decode)
+    ran = []
+    for k in range(126):
+        if lazy:
+            sched.offer("odom", 4 * MS * k, Deferred(k))
+        elif (value := decode(k)) is not None:
+            sched.offer("odom", 4 * MS * k, value)
+        ran += [(tick.t_ns, tick.inputs["odom"]) for tick in sched.due(0.0)]
+    return ran, decoded
+
+
+@settings(max_examples=60, deadline=None)
+@given(bad=st.sets(st.integers(1, 124)), lockstep=st.booleans())
+def test_a_deferred_input_gives_the_ticks_of_a_decoded_one(bad: set[int],
+                                                           lockstep: bool) -> None:
+    """Deferred, only the messages ticks use are decoded, and a refused one is passed over
+    to the one before, exactly as if it had been left out. (The first and the last message
+    are good: a deferred first message starts the schedule whatever its content, and
+    decoded, a refused last one would leave the last tick waiting.)"""
+    eager, _ = _slow_loop(bad, lazy=False, lockstep=lockstep)
+    lazy, decoded = _slow_loop(bad, lazy=True, lockstep=lockstep)
+    assert lazy == eager
+    # One message per tick (stamps 0, 0.1, ... 0.5 s), and the refused ones before it.
+    assert len(decoded) == len(set(decoded)) <= 6 + len(bad)
+    assert {k for k in decoded if k not in bad} == {
+        max(i for i in range(25 * j + 1) if i not in bad) for j in range(6)}
 
 
 def test_out_of_order_and_restarted_stamps() -> None:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -54,12 +54,32 @@ def last_due_ns(t_ns: int, producer_period_ns: int) -> int:
     return (t_ns // producer_period_ns) * producer_period_ns
 
 
+class Deferred:
+    """A message kept as it arrived, to be decoded only if a tick uses it."""
+
+    __slots__ = ("data",)
+
+    def __init__(self, data: Any) -> None:
+        self.data = data
+
+
+_REJECTED = object()  # a deferred message its decoder refused
+
+
 @dataclass
 class InputHistory:
-    """The newest messages of one input, in stamp order (older ones are forgotten)."""
+    """The newest messages of one input, in stamp order (older ones are forgotten).
+
+    With ``decode``, a message offered as :class:`Deferred` is decoded when :meth:`at`
+    first reaches it: ``decode(data)`` gives its value, or None to refuse it, and a
+    refused message is passed over as if it had never come. An input faster than its loop
+    then decodes only the messages ticks use (the position loop uses one odometry message
+    in 25).
+    """
 
     producer_period_ns: int
     depth: int = 32
+    decode: Callable[[Any], Any] | None = None
     _items: deque[tuple[int, Any]] = field(default_factory=deque)
 
     @property
@@ -69,8 +89,9 @@ class InputHistory:
 
     @property
     def newest(self) -> tuple[int, Any] | None:
-        """The newest message: (stamp ns, value), or None before the first."""
-        return self._items[-1] if self._items else None
+        """The newest usable message: (stamp ns, value), or None before the first."""
+        newest = self.newest_ns
+        return None if newest is None else self.at(newest)
 
     def add(self, stamp_ns: int, value: Any) -> bool:
         """Keep a message; False (dropped) if its stamp is not after the newest one."""
@@ -83,8 +104,16 @@ class InputHistory:
 
     def at(self, t_ns: int) -> tuple[int, Any] | None:
         """The newest message stamped at or before ``t_ns``: (stamp ns, value), or None."""
-        for stamp, value in reversed(self._items):
-            if stamp <= t_ns:
+        items = self._items
+        for index in range(len(items) - 1, -1, -1):
+            stamp, value = items[index]
+            if stamp > t_ns:
+                continue
+            if type(value) is Deferred and self.decode is not None:
+                decoded = self.decode(value.data)
+                value = _REJECTED if decoded is None else decoded
+                items[index] = (stamp, value)
+            if value is not _REJECTED:
                 return stamp, value
         return None
 
@@ -159,6 +188,11 @@ class TickScheduler:
         self._next_ns: int | None = None
         self._last_run_ns: int | None = None
         self._due_since: tuple[int, float] | None = None  # (tick ns, wall s it became due)
+
+    def defer(self, name: str, decode: Callable[[Any], Any]) -> None:
+        """Input ``name`` is offered as :class:`Deferred` and decoded by ``decode`` only
+        when a tick uses it (:class:`InputHistory`)."""
+        self.inputs[name].decode = decode
 
     @property
     def next_tick_ns(self) -> int | None:
