@@ -245,6 +245,7 @@ def test_rotated_start_still_drives_straight_segments(runs: dict[str, dict[str, 
     ({"tolerance": -1.0}, "tolerance: must be positive"),
     ({"goals": [[1.0, 0.0], [2.0]]}, "goals[1]: expected [x, y]"),
     ({"tolerence": 0.01}, "unknown key 'tolerence'"),
+    ({"params": {"position_loop": {"horizon": 1.0}}}, "params: position_loop has no parameter"),
 ])
 def test_bad_scenario_exits_2_naming_the_file_and_the_key(
         tmp_path: Path, changes: dict[str, Any], key: str) -> None:

@@ -15,6 +15,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 import synthetic_bags as syn
+import yaml
 from synthetic_bags import write_synthetic_bag
 
 from omni_humanoid_tools.analysis.sweep_summary import (
@@ -30,8 +31,8 @@ from omni_humanoid_tools.errors import RunError, ScenarioError
 from omni_humanoid_tools.harness import cli
 from omni_humanoid_tools.harness.random_routes import random_routes
 from omni_humanoid_tools.harness.run import domains_in_use, fresh_domain_id
-from omni_humanoid_tools.harness.scenario import load_scenario
-from omni_humanoid_tools.harness.stack import node_set
+from omni_humanoid_tools.harness.scenario import load_scenario, parse_scenario
+from omni_humanoid_tools.harness.stack import node_overrides, node_set, run_params
 from omni_humanoid_tools.harness.sweep import (
     FIGURE,
     PLAN_FILE,
@@ -44,7 +45,6 @@ from omni_humanoid_tools.harness.sweep import (
     load_sweep_params,
     plan_sweep,
     read_plan,
-    run_params,
     summarize,
     write_plan,
 )
@@ -139,6 +139,27 @@ def test_params_file(tmp_path: Path) -> None:
     assert every == {node: {"lockstep": True} for node in ["recorder", *node_set("pid")]}
     path.write_text("")
     assert load_sweep_params(path) == {}
+
+
+def test_a_scenarios_params_for_every_node_reach_the_nodes_that_declare_them() -> None:
+    """A scenario's ``/**`` block works as the sweep's (it was once ignored without a
+    word), also for the lockstep command rate the plant waits for."""
+    four_points = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "four_points.yaml"
+    data = yaml.safe_load(four_points.read_text())
+    data["params"] = {"/**": {"reference_trajectory": True, "acceleration_rate_hz": 200.0},
+                      "fusion_observer": {"odometry_lag_compensation": True}}
+    overrides = node_overrides(parse_scenario(data), Path("bag"), 1.0, lockstep=True)
+    for node in ("position_loop", "velocity_loop", "acceleration_loop"):
+        assert overrides[node]["reference_trajectory"] is True
+        assert overrides[node]["acceleration_rate_hz"] == 200.0
+    assert "reference_trajectory" not in overrides["fusion_observer"]
+    assert overrides["fusion_observer"]["odometry_lag_compensation"] is True
+    assert overrides["plant"]["lockstep_command_rate_hz"] == 200.0
+    for params, message in (({"planner": {"a": 1}}, "params: unknown node 'planner'"),
+                            ({"imu": {"seeed": 1}}, "params: imu has no parameter 'seeed'")):
+        data["params"] = params
+        with pytest.raises(ScenarioError, match=message):
+            parse_scenario(data)
 
 
 @pytest.mark.parametrize(("text", "message"), [

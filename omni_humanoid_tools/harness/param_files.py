@@ -30,8 +30,12 @@ from omni_humanoid_sim.encoders_node import EncodersConfig
 from omni_humanoid_sim.imu_node import ImuConfig
 from omni_humanoid_sim.plant_config import PlantNodeConfig
 from omni_humanoid_tools.bag.recorder_config import RecorderConfig
+from omni_humanoid_tools.errors import ScenarioError
 
 COMMENT_WIDTH = 92
+#: The node key of a scenario's ``params`` (or ``sweep --params``) that sets a parameter on
+#: every node of the run that declares it.
+ALL_NODES = "/**"
 
 
 @dataclass(frozen=True)
@@ -143,3 +147,37 @@ def stale_param_files(config_dir: Path) -> list[str]:
     return [name for name, text in rendered_files().items()
             if not (config_dir / name).is_file()
             or (config_dir / name).read_text(encoding="utf-8") != text]
+
+
+def declared_parameters() -> dict[str, set[str]]:
+    """Every node's parameter names, from the config dataclasses behind config/*.yaml."""
+    names: dict[str, set[str]] = {}
+    for _header, blocks in PARAM_FILES.values():
+        for block in blocks:
+            if block.node != ALL_NODES:
+                names.setdefault(block.node, {"use_sim_time"}).update(
+                    spec.name for config in block.configs for spec in config.specs())
+    return names
+
+
+def check_node_params(data: Any, where: str) -> dict[str, dict[str, Any]]:
+    """``data`` as ``{node or "/**": {param: value}}``, every node and parameter one that
+    exists (a misspelt one would be ignored by the node without a word).
+
+    Raises:
+        ScenarioError: not that shape, an unknown node, or a parameter the node (for
+            ``/**``: any node) does not declare; one line starting with ``where``.
+    """
+    if not isinstance(data, dict) or not all(
+            isinstance(k, str) and isinstance(v, dict) for k, v in data.items()):
+        raise ScenarioError(f"{where}: expected {{node: {{param: value}}}}")
+    declared = declared_parameters()
+    every = set().union(*declared.values())
+    for node, params in data.items():
+        if node != ALL_NODES and node not in declared:
+            raise ScenarioError(f"{where}: unknown node {node!r} (known: "
+                                f"{', '.join([ALL_NODES, *sorted(declared)])})")
+        unknown = sorted(str(k) for k in params if k not in declared.get(node, every))
+        if unknown:
+            raise ScenarioError(f"{where}: {node} has no parameter {unknown[0]!r}")
+    return {node: dict(params) for node, params in data.items()}

@@ -15,6 +15,7 @@ from typing import Any
 import yaml
 
 from omni_humanoid_tools.errors import ScenarioError
+from omni_humanoid_tools.harness.param_files import check_node_params
 
 CONTROLLERS = ("cascade", "pid")
 #: The plant's default real-time factor for a run (README, "Timing"); 0 = unthrottled.
@@ -117,15 +118,11 @@ def _parse(data: Any) -> Scenario:
     noise = data.get("sensor_noise", "default")
     if noise not in SENSOR_NOISE:
         raise ScenarioError(f"sensor_noise: must be one of {SENSOR_NOISE}, got {noise!r}")
-    params = data.get("params") or {}
-    if not isinstance(params, dict) or not all(
-        isinstance(k, str) and isinstance(v, dict) for k, v in params.items()
-    ):
-        raise ScenarioError("params: expected {node_name: {param: value}}")
+    params = check_node_params(data.get("params") or {}, "params")
     return Scenario(
         name=name, initial_pose=(initial[0], initial[1], initial[2]), goals=tuple(goals),
         tolerance=tolerance, timeout=timeout, controller=controller, seed=seed,
-        sensor_noise=noise, params={k: dict(v) for k, v in params.items()},
+        sensor_noise=noise, params=params,
     )
 
 

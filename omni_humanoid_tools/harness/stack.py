@@ -7,6 +7,7 @@ directory, and the scenario's own ``params`` overrides last.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +17,7 @@ from omni_humanoid_control.core.robot_config import default_robot_config_path
 from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.pid_baseline_node import PidBaselineConfig
 from omni_humanoid_tools.analysis.run_data import node_parameters
+from omni_humanoid_tools.harness.param_files import ALL_NODES, declared_parameters
 from omni_humanoid_tools.harness.scenario import Scenario
 
 #: The nodes that take the ``lockstep`` parameter (every node: its topics' QoS changes).
@@ -35,6 +37,26 @@ def node_set(controller: str) -> list[str]:
     if controller == "pid":
         return [*common, "pid_baseline", "arm_controller"]
     return [*common, "position_loop", "velocity_loop", "acceleration_loop", "arm_controller"]
+
+
+def run_params(params: Mapping[str, Mapping[str, Any]], controller: str
+               ) -> dict[str, dict[str, Any]]:
+    """The scenario params of one run: ``/**`` values for every node of the run that
+    declares them, then each node's own, for the nodes the controller runs.
+
+    Example:
+        >>> run_params({"/**": {"reference_trajectory": True}, "pid_baseline": {"kp": 2.0}},
+        ...            "pid")
+        {'pid_baseline': {'reference_trajectory': True, 'kp': 2.0}}
+    """
+    declared = declared_parameters()
+    merged: dict[str, dict[str, Any]] = {}
+    for node in ["recorder", *node_set(controller)]:
+        values = {k: v for k, v in params.get(ALL_NODES, {}).items() if k in declared[node]}
+        values.update(params.get(node, {}))
+        if values:
+            merged[node] = values
+    return merged
 
 
 def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float, *,
@@ -57,17 +79,18 @@ def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float, *,
     if scenario.sensor_noise == "none":
         overrides["encoders"]["noise_free"] = True
         overrides["imu"]["noise_free"] = True
+    params = run_params(scenario.params, scenario.controller)
     if lockstep:
         for node in LOCKSTEP_NODES:
             overrides.setdefault(node, {})["lockstep"] = True
         # The plant waits, at each tick of the /wheel_cmd producer, for its command.
-        rate = (scenario.params.get("pid_baseline", {}).get("rate_hz", PidBaselineConfig().rate_hz)
+        rate = (params.get("pid_baseline", {}).get("rate_hz", PidBaselineConfig().rate_hz)
                 if scenario.controller == "pid" else
-                scenario.params.get("acceleration_loop", {}).get(
+                params.get("acceleration_loop", {}).get(
                     "acceleration_rate_hz", LoopConfig().acceleration_rate_hz))
         overrides["plant"]["lockstep_command_rate_hz"] = float(rate)
-    for node, params in scenario.params.items():
-        overrides.setdefault(node, {}).update(params)
+    for node, values in params.items():
+        overrides.setdefault(node, {}).update(values)
     if scenario.sensor_noise == "none":  # noise-free encoders miss no pulse
         overrides["fusion_observer"]["encoder_missed_pulse_probability"] = 0.0
     return overrides

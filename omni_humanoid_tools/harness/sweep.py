@@ -47,9 +47,9 @@ from omni_humanoid_tools.analysis.sweep_summary import (
 )
 from omni_humanoid_tools.errors import BagInputError, ScenarioError
 from omni_humanoid_tools.harness import random_routes
-from omni_humanoid_tools.harness.param_files import PARAM_FILES
+from omni_humanoid_tools.harness.param_files import check_node_params
 from omni_humanoid_tools.harness.scenario import Scenario, load_scenario
-from omni_humanoid_tools.harness.stack import node_set
+from omni_humanoid_tools.harness.stack import run_params
 
 PLAN_FILE = "sweep.yaml"
 SCENARIOS_DIR = "scenarios"
@@ -58,8 +58,6 @@ RUN_LOG = "run.log"
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
 FIGURE = "sweep.png"
-#: The ``--params`` key that sets a parameter on every node of a run that declares it.
-ALL_NODES = "/**"
 #: Wall time a run is given to stop after the sweep forwards an interrupt to it (s).
 STOP_TIMEOUT_S = 60.0
 #: Interval between checks of the running processes (s).
@@ -100,17 +98,6 @@ class SweepRun:
         return f"{self.scenario.name}_{self.scenario.controller}"
 
 
-def declared_parameters() -> dict[str, set[str]]:
-    """Every node's parameter names, from the config dataclasses behind config/*.yaml."""
-    names: dict[str, set[str]] = {}
-    for _header, blocks in PARAM_FILES.values():
-        for block in blocks:
-            if block.node != ALL_NODES:
-                names.setdefault(block.node, {"use_sim_time"}).update(
-                    spec.name for config in block.configs for spec in config.specs())
-    return names
-
-
 def load_sweep_params(path: Path) -> dict[str, dict[str, Any]]:
     """Read and check a ``--params`` file: ``{node or "/**": {param: value}}``.
 
@@ -127,39 +114,7 @@ def load_sweep_params(path: Path) -> dict[str, dict[str, Any]]:
                             f"{' '.join(str(exc).split())}") from exc
     if data is None:
         return {}
-    if not isinstance(data, dict) or not all(
-            isinstance(k, str) and isinstance(v, dict) for k, v in data.items()):
-        raise ScenarioError(f"--params {path}: expected {{node: {{param: value}}}}")
-    declared = declared_parameters()
-    every = set().union(*declared.values())
-    for node, params in data.items():
-        if node != ALL_NODES and node not in declared:
-            raise ScenarioError(f"--params {path}: unknown node {node!r} (known: "
-                                f"{', '.join([ALL_NODES, *sorted(declared)])})")
-        unknown = sorted(str(k) for k in params if k not in declared.get(node, every))
-        if unknown:
-            raise ScenarioError(f"--params {path}: {node} has no parameter {unknown[0]!r}")
-    return {node: dict(params) for node, params in data.items()}
-
-
-def run_params(params: Mapping[str, Mapping[str, Any]], controller: str
-               ) -> dict[str, dict[str, Any]]:
-    """The scenario params of one run: ``/**`` values for every node of the run that
-    declares them, then each node's own, for the nodes the controller runs.
-
-    Example:
-        >>> run_params({"/**": {"reference_trajectory": True}, "pid_baseline": {"kp": 2.0}},
-        ...            "pid")
-        {'pid_baseline': {'reference_trajectory': True, 'kp': 2.0}}
-    """
-    declared = declared_parameters()
-    merged: dict[str, dict[str, Any]] = {}
-    for node in ["recorder", *node_set(controller)]:
-        values = {k: v for k, v in params.get(ALL_NODES, {}).items() if k in declared[node]}
-        values.update(params.get(node, {}))
-        if values:
-            merged[node] = values
-    return merged
+    return check_node_params(data, f"--params {path}")
 
 
 def plan_sweep(options: SweepOptions) -> list[SweepRun]:
