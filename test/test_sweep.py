@@ -308,3 +308,10 @@ def test_domains_named_by_other_processes_are_skipped(tmp_path: Path,
     finally:
         graph.kill()
         graph.wait()
+
+
+@pytest.mark.parametrize("path", sorted(
+    (Path(__file__).resolve().parents[1] / "config" / "sweep").glob("*.yaml")),
+    ids=lambda p: p.name)
+def test_every_shipped_sweep_params_file_names_real_nodes_and_parameters(path: Path) -> None:
+    assert load_sweep_params(path)  # ScenarioError for a misspelt node or parameter
