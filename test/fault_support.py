@@ -190,9 +190,9 @@ class Watch:
         return float(np.linalg.norm(xy - truth.xy))
 
     def yaw_estimate_error(self) -> float:
-        """|estimated - true| yaw (rad, wrapped) at the newest odometry stamp."""
+        """Estimated - true yaw (rad, wrapped, signed) at the newest odometry stamp."""
         _, yaw, truth = self._newest_estimate_and_truth()
-        return abs(math.remainder(yaw - truth.yaw, math.tau))
+        return math.remainder(yaw - truth.yaw, math.tau)
 
     def diagnostic(self, name: str, newer_than_s: float = 0.0) -> tuple[int, str, dict[str, str]]:
         """The next /diagnostics status of ``name`` received after now + ``newer_than_s``."""

@@ -328,7 +328,12 @@ def test_09_bad_imu_values_and_covariances_move_nothing(stack: Stack) -> None:
     assert delta.get("imu_non_finite", 0) == 2
     assert delta.get("imu_field_ignored", 0) == 2
     assert moved < AT_REST_M
-    assert yaw_change < 0.002
+    # The garbage yaw, used, would move the estimate by 96 mrad (YawBiasFilter with the
+    # shipped variances, fed it after 10 s at rest: a gain of 0.03 on 3 rad). At rest the
+    # estimate's own error drifts too: over 1 s, by up to 4.8 mrad (p99) and 5.6 (max) in
+    # a bench bag's still start. The bound was 2 mrad, inside that drift (a fresh clone
+    # measured 2.04 on |error|); 10 mrad is twice the drift and a ninth of the effect.
+    assert yaw_change < 0.010
 
 
 def test_10_out_of_order_sensor_stamps_are_dropped(stack: Stack) -> None:
