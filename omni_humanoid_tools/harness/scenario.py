@@ -15,7 +15,6 @@ from typing import Any
 import yaml
 
 from omni_humanoid_tools.errors import ScenarioError
-from omni_humanoid_tools.harness.param_files import check_node_params
 
 CONTROLLERS = ("cascade", "pid")
 #: The plant's default real-time factor for a run (README, "Timing"); 0 = unthrottled.
@@ -118,7 +117,11 @@ def _parse(data: Any) -> Scenario:
     noise = data.get("sensor_noise", "default")
     if noise not in SENSOR_NOISE:
         raise ScenarioError(f"sensor_noise: must be one of {SENSOR_NOISE}, got {noise!r}")
-    params = check_node_params(data.get("params") or {}, "params")
+    # Checked against the nodes' declarations, imported here: they load rclpy, which the
+    # bag tools (analyze, compare, recover) must not need.
+    from omni_humanoid_tools.harness.param_files import check_node_params
+    params = data.get("params")
+    params = check_node_params({} if params is None else params, "params")
     return Scenario(
         name=name, initial_pose=(initial[0], initial[1], initial[2]), goals=tuple(goals),
         tolerance=tolerance, timeout=timeout, controller=controller, seed=seed,
