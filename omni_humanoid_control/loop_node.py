@@ -93,9 +93,13 @@ class LoopNode(LeanNode, Generic[C]):
     def input(self, name: str, topic: topics.Topic,
               decode: Callable[[bytes], tuple[int, Any] | None]) -> Subscription:
         """Subscribe input ``name`` (raw CDR): ``decode(data)`` gives (stamp ns, value), or
-        None to drop the message. An input published faster than the loop ticks is decoded
-        only for the messages its ticks use (the header stamp orders the rest), so a
-        malformed message no tick uses is not counted."""
+        None to drop the message.
+
+        An input published faster than the loop ticks is decoded only for the messages its
+        ticks use: the rest are ordered by their header stamp (``cdr.header_stamp_ns``),
+        so such an input must be a stamped message whose ``decode`` returns that stamp. A
+        malformed message no tick uses is not counted; one whose stamp cannot be read is,
+        when it arrives."""
 
         def checked(data: bytes) -> tuple[int, Any] | None:
             try:

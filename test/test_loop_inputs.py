@@ -54,6 +54,13 @@ def test_odometry_is_decoded_only_where_a_tick_uses_it(node: VelocityLoopNode) -
     assert used[3] is not None and used[3][1][0][0] == pytest.approx(0.056)
     assert node.rejected == {(topics.OBSERVER_ODOM.name, "malformed"): 1,
                              (topics.OBSERVER_ODOM.name, "non_finite"): 1}
+    # A body cut short behind a readable stamp is counted when it is used: here by the
+    # newest usable message, which the position loop's immediate brake reads.
+    on_odom(odometry(104 * MS, 0.104))
+    on_odom(odometry(108 * MS, 0.108)[:60])
+    newest = node.scheduler.inputs["odom"].newest
+    assert newest is not None and newest[0] == 104 * MS
+    assert node.rejected[topics.OBSERVER_ODOM.name, "malformed"] == 2
     # The 10 Hz wheel-rate reference is slower than the loop: checked as it comes.
     on_ref(joint_state_bytes(200 * MS, node.wheel_names, position=[0.0] * 4,
                              velocity=[math.nan] * 4))

@@ -3,9 +3,10 @@
 A loop of rate ``f`` ticks at the sim times ``k / f`` (integer nanoseconds). Its time is the
 newest stamp among its inputs, so the ticks follow the data (the plant's clock, carried by
 every stamp) and need no timer. For tick ``t`` each input contributes its newest message
-stamped at or before ``t``. An input is *complete* for ``t`` once the message of its
-producer's last due tick, ``floor(t f_p) / f_p``, has arrived: producers publish in stamp
-order, so nothing the tick should use can still come.
+stamped at or before ``t`` (an input faster than the loop can be kept undecoded until a
+tick uses it: :meth:`TickScheduler.defer`). An input is *complete* for ``t`` once the
+message of its producer's last due tick, ``floor(t f_p) / f_p``, has arrived: producers
+publish in stamp order, so nothing the tick should use can still come.
 
 Two modes (:class:`TickScheduler`):
 
@@ -71,10 +72,11 @@ class InputHistory:
     """The newest messages of one input, in stamp order (older ones are forgotten).
 
     With ``decode``, a message offered as :class:`Deferred` is decoded when :meth:`at`
-    first reaches it: ``decode(data)`` gives its value, or None to refuse it, and a
-    refused message is passed over as if it had never come. An input faster than its loop
-    then decodes only the messages ticks use (the position loop uses one odometry message
-    in 25).
+    first reaches it: ``decode(data)`` gives its value, or None to refuse it. A refused
+    message's value is passed over (a tick takes the message before it), but its stamp
+    still counts: it completes the input, moves the loop's time and, as the first
+    message, starts the schedule. An input faster than its loop then decodes only the
+    messages ticks use (the position loop uses one odometry message in 25).
     """
 
     producer_period_ns: int
@@ -89,7 +91,8 @@ class InputHistory:
 
     @property
     def newest(self) -> tuple[int, Any] | None:
-        """The newest usable message: (stamp ns, value), or None before the first."""
+        """The newest usable message: (stamp ns, value), or None before the first (or if
+        every message kept was refused)."""
         newest = self.newest_ns
         return None if newest is None else self.at(newest)
 
@@ -103,13 +106,17 @@ class InputHistory:
         return True
 
     def at(self, t_ns: int) -> tuple[int, Any] | None:
-        """The newest message stamped at or before ``t_ns``: (stamp ns, value), or None."""
+        """The newest usable message stamped at or before ``t_ns``: (stamp ns, value), or
+        None. Deferred messages on the way are decoded (once), refused ones passed over."""
         items = self._items
         for index in range(len(items) - 1, -1, -1):
             stamp, value = items[index]
             if stamp > t_ns:
                 continue
-            if type(value) is Deferred and self.decode is not None:
+            if type(value) is Deferred:
+                if self.decode is None:
+                    raise TypeError("a Deferred message on an input without a decoder "
+                                    "(TickScheduler.defer)")
                 decoded = self.decode(value.data)
                 value = _REJECTED if decoded is None else decoded
                 items[index] = (stamp, value)

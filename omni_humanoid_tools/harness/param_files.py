@@ -4,7 +4,8 @@ Every default is written once, in a node's config dataclass (:mod:`omni_humanoid
 the parameter files are generated from those fields, each key with its description and
 range as a comment, so they are usable with ``--ros-args --params-file`` and can never
 disagree with the nodes. ``omni-humanoid params --check`` (and test_config_files.py) says
-whether the committed files are current.
+whether the committed files are current. :func:`check_node_params` checks a scenario's
+``params`` and ``sweep --params`` against the same declarations.
 """
 
 from __future__ import annotations
@@ -161,8 +162,8 @@ def declared_parameters() -> dict[str, set[str]]:
 
 
 def check_node_params(data: Any, where: str) -> dict[str, dict[str, Any]]:
-    """``data`` as ``{node or "/**": {param: value}}``, every node and parameter one that
-    exists (a misspelt one would be ignored by the node without a word).
+    """Check that ``data``, ``{node or "/**": {param: value}}``, names only existing nodes
+    and parameters (a node ignores a misspelt one without a word); return a copy.
 
     Raises:
         ScenarioError: not that shape, an unknown node, or a parameter the node (for

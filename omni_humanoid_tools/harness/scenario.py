@@ -43,7 +43,8 @@ class Scenario:
         controller: 'cascade' or 'pid'.
         seed: seeds every noise source.
         sensor_noise: 'default' (config/sensors.yaml noise) or 'none'.
-        params: per-node parameter overrides, {node_name: {param: value}}.
+        params: per-node parameter overrides, {node_name: {param: value}}; the node
+            ``"/**"`` sets a parameter on every node of the run that declares it.
     """
 
     name: str

@@ -61,7 +61,8 @@ def run_params(params: Mapping[str, Mapping[str, Any]], controller: str
 
 def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float, *,
                    lockstep: bool = False) -> dict[str, dict[str, Any]]:
-    """Per-node parameters the scenario sets, before its own ``params`` overrides."""
+    """Per-node parameters of a run: those the scenario's fields imply, then its
+    ``params`` (:func:`run_params`), then a noise-free scenario's missed-pulse 0."""
     pose = list(scenario.initial_pose)
     heading = {"hold_initial_heading": False, "heading_ref_rad": scenario.initial_pose[2]}
     overrides: dict[str, dict[str, Any]] = {
@@ -114,7 +115,7 @@ def shipped_params_files(nodes: list[str]) -> list[Path]:
         if path.name == "robot.yaml":
             continue
         data = yaml.safe_load(path.read_text()) or {}
-        if isinstance(data, dict) and ("/**" in data or any(n in data for n in nodes)):
+        if isinstance(data, dict) and (ALL_NODES in data or any(n in data for n in nodes)):
             files.append(path)
     return files
 

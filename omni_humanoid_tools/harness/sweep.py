@@ -103,7 +103,7 @@ def load_sweep_params(path: Path) -> dict[str, dict[str, Any]]:
 
     Raises:
         ScenarioError: unreadable or not YAML, not that shape, an unknown node, or a
-            parameter the node (for ``/**``: every node) does not declare; one line.
+            parameter the node (for ``/**``: any node) does not declare; one line.
     """
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
