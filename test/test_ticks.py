@@ -10,7 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from omni_humanoid_control.core.sensor_merge import SampleMerge
-from omni_humanoid_control.core.ticks import Deferred, TickScheduler, last_due_ns, period_ns
+from omni_humanoid_control.core.ticks import (
+    Deferred,
+    InputHistory,
+    TickScheduler,
+    last_due_ns,
+    period_ns,
+)
 
 MS = 1_000_000
 
@@ -150,6 +156,13 @@ def test_a_deferred_input_gives_the_ticks_of_a_decoded_one(bad: set[int],
     assert len(decoded) == len(set(decoded)) <= 6 + len(bad)
     assert {k for k in decoded if k not in bad} == {
         max(i for i in range(25 * j + 1) if i not in bad) for j in range(6)}
+
+
+def test_a_deferred_message_without_a_decoder_is_refused_loudly() -> None:
+    history = InputHistory(4 * MS)
+    history.add(0, Deferred(b"raw"))
+    with pytest.raises(TypeError, match="without a decoder"):
+        history.at(0)
 
 
 def test_out_of_order_and_restarted_stamps() -> None:
