@@ -158,6 +158,23 @@ def test_a_deferred_input_gives_the_ticks_of_a_decoded_one(bad: set[int],
         max(i for i in range(25 * j + 1) if i not in bad) for j in range(6)}
 
 
+def test_a_refused_first_deferred_message_starts_the_schedule_without_a_value() -> None:
+    """Its stamp counts (the loop's first tick is due), its value does not: the tick has
+    no input, which a loop treats as stale (zero outputs). After a restart (a stamp far
+    before the loop's time), deferred messages are decoded afresh."""
+    sched = TickScheduler(50.0, {"odom": 250.0}, lockstep=True)
+    sched.defer("odom", lambda k: None if k == "bad" else k)
+    sched.offer("odom", 0, Deferred("bad"))
+    assert [(t.t_ns, t.inputs["odom"]) for t in sched.due(0.0)] == [(0, None)]
+    for k in range(1, 6):
+        sched.offer("odom", 4 * MS * k, Deferred(f"o{k}"))
+    assert [(t.t_ns, t.inputs["odom"]) for t in sched.due(0.0)] == [(20 * MS, (20 * MS, "o5"))]
+    sched.offer("odom", 10_000 * MS, Deferred("far"))  # ahead: a clock reset comes next
+    sched.offer("odom", 0, Deferred("new"))
+    assert sched.restarts == 1
+    assert [(t.t_ns, t.inputs["odom"]) for t in sched.due(0.0)] == [(0, (0, "new"))]
+
+
 def test_a_deferred_message_without_a_decoder_is_refused_loudly() -> None:
     history = InputHistory(4 * MS)
     history.add(0, Deferred(b"raw"))
