@@ -19,6 +19,9 @@ gains and the table) against ground truth on motion the fit never saw:
    ``ROUTE_SPEED_M_S`` with ``ROUTE_ACCEL_M_S2`` ramps, the heading held at a random
    start heading and the plant at rest at each corner, in one run per route: the final
    and largest position error of the odometry against the truth along the way.
+4. **Every table row at other speeds** (``SPEED_CHECK_M_S``), from the fit's heading 0
+   with the fit's ramps and cruise time: the speed (and so the distance) is all that
+   changes. The diagonals, where two wheels stand still, depend on it most.
 
 Every move is measured twice on the same motion: with the gains only (the odometry as
 the kinematic model reports it) and with the direction table applied to each 4 ms
@@ -57,6 +60,12 @@ CHECK_CRUISE_S = 2.5
 #: of heading and differs most at 45 deg (docs/equations.md, "Odometry calibration"). So
 #: 90 changes the speed and distance alone, and 45 the heading as well.
 CHECK_START_YAWS_DEG = (90.0, 45.0)
+#: Cruise speeds of the speed check (m/s), each with the fit's 0.8 m/s^2 ramps and 2 s of
+#: cruise from heading 0: slower than the fit's 0.4 m/s, and the diagonal speed of both
+#: axes at their 0.4 m/s limit.
+SPEED_CHECK_M_S = (0.25, 0.566)
+FIT_ACCEL_M_S2 = 0.8
+FIT_CRUISE_S = 2.0
 #: Halfway between the table's rows (deg).
 MID_ROW_DIRECTIONS_DEG = tuple(d + 7.5 for d in TABLE_DIRECTIONS_DEG)
 #: Random routes: segments per route (inclusive range), segment length (m), cruise
@@ -250,6 +259,18 @@ def summarise(rows: Sequence[dict[str, Any]],
     }
 
 
+def summarise_speed(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Median, p95 and worst of the rows driven at another speed, with and without the
+    table, and the same of the diagonal rows (45 + 90 k deg) alone."""
+    residuals = ("error_pct", "scale_error_pct", "rotation_deg")
+    diagonals = [r for r in rows if r["direction_deg"] % 90.0 == 45.0]
+    return {
+        "rows": _summary(rows, residuals, "error_pct", [r["direction_deg"] for r in rows]),
+        "diagonals": _summary(diagonals, residuals, "error_pct",
+                              [r["direction_deg"] for r in diagonals]),
+    }
+
+
 def summarise_routes(routes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Median, p95 and worst of the route errors, with and without the table.
 
@@ -263,13 +284,19 @@ def _kinematics(cfg: RobotConfig) -> BaseKinematics:
     return BaseKinematics.from_geometry(cfg.base, KinematicsMode.PHYSICAL)
 
 
-def _direction_move(cfg: RobotConfig, direction_deg: float, start_yaw_deg: float) -> Move:
+def _direction_move(cfg: RobotConfig, direction_deg: float, start_yaw_deg: float,
+                    speed_m_s: float = CHECK_SPEED_M_S, accel_m_s2: float = CHECK_ACCEL_M_S2,
+                    cruise_s: float = CHECK_CRUISE_S) -> Move:
     heading = math.radians(direction_deg)
-    twist = np.array([math.cos(heading), math.sin(heading), 0.0]) * CHECK_SPEED_M_S
+    twist = np.array([math.cos(heading), math.sin(heading), 0.0]) * speed_m_s
     with Drive(cfg, _kinematics(cfg), start_yaw_rad=math.radians(start_yaw_deg),
                correction=OdometryCorrection.from_geometry(cfg.base)) as plant:
-        plant.leg(twist, CHECK_ACCEL_M_S2, hold_yaw=True, cruise_s=CHECK_CRUISE_S)
+        plant.leg(twist, accel_m_s2, hold_yaw=True, cruise_s=cruise_s)
         return plant.displacement()
+
+
+def _speed_key(speed_m_s: float) -> str:
+    return f"speed_{speed_m_s:g}"
 
 
 def _route_run(cfg: RobotConfig, route: Route) -> RouteRun:
@@ -316,7 +343,7 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
                    progress: Callable[[str], None] = _print_stderr) -> dict[str, Any]:
     """Measure the shipped odometry model out of sample (the module docstring says how).
 
-    With 10 routes it drives about 640 s of sim time in about 3 min of CPU: 1.5 min of
+    With 10 routes it drives about 800 s of sim time in about 4 min of CPU: 2 min of
     wall time on two free cores, much longer on busy ones.
 
     Args:
@@ -329,9 +356,10 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
     Returns:
         A JSON-able dict: the settings; the wall and CPU time (s, the CPU of every
         process); ``summary``, per start heading (``start_yaw_<deg>``: :func:`summarise`
-        of its directions) and of the routes (:func:`summarise_routes`); ``directions``,
-        per start heading its ``rows`` and ``mid_rows`` (:func:`direction_result`); and
-        ``routes`` (:func:`route_result`).
+        of its directions), per check speed (``speed_<m/s>``: :func:`summarise_speed`) and
+        of the routes (:func:`summarise_routes`); ``directions``, per start heading its
+        ``rows`` and ``mid_rows`` and per check speed its ``rows``
+        (:func:`direction_result`); and ``routes`` (:func:`route_result`).
 
     Raises:
         ValueError: for fewer than one job or route.
@@ -348,9 +376,14 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
         # the long routes first, so that the short moves fill in at the end
         route_futures = [pool.submit(_route_run, cfg, route) for route in planned]
         move_futures = [pool.submit(_direction_move, cfg, d, yaw) for yaw, d in moves]
+        speed_moves = [(v, d) for v in SPEED_CHECK_M_S for d in TABLE_DIRECTIONS_DEG]
+        speed_futures = [pool.submit(_direction_move, cfg, d, 0.0, v, FIT_ACCEL_M_S2,
+                                     FIT_CRUISE_S) for v, d in speed_moves]
         labels: dict[Future[Any], str] = {f: f"route {i}" for i, f in enumerate(route_futures)}
         labels.update({f: f"{d:g} deg from heading {yaw:g} deg"
                        for f, (yaw, d) in zip(move_futures, moves, strict=True)})
+        labels.update({f: f"{d:g} deg at {v:g} m/s"
+                       for f, (v, d) in zip(speed_futures, speed_moves, strict=True)})
         for done, future in enumerate(as_completed(labels), start=1):
             progress(f"bench odometry: {done}/{len(labels)} {labels[future]} "
                      f"({time.perf_counter() - start:.0f} s)")
@@ -365,6 +398,12 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
                    if move_yaw == yaw]
         directions[_heading_key(yaw)] = {"rows": results[:rows], "mid_rows": results[rows:]}
         summary[_heading_key(yaw)] = summarise(results[:rows], results[rows:])
+    for speed in SPEED_CHECK_M_S:
+        results = [direction_result(d, future.result(), correction)
+                   for (v, d), future in zip(speed_moves, speed_futures, strict=True)
+                   if v == speed]
+        directions[_speed_key(speed)] = {"rows": results}
+        summary[_speed_key(speed)] = summarise_speed(results)
     summary["routes"] = summarise_routes(route_results)
     return {
         "benchmark": "odometry",
@@ -376,6 +415,8 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
         "direction_moves": {"speed_m_s": CHECK_SPEED_M_S, "accel_m_s2": CHECK_ACCEL_M_S2,
                             "cruise_s": CHECK_CRUISE_S,
                             "start_yaws_deg": list(CHECK_START_YAWS_DEG)},
+        "speed_moves": {"speeds_m_s": list(SPEED_CHECK_M_S), "accel_m_s2": FIT_ACCEL_M_S2,
+                        "cruise_s": FIT_CRUISE_S, "start_yaw_deg": 0.0},
         "route_moves": {"count": routes, "seed": seed, "segments": list(ROUTE_SEGMENTS),
                         "length_m": list(ROUTE_LENGTH_M), "speed_m_s": ROUTE_SPEED_M_S,
                         "accel_m_s2": ROUTE_ACCEL_M_S2},

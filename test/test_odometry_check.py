@@ -19,6 +19,7 @@ from omni_humanoid_sim.odometry_check import (
     route_result,
     summarise,
     summarise_routes,
+    summarise_speed,
 )
 from omni_humanoid_tools.harness.cli import main
 
@@ -77,6 +78,18 @@ def test_direction_residuals_of_a_synthetic_move() -> None:
     assert summary["rows"]["worse_with_table"] == []
     assert summary["mid_rows_measured_minus_interpolated"]["scale_pct"]["median"] == (
         pytest.approx(0.2, abs=1e-6))
+
+
+def test_the_speed_summary_sets_the_diagonals_apart() -> None:
+    def row(direction: float, error_pct: float) -> dict[str, object]:
+        residual = {"error_pct": error_pct, "scale_error_pct": 0.0, "rotation_deg": 0.0}
+        return {"direction_deg": direction, "gains_only": residual, "with_table": residual}
+
+    rows = [row(d, 0.5 if d % 90.0 == 45.0 else 0.01) for d in np.arange(0.0, 360.0, 15.0)]
+    summary = summarise_speed(rows)
+    assert summary["diagonals"]["with_table"]["error_pct"]["median"] == pytest.approx(0.5)
+    assert summary["rows"]["with_table"]["error_pct"]["median"] == pytest.approx(0.01)
+    assert summary["rows"]["with_table"]["error_pct"]["worst"] == pytest.approx(0.5)
 
 
 def test_route_errors_of_a_synthetic_run() -> None:
