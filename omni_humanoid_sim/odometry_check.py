@@ -21,7 +21,14 @@ gains and the table) against ground truth on motion the fit never saw:
    and largest position error of the odometry against the truth along the way.
 4. **Every table row at other speeds** (``SPEED_CHECK_M_S``), from the fit's heading 0
    with the fit's ramps and cruise time: the speed (and so the distance) is all that
-   changes. The diagonals, where two wheels stand still, depend on it most.
+   changes. The diagonals, where two wheels stand still, change most.
+5. **Long tracks** (``TRACK_DIRECTIONS_DEG``): one straight move per direction at the
+   fit's speed and ramps with ``TRACK_CRUISE_S`` of cruise (about 2.7 m) from heading 0,
+   the lateral error sampled along the way (:func:`track_result`). A direction table
+   holds a rotation, a lateral error growing in proportion to the distance; the track
+   shows what the error does instead. On a diagonal it wanders by several mm back and
+   forth over a metre or two, so a rotation fitted on one move length is right only
+   for moves that end at the same point of the wander (docs/equations.md).
 
 Every move is measured twice on the same motion: with the gains only (the odometry as
 the kinematic model reports it) and with the direction table applied to each 4 ms
@@ -48,7 +55,7 @@ import numpy as np
 from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
 from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
 from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
-from omni_humanoid_sim.calibrate import TABLE_DIRECTIONS_DEG, Drive, Move
+from omni_humanoid_sim.calibrate import TABLE_DIRECTIONS_DEG, TABLE_SPEED_M_S, Drive, Move
 
 #: Direction moves of the check: cruise speed (m/s), ramp acceleration (m/s^2) and cruise
 #: time (s); the fit used 0.4 m/s, 0.8 m/s^2 and 2 s.
@@ -66,6 +73,12 @@ CHECK_START_YAWS_DEG = (90.0, 45.0)
 SPEED_CHECK_M_S = (0.25, 0.566)
 FIT_ACCEL_M_S2 = 0.8
 FIT_CRUISE_S = 2.0
+#: Long tracks: body directions (deg: an axis, a diagonal, the other axis, the other
+#: diagonal), cruise time at the fit's speed and ramps (s), and the spacing of the samples
+#: kept, in true distance along the track (m).
+TRACK_DIRECTIONS_DEG = (0.0, 45.0, 90.0, 135.0)
+TRACK_CRUISE_S = 6.0
+TRACK_SAMPLE_M = 0.05
 #: Halfway between the table's rows (deg).
 MID_ROW_DIRECTIONS_DEG = tuple(d + 7.5 for d in TABLE_DIRECTIONS_DEG)
 #: Random routes: segments per route (inclusive range), segment length (m), cruise
@@ -105,6 +118,22 @@ class RouteRun:
     corners: tuple[Move, ...]
     max_error_gains_only_m: float
     max_error_with_table_m: float
+
+
+@dataclass(frozen=True)
+class Track:
+    """The lateral error along one long straight move, sampled by distance.
+
+    Attributes:
+        distance_m: (n,) increasing true distance along the commanded direction (m).
+        lateral_gains_only_m: (n,) the gains-only odometry minus the truth, across the
+            direction of travel (m, positive to the left).
+        lateral_with_table_m: (n,) the same for the corrected odometry (m).
+    """
+
+    distance_m: np.ndarray
+    lateral_gains_only_m: np.ndarray
+    lateral_with_table_m: np.ndarray
 
 
 def random_routes(count: int, seed: int) -> list[Route]:
@@ -208,6 +237,48 @@ def route_result(route: Route, run: RouteRun) -> dict[str, Any]:
         "distance_m": round(distance, 6),
         "gains_only": errors(end.odometry_xy_m, run.max_error_gains_only_m),
         "with_table": errors(end.corrected_xy_m, run.max_error_with_table_m),
+    }
+
+
+def track_result(direction_deg: float, track: Track) -> dict[str, Any]:
+    """What a direction table can and cannot hold of one long track's lateral error.
+
+    For each odometry (gains only, with the table): the lateral error at the end, its
+    smallest and largest value on the way (mm); ``rotation_deg``, the rotation a table
+    row would hold (the least-squares line through the origin of lateral error against
+    distance, as the rotation from the odometry to the truth, like
+    :func:`direction_result`'s); and ``off_line_mm``, the largest distance of the error
+    from that line: the part no direction table can remove.
+
+    Returns:
+        A JSON-able dict, with the samples as ``[distance m, gains only mm, with table
+        mm]`` rows for a figure.
+
+    Raises:
+        ValueError: for fewer than two samples or distances that do not increase.
+    """
+    d = np.asarray(track.distance_m, dtype=np.float64)
+    if d.size < 2 or np.any(np.diff(d) <= 0.0):
+        raise ValueError(f"a track needs two or more increasing distances, got {d.size}")
+
+    def fit(lateral_m: np.ndarray) -> dict[str, float]:
+        lateral = np.asarray(lateral_m, dtype=np.float64)
+        slope = float(d @ lateral / (d @ d))  # lateral = slope * distance
+        return {"final_mm": round(1e3 * float(lateral[-1]), 4),
+                "min_mm": round(1e3 * float(lateral.min()), 4),
+                "max_mm": round(1e3 * float(lateral.max()), 4),
+                # the odometry left of the truth is the truth turned clockwise from it
+                "rotation_deg": round(math.degrees(math.atan(-slope)), 6),
+                "off_line_mm": round(1e3 * float(np.max(np.abs(lateral - slope * d))), 4)}
+
+    return {
+        "direction_deg": direction_deg,
+        "distance_m": round(float(d[-1]), 6),
+        "gains_only": fit(track.lateral_gains_only_m),
+        "with_table": fit(track.lateral_with_table_m),
+        "samples": [[round(float(x), 4), round(1e3 * float(g), 4), round(1e3 * float(t), 4)]
+                    for x, g, t in zip(d, track.lateral_gains_only_m,
+                                       track.lateral_with_table_m, strict=True)],
     }
 
 
@@ -320,6 +391,32 @@ def _route_run(cfg: RobotConfig, route: Route) -> RouteRun:
     return RouteRun(tuple(corners), peaks[0], peaks[1])
 
 
+def _track_run(cfg: RobotConfig, direction_deg: float) -> Track:
+    heading = math.radians(direction_deg)
+    along = np.array([math.cos(heading), math.sin(heading)])
+    across = np.array([-along[1], along[0]])
+    samples: list[tuple[float, float, float]] = []
+
+    def sample(move: Move) -> None:
+        samples.append((float(move.true_xy_m @ along),
+                        float((move.odometry_xy_m - move.true_xy_m) @ across),
+                        float((move.corrected_xy_m - move.true_xy_m) @ across)))
+
+    with Drive(cfg, _kinematics(cfg), correction=OdometryCorrection.from_geometry(cfg.base),
+               on_sample=sample) as plant:
+        plant.leg(np.array([along[0], along[1], 0.0]) * TABLE_SPEED_M_S, FIT_ACCEL_M_S2,
+                  hold_yaw=True, cruise_s=TRACK_CRUISE_S)
+    # the first sample past each multiple of TRACK_SAMPLE_M (the rest at the end is
+    # dropped: its distance no longer grows)
+    rows, next_m = [], TRACK_SAMPLE_M
+    for row in samples:
+        if row[0] >= next_m:
+            rows.append(row)
+            next_m = (math.floor(row[0] / TRACK_SAMPLE_M) + 1) * TRACK_SAMPLE_M
+    distance, gains_only, with_table = (np.array(column) for column in zip(*rows, strict=True))
+    return Track(distance, gains_only, with_table)
+
+
 def _print_stderr(text: str) -> None:
     print(text, file=sys.stderr)
 
@@ -357,9 +454,11 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
         A JSON-able dict: the settings; the wall and CPU time (s, the CPU of every
         process); ``summary``, per start heading (``start_yaw_<deg>``: :func:`summarise`
         of its directions), per check speed (``speed_<m/s>``: :func:`summarise_speed`) and
-        of the routes (:func:`summarise_routes`); ``directions``, per start heading its
-        ``rows`` and ``mid_rows`` and per check speed its ``rows``
-        (:func:`direction_result`); and ``routes`` (:func:`route_result`).
+        of the routes (:func:`summarise_routes`) and per long track
+        (``direction_<deg>``: :func:`track_result` without its samples); ``directions``,
+        per start heading its ``rows`` and ``mid_rows`` and per check speed its ``rows``
+        (:func:`direction_result`); ``routes`` (:func:`route_result`); and ``tracks``
+        (:func:`track_result`, with the samples).
 
     Raises:
         ValueError: for fewer than one job or route.
@@ -379,7 +478,10 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
         speed_moves = [(v, d) for v in SPEED_CHECK_M_S for d in TABLE_DIRECTIONS_DEG]
         speed_futures = [pool.submit(_direction_move, cfg, d, 0.0, v, FIT_ACCEL_M_S2,
                                      FIT_CRUISE_S) for v, d in speed_moves]
+        track_futures = [pool.submit(_track_run, cfg, d) for d in TRACK_DIRECTIONS_DEG]
         labels: dict[Future[Any], str] = {f: f"route {i}" for i, f in enumerate(route_futures)}
+        labels.update({f: f"track at {d:g} deg"
+                       for f, d in zip(track_futures, TRACK_DIRECTIONS_DEG, strict=True)})
         labels.update({f: f"{d:g} deg from heading {yaw:g} deg"
                        for f, (yaw, d) in zip(move_futures, moves, strict=True)})
         labels.update({f: f"{d:g} deg at {v:g} m/s"
@@ -405,6 +507,10 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
         directions[_speed_key(speed)] = {"rows": results}
         summary[_speed_key(speed)] = summarise_speed(results)
     summary["routes"] = summarise_routes(route_results)
+    tracks = [track_result(d, future.result())
+              for d, future in zip(TRACK_DIRECTIONS_DEG, track_futures, strict=True)]
+    summary["tracks"] = {f"direction_{t['direction_deg']:g}": {
+        key: t[key] for key in ("distance_m", "gains_only", "with_table")} for t in tracks}
     return {
         "benchmark": "odometry",
         "wall_s": round(time.perf_counter() - start, 1),
@@ -420,7 +526,12 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
         "route_moves": {"count": routes, "seed": seed, "segments": list(ROUTE_SEGMENTS),
                         "length_m": list(ROUTE_LENGTH_M), "speed_m_s": ROUTE_SPEED_M_S,
                         "accel_m_s2": ROUTE_ACCEL_M_S2},
+        "track_moves": {"directions_deg": list(TRACK_DIRECTIONS_DEG),
+                        "speed_m_s": TABLE_SPEED_M_S, "accel_m_s2": FIT_ACCEL_M_S2,
+                        "cruise_s": TRACK_CRUISE_S, "sample_m": TRACK_SAMPLE_M,
+                        "start_yaw_deg": 0.0},
         "summary": summary,
         "directions": directions,
         "routes": route_results,
+        "tracks": tracks,
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,12 +15,14 @@ from omni_humanoid_sim.odometry_check import (
     ROUTE_SEGMENTS,
     Route,
     RouteRun,
+    Track,
     direction_result,
     random_routes,
     route_result,
     summarise,
     summarise_routes,
     summarise_speed,
+    track_result,
 )
 from omni_humanoid_tools.harness.cli import main
 
@@ -112,6 +115,46 @@ def test_route_errors_of_a_synthetic_run() -> None:
     summary = summarise_routes([result, worse])
     assert summary["worse_with_table"] == [1]
     assert summary["gains_only"]["final_error_mm"]["worst"] == pytest.approx(7.0)
+
+
+def test_a_tracks_rotation_and_what_no_table_holds() -> None:
+    # The odometry drifts 2 mm a metre to the left of the truth (the truth turned
+    # clockwise by atan(0.002)) and wanders 3 mm about that line, once a metre.
+    d = np.linspace(0.05, 2.0, 40)
+    wander = 0.003 * np.sin(2.0 * math.pi * d)
+    gains_only = 0.002 * d + wander
+    with_table = wander  # a table that holds the drift leaves the wander
+    result = track_result(45.0, Track(d, gains_only, with_table))
+    assert result["distance_m"] == pytest.approx(2.0)
+    slope = float(d @ gains_only / (d @ d))  # the wander tilts the fitted line a little
+    assert result["gains_only"]["rotation_deg"] == pytest.approx(
+        math.degrees(math.atan(-slope)), abs=1e-6)
+    assert result["gains_only"]["rotation_deg"] == pytest.approx(
+        -math.degrees(0.002), abs=0.02)
+    assert result["gains_only"]["off_line_mm"] == pytest.approx(
+        1e3 * np.max(np.abs(gains_only - slope * d)), abs=1e-3)
+    assert 2.5 < result["with_table"]["off_line_mm"] < 3.5  # about the wander's amplitude
+    assert result["with_table"]["final_mm"] == pytest.approx(1e3 * wander[-1], abs=1e-3)
+    assert result["gains_only"]["max_mm"] == pytest.approx(1e3 * gains_only.max(), abs=1e-3)
+    assert result["with_table"]["min_mm"] == pytest.approx(1e3 * wander.min(), abs=1e-3)
+    assert result["samples"][0] == [0.05, pytest.approx(1e3 * gains_only[0], abs=1e-3),
+                                    pytest.approx(1e3 * wander[0], abs=1e-3)]
+    assert len(result["samples"]) == 40
+    with pytest.raises(ValueError, match="increasing"):
+        track_result(0.0, Track(d[::-1], gains_only, with_table))
+
+
+def test_the_tracks_figure_draws_every_track(tmp_path: Path) -> None:
+    from matplotlib.image import imread
+
+    from omni_humanoid_tools.analysis.figures import odometry_tracks_figure
+
+    d = np.linspace(0.05, 1.0, 20)
+    tracks = [track_result(direction, Track(d, k * 0.001 * d, np.zeros_like(d)))
+              for k, direction in enumerate((0.0, 45.0))]
+    path = odometry_tracks_figure(tracks, tmp_path / "sub" / "tracks.png")
+    height, width = imread(path).shape[:2]
+    assert (width, height) == (900, 540)  # 7.5 x 4.5 in at 120 dpi
 
 
 def test_cli_rejects_a_bad_job_count(capsys: pytest.CaptureFixture[str]) -> None:

@@ -129,6 +129,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return EXIT_BAD_INPUT
         result = check_odometry(routes=args.routes, seed=args.seed, jobs=args.jobs)
+        if args.figure is not None:
+            from omni_humanoid_tools.analysis.figures import odometry_tracks_figure
+
+            print(f"wrote {odometry_tracks_figure(result['tracks'], args.figure)}",
+                  file=sys.stderr)
     else:
         from omni_humanoid_tools.harness.bench import bench_stack
         from omni_humanoid_tools.harness.scenario import load_scenario
@@ -183,6 +188,8 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
                         help="odometry: seed of the random routes (default 0)")
     parser.add_argument("--jobs", type=int, default=2,
                         help="odometry: parallel plant processes (default 2)")
+    parser.add_argument("--figure", type=Path, default=None,
+                        help="odometry: also draw the long tracks' lateral error (PNG)")
     parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
 
 
