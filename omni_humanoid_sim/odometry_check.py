@@ -391,7 +391,9 @@ def _route_run(cfg: RobotConfig, route: Route) -> RouteRun:
     return RouteRun(tuple(corners), peaks[0], peaks[1])
 
 
-def _track_run(cfg: RobotConfig, direction_deg: float) -> Track:
+def drive_track(cfg: RobotConfig, direction_deg: float) -> Track:
+    """One long track (``TRACK_DIRECTIONS_DEG``'s move) in body direction ``direction_deg``,
+    sampled every ``TRACK_SAMPLE_M`` of true distance."""
     heading = math.radians(direction_deg)
     along = np.array([math.cos(heading), math.sin(heading)])
     across = np.array([-along[1], along[0]])
@@ -478,7 +480,7 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
         speed_moves = [(v, d) for v in SPEED_CHECK_M_S for d in TABLE_DIRECTIONS_DEG]
         speed_futures = [pool.submit(_direction_move, cfg, d, 0.0, v, FIT_ACCEL_M_S2,
                                      FIT_CRUISE_S) for v, d in speed_moves]
-        track_futures = [pool.submit(_track_run, cfg, d) for d in TRACK_DIRECTIONS_DEG]
+        track_futures = [pool.submit(drive_track, cfg, d) for d in TRACK_DIRECTIONS_DEG]
         labels: dict[Future[Any], str] = {f: f"route {i}" for i, f in enumerate(route_futures)}
         labels.update({f: f"track at {d:g} deg"
                        for f, d in zip(track_futures, TRACK_DIRECTIONS_DEG, strict=True)})

@@ -22,6 +22,7 @@ from omni_humanoid_sim.calibrate import (
     calibrate_odometry_lag,
     drive,
 )
+from omni_humanoid_sim.odometry_check import drive_track, track_result
 
 
 def test_shipped_gains_match_a_fresh_calibration() -> None:
@@ -101,3 +102,22 @@ def test_the_odometry_lag_brings_the_moving_odometry_to_the_truth() -> None:
     before = float(np.sqrt(np.mean(np.sum((odometry - true) ** 2, axis=1))))
     after = float(np.sqrt(np.mean(np.sum((lagged - true) ** 2, axis=1))))
     assert after < 0.3 * before, (before, after)
+
+
+def test_a_diagonal_swings_where_an_axis_holds_a_line() -> None:
+    # docs/equations.md, "the long tracks": along +y the lateral error is a steady
+    # rotation that the table's row holds; along a diagonal it swings back and forth by
+    # several mm about any straight line, which no direction table can hold.
+    cfg = load_robot_config()
+    axis = track_result(90.0, drive_track(cfg, 90.0))
+    table_row = OdometryCorrection.from_geometry(cfg.base).gain(math.radians(90.0))
+    assert axis["distance_m"] > 2.5
+    assert axis["gains_only"]["rotation_deg"] == pytest.approx(
+        math.degrees(math.atan2(table_row.imag, table_row.real)), abs=0.01)
+    assert axis["with_table"]["off_line_mm"] < 0.3
+    assert abs(axis["with_table"]["final_mm"]) < 0.3
+    diagonal = track_result(45.0, drive_track(cfg, 45.0))
+    lateral = [gains_only for _, gains_only, _ in diagonal["samples"]]
+    assert min(lateral) < -4.0 and max(lateral) > 1.0  # away, then back past zero
+    assert diagonal["gains_only"]["off_line_mm"] > 3.0
+    assert diagonal["with_table"]["off_line_mm"] > 3.0
