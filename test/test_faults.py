@@ -504,8 +504,9 @@ def test_20_goal_at_the_tolerance_edge_is_reached_once_without_flapping(stack: S
 def test_station_keeping_drifts_less_than_before_while_a_node_starts(stack: Stack) -> None:
     """At rest for 5 s while the recorder starts: the issue measured 10-18 mm of drift
     (the start starved the loops of CPU); this checks it stays under that 10 mm. Station
-    keeping holds the estimate, so the true pose wanders with the observer's noise even
-    on a quiet machine: that drift over 5 s is measured first, for comparison. Measured
+    keeping holds the estimate, so the true pose slides with the plant's creep at rest
+    (docs/plant.md) even on a quiet machine: that drift over 5 s is measured first, for
+    comparison. Measured
     0.9-2.6 mm quiet and 0.8-7.7 mm with the recorder starting, while this stack ran under
     SCHED_OTHER with the recorder at normal priority; 1.54 mm as the harness starts them
     (SCHED_BATCH, niceness 10), 8.89 mm with a CPU burner beside it."""

@@ -72,6 +72,27 @@ def test_zero_command_holds_still(plant: MecanumPlant) -> None:
     assert np.linalg.norm(s.linear_velocity_body_m_s) < 1e-3
 
 
+def test_at_rest_the_body_creeps_and_the_encoders_miss_most_of_it(
+        plant: MecanumPlant) -> None:
+    """docs/plant.md, "Creep at rest": with the wheels held at 0 rad/s the solver's
+    residual lets the body slide along -x at about 0.5 mm/s, while the wheels turn by
+    under a fifth of that, so the odometry misses the rest. A plant that stops creeping fails
+    this test: then the doc changes with it."""
+    plant.reset((0.0, 0.0, 0.0))
+    plant.set_wheel_rates(np.zeros(4))
+    plant.step(round(2.0 / plant.time_step_s))  # settled on the tread
+    start = plant.state()
+    plant.step(round(20.0 / plant.time_step_s))
+    end = plant.state()
+    dx, dy = (end.position_m - start.position_m)[:2]
+    odometry = KIN.forward(end.joint_positions_rad[:4] - start.joint_positions_rad[:4])
+    print(f"\n20 s at rest: body dx {dx * 1e3:+.2f} dy {dy * 1e3:+.2f} mm, "
+          f"odometry dx {odometry[0] * 1e3:+.2f} mm")
+    assert -0.012 < dx < -0.006
+    assert abs(dy) < 0.001
+    assert 0.0 < -odometry[0] < 0.3 * -dx
+
+
 def test_wheel_rates_are_clipped_and_validated(plant: MecanumPlant) -> None:
     plant.reset((0.0, 0.0, 0.0))
     with pytest.raises(ValueError):
