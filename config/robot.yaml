@@ -34,7 +34,7 @@ base:
   # model's, measured by `python -m omni_humanoid_sim.calibrate`; test_calibration.py
   # re-measures it. The lateral gain is lowest: rollers off the bottom tilt their axes.
   body_axis_gains: [0.9974, 0.9771, 0.9890]
-  # Direction table of the observer's odometry (kinematics.OdometryCorrection): for travel
+  # Direction table of the observer's odometry (encoder_odometry.OdometryCorrection): for travel
   # in a body direction (deg, counter-clockwise from +x), the realised over the gain-
   # corrected translation as a scale and a rotation (deg), interpolated in between.
   # Measured by the same command, with the heading held; rows [direction, scale, rotation].

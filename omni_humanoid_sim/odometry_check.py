@@ -23,7 +23,7 @@ gains and the table) against ground truth on motion the fit never saw:
    with the fit's ramps and cruise time: the speed (and so the distance) is all that
    changes. The diagonals, where two wheels stand still, change most.
 5. **Long tracks** (``TRACK_DIRECTIONS_DEG``): one straight move per direction at the
-   fit's speed and ramps with ``TRACK_CRUISE_S`` of cruise (about 2.7 m) from heading 0,
+   fit's speed and ramps with ``TRACK_CRUISE_S`` of cruise (2.5-2.6 m) from heading 0,
    the lateral error sampled along the way (:func:`track_result`). A direction table
    holds a rotation, a lateral error growing in proportion to the distance; the track
    shows what the error does instead. On a diagonal it wanders by several mm back and
