@@ -42,7 +42,7 @@ from functools import partial
 
 import numpy as np
 
-from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
+from omni_humanoid_control.core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode, rotation
 from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
@@ -83,6 +83,8 @@ class Move:
             to each increment, as the observer applies it (m).
         true_xy_m: (2,) the true displacement (m).
         true_yaw_rad: the true yaw change (rad, wrapped to (-pi, pi]).
+        roller_phase_xy_m: (2,) the odometry through the drive's
+            :class:`RollerPhaseForward`, rotated the same way (m; None without one).
     """
 
     odometry_xy_m: np.ndarray
@@ -90,6 +92,7 @@ class Move:
     corrected_xy_m: np.ndarray
     true_xy_m: np.ndarray
     true_yaw_rad: float
+    roller_phase_xy_m: np.ndarray | None = None
 
 
 class Drive:
@@ -108,14 +111,18 @@ class Drive:
         start_yaw_rad: the plant's initial heading in ``odom`` (rad).
         correction: the direction table of the corrected odometry (default: identity).
         on_sample: called after every command period with the :class:`Move` so far.
+        roller_phase: also integrate the odometry through this map (``Move``'s
+            ``roller_phase_xy_m``).
     """
 
     def __init__(self, cfg: RobotConfig, kin: BaseKinematics, *, start_yaw_rad: float = 0.0,
                  correction: OdometryCorrection | None = None,
-                 on_sample: Callable[[Move], None] | None = None) -> None:
+                 on_sample: Callable[[Move], None] | None = None,
+                 roller_phase: RollerPhaseForward | None = None) -> None:
         self._kin = kin
         self._correction = correction or OdometryCorrection.identity()
         self._on_sample = on_sample
+        self._roller_phase = roller_phase
         self._plant = MecanumPlant(cfg, PlantSettings(initial_pose=(0.0, 0.0, start_yaw_rad)))
         try:
             self._plant.step(REST_STEPS)  # settle on the tread
@@ -126,6 +133,7 @@ class Drive:
         self._wheels = self._start.joint_positions_rad[:4].copy()
         self._odometry = np.zeros(3)
         self._corrected = np.zeros(2)
+        self._phase = None if roller_phase is None else np.zeros(2)
 
     def __enter__(self) -> Drive:
         return self
@@ -179,15 +187,20 @@ class Drive:
                     corrected_xy_m=self._corrected.copy(),
                     true_xy_m=back @ (self._state.position_m - self._start.position_m)[:2],
                     true_yaw_rad=math.remainder(self._state.yaw_rad - self._start.yaw_rad,
-                                                2.0 * math.pi))
+                                                2.0 * math.pi),
+                    roller_phase_xy_m=None if self._phase is None else self._phase.copy())
 
     def _advance(self) -> None:
         self._plant.step(COMMAND_PERIOD_STEPS)
         self._state = self._plant.state()
         wheels = self._state.joint_positions_rad[:4]
         body = self._kin.forward(wheels - self._wheels)
-        self._wheels = wheels.copy()
         turn = rotation(self._state.yaw_rad - self._start.yaw_rad)
+        if self._phase is not None and self._roller_phase is not None:
+            phased = self._roller_phase.forward(0.5 * (wheels + self._wheels),
+                                                wheels - self._wheels)
+            self._phase += turn @ phased[:2]
+        self._wheels = wheels.copy()
         self._odometry[:2] += turn @ body[:2]
         self._odometry[2] += body[2]
         self._corrected += turn @ self._correction.apply(body[:2])

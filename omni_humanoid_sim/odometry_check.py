@@ -28,7 +28,9 @@ gains and the table) against ground truth on motion the fit never saw:
    holds a rotation, a lateral error growing in proportion to the distance; the track
    shows what the error does instead. On a diagonal it wanders by several mm back and
    forth over a metre or two, so a rotation fitted on one move length is right only
-   for moves that end at the same point of the wander (docs/equations.md).
+   for moves that end at the same point of the wander (docs/equations.md). The tracks
+   also integrate the odometry through :class:`RollerPhaseForward`, which follows the
+   tilt of the roller each wheel stands on.
 
 Every move is measured twice on the same motion: with the gains only (the odometry as
 the kinematic model reports it) and with the direction table applied to each 4 ms
@@ -52,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
+from omni_humanoid_control.core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
 from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_sim.calibrate import TABLE_DIRECTIONS_DEG, TABLE_SPEED_M_S, Drive, Move
@@ -129,11 +131,14 @@ class Track:
         lateral_gains_only_m: (n,) the gains-only odometry minus the truth, across the
             direction of travel (m, positive to the left).
         lateral_with_table_m: (n,) the same for the corrected odometry (m).
+        lateral_roller_phase_m: (n,) the same for the odometry through
+            :class:`RollerPhaseForward` (no table) (m).
     """
 
     distance_m: np.ndarray
     lateral_gains_only_m: np.ndarray
     lateral_with_table_m: np.ndarray
+    lateral_roller_phase_m: np.ndarray
 
 
 def random_routes(count: int, seed: int) -> list[Route]:
@@ -243,7 +248,8 @@ def route_result(route: Route, run: RouteRun) -> dict[str, Any]:
 def track_result(direction_deg: float, track: Track) -> dict[str, Any]:
     """What a direction table can and cannot hold of one long track's lateral error.
 
-    For each odometry (gains only, with the table): the lateral error at the end, its
+    For each odometry (gains only, with the table, through :class:`RollerPhaseForward`
+    without a table): the lateral error at the end, its
     smallest and largest value on the way (mm); ``rotation_deg``, the rotation a table
     row would hold (the least-squares line through the origin of lateral error against
     distance, as the rotation from the odometry to the truth, like
@@ -252,7 +258,7 @@ def track_result(direction_deg: float, track: Track) -> dict[str, Any]:
 
     Returns:
         A JSON-able dict, with the samples as ``[distance m, gains only mm, with table
-        mm]`` rows for a figure.
+        mm, roller phase mm]`` rows for a figure.
 
     Raises:
         ValueError: for fewer than two samples or distances that do not increase.
@@ -276,9 +282,11 @@ def track_result(direction_deg: float, track: Track) -> dict[str, Any]:
         "distance_m": round(float(d[-1]), 6),
         "gains_only": fit(track.lateral_gains_only_m),
         "with_table": fit(track.lateral_with_table_m),
-        "samples": [[round(float(x), 4), round(1e3 * float(g), 4), round(1e3 * float(t), 4)]
-                    for x, g, t in zip(d, track.lateral_gains_only_m,
-                                       track.lateral_with_table_m, strict=True)],
+        "roller_phase": fit(track.lateral_roller_phase_m),
+        "samples": [[round(float(x), 4)] + [round(1e3 * float(e), 4) for e in errors]
+                    for x, *errors in zip(d, track.lateral_gains_only_m,
+                                          track.lateral_with_table_m,
+                                          track.lateral_roller_phase_m, strict=True)],
     }
 
 
@@ -397,15 +405,18 @@ def drive_track(cfg: RobotConfig, direction_deg: float) -> Track:
     heading = math.radians(direction_deg)
     along = np.array([math.cos(heading), math.sin(heading)])
     across = np.array([-along[1], along[0]])
-    samples: list[tuple[float, float, float]] = []
+    samples: list[tuple[float, float, float, float]] = []
 
     def sample(move: Move) -> None:
+        phased = move.roller_phase_xy_m
+        assert phased is not None  # the drive has a roller-phase map
         samples.append((float(move.true_xy_m @ along),
                         float((move.odometry_xy_m - move.true_xy_m) @ across),
-                        float((move.corrected_xy_m - move.true_xy_m) @ across)))
+                        float((move.corrected_xy_m - move.true_xy_m) @ across),
+                        float((phased - move.true_xy_m) @ across)))
 
     with Drive(cfg, _kinematics(cfg), correction=OdometryCorrection.from_geometry(cfg.base),
-               on_sample=sample) as plant:
+               on_sample=sample, roller_phase=RollerPhaseForward(cfg.base)) as plant:
         plant.leg(np.array([along[0], along[1], 0.0]) * TABLE_SPEED_M_S, FIT_ACCEL_M_S2,
                   hold_yaw=True, cruise_s=TRACK_CRUISE_S)
     # the first sample past each multiple of TRACK_SAMPLE_M (the rest at the end is
@@ -415,8 +426,9 @@ def drive_track(cfg: RobotConfig, direction_deg: float) -> Track:
         if row[0] >= next_m:
             rows.append(row)
             next_m = (math.floor(row[0] / TRACK_SAMPLE_M) + 1) * TRACK_SAMPLE_M
-    distance, gains_only, with_table = (np.array(column) for column in zip(*rows, strict=True))
-    return Track(distance, gains_only, with_table)
+    distance, gains_only, with_table, phased = (np.array(column)
+                                                for column in zip(*rows, strict=True))
+    return Track(distance, gains_only, with_table, phased)
 
 
 def _print_stderr(text: str) -> None:
@@ -512,7 +524,8 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
     tracks = [track_result(d, future.result())
               for d, future in zip(TRACK_DIRECTIONS_DEG, track_futures, strict=True)]
     summary["tracks"] = {f"direction_{t['direction_deg']:g}": {
-        key: t[key] for key in ("distance_m", "gains_only", "with_table")} for t in tracks}
+        key: t[key] for key in ("distance_m", "gains_only", "with_table", "roller_phase")}
+        for t in tracks}
     return {
         "benchmark": "odometry",
         "wall_s": round(time.perf_counter() - start, 1),

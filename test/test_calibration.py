@@ -117,7 +117,9 @@ def test_a_diagonal_swings_where_an_axis_holds_a_line() -> None:
     assert axis["with_table"]["off_line_mm"] < 0.3
     assert abs(axis["with_table"]["final_mm"]) < 0.3
     diagonal = track_result(45.0, drive_track(cfg, 45.0))
-    lateral = [gains_only for _, gains_only, _ in diagonal["samples"]]
+    lateral = [gains_only for _, gains_only, *_ in diagonal["samples"]]
     assert min(lateral) < -4.0 and max(lateral) > 1.0  # away, then back past zero
     assert diagonal["gains_only"]["off_line_mm"] > 3.0
     assert diagonal["with_table"]["off_line_mm"] > 3.0
+    # the roller-phase map follows the slow wheels' rollers: the swing is mostly gone
+    assert diagonal["roller_phase"]["off_line_mm"] < 0.5 * diagonal["gains_only"]["off_line_mm"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +11,11 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
+from omni_humanoid_control.core.encoder_odometry import (
+    OdometryCorrection,
+    RollerPhaseForward,
+    roller_tilt_rad,
+)
 from omni_humanoid_control.core.kinematics import (
     SINGULAR_TOL,
     BaseKinematics,
@@ -237,3 +242,60 @@ def test_shipped_direction_table_is_loaded() -> None:
     assert table.directions_rad.size == len(base.odometry_direction_table) >= 8
     # robot.yaml's -x row: the plant drives further backwards than the +x gain says
     assert abs(table.gain(math.pi)) > abs(table.gain(0.0))
+
+
+# -- roller phase ---------------------------------------------------------------------
+
+
+@given(st.floats(-100.0, 100.0))
+def test_the_roller_tilt_is_the_wheel_angle_to_the_nearest_roller(phi: float) -> None:
+    pitch = 2.0 * math.pi / 10
+    tilt = float(roller_tilt_rad([phi], 10)[0])
+    assert -pitch / 2.0 <= tilt < pitch / 2.0 + 1e-12
+    assert math.isclose(math.remainder(phi - tilt, pitch), 0.0, abs_tol=1e-9)
+    with pytest.raises(ValueError, match="rollers"):
+        roller_tilt_rad([phi], 0)
+
+
+def test_the_roller_phase_map_without_gains_is_the_physical_map_at_a_bottom_roller() -> None:
+    base = dataclasses.replace(load_robot_config().base, body_axis_gains=(1.0, 1.0, 1.0))
+    constant = BaseKinematics.from_geometry(base)
+    phased = RollerPhaseForward(base)
+    increments = constant.inverse(np.array([0.3, -0.2, 0.7])) * 0.004
+    # every wheel on a roller at the bottom: the tilt is 0 and the rows are the same,
+    # but the y and yaw gains are the map's mean over a pitch, so they differ by it
+    solved = phased.forward(np.zeros(4), increments) / phased.gains
+    assert_allclose(solved, constant.forward(increments), atol=1e-12)
+    assert phased.gains[0] == pytest.approx(1.0)
+    # the mean of cos(theta) over +-18 deg, sin(pi/10) / (pi/10), is the y gain lost
+    assert 1.0 / phased.gains[1] == pytest.approx(math.sin(math.pi / 10) / (math.pi / 10),
+                                                  abs=1e-4)
+
+
+def test_the_roller_phase_map_agrees_with_the_constant_map_on_average() -> None:
+    base = load_robot_config().base
+    constant = BaseKinematics.from_geometry(base)
+    phased = RollerPhaseForward(base)
+    tilts = np.linspace(-math.pi / 10, math.pi / 10, 2001)[:-1]
+    for twist in np.eye(3):  # +x, +y, a turn: the wheels turn together
+        increments = constant.inverse(twist) * 0.004
+        mean = np.mean([phased.forward(np.full(4, t), increments) for t in tilts], axis=0)
+        # the map takes its mean over MEAN_SAMPLES tilts; this finer grid agrees to 1e-6
+        assert_allclose(mean, constant.forward(increments), rtol=1e-6, atol=1e-15)
+
+
+def test_a_tilted_roller_changes_the_lateral_motion_of_a_diagonal() -> None:
+    # The diagonal's two slow wheels (0 and 2) on tilted rollers: the same wheel motion
+    # is read as more lateral motion than on level ones, which the constant map misses.
+    base = load_robot_config().base
+    constant = BaseKinematics.from_geometry(base)
+    phased = RollerPhaseForward(base)
+    increments = constant.inverse(np.array([0.2828, 0.2828, 0.0])) * 0.004
+    level = phased.forward(np.zeros(4), increments)
+    tilted = phased.forward(np.array([0.3, 0.0, 0.3, 0.0]), increments)
+    lateral = np.array([-1.0, 1.0]) / math.sqrt(2.0)
+    assert abs((tilted[:2] - level[:2]) @ lateral) > 1e-6  # micrometres a step
+    with pytest.raises(ValueError, match="45-degree"):
+        RollerPhaseForward(dataclasses.replace(base, roller_angle_rad=math.radians(30.0)))
+    with pytest.raises(ValueError, match="increments"):
+        phased.forward(np.zeros(4), [0.0, math.nan, 0.0, 0.0])

@@ -124,7 +124,8 @@ def test_a_tracks_rotation_and_what_no_table_holds() -> None:
     wander = 0.003 * np.sin(2.0 * math.pi * d)
     gains_only = 0.002 * d + wander
     with_table = wander  # a table that holds the drift leaves the wander
-    result = track_result(45.0, Track(d, gains_only, with_table))
+    phased = 0.002 * d  # a model that holds the wander leaves the drift
+    result = track_result(45.0, Track(d, gains_only, with_table, phased))
     assert result["distance_m"] == pytest.approx(2.0)
     slope = float(d @ gains_only / (d @ d))  # the wander tilts the fitted line a little
     assert result["gains_only"]["rotation_deg"] == pytest.approx(
@@ -137,11 +138,15 @@ def test_a_tracks_rotation_and_what_no_table_holds() -> None:
     assert result["with_table"]["final_mm"] == pytest.approx(1e3 * wander[-1], abs=1e-3)
     assert result["gains_only"]["max_mm"] == pytest.approx(1e3 * gains_only.max(), abs=1e-3)
     assert result["with_table"]["min_mm"] == pytest.approx(1e3 * wander.min(), abs=1e-3)
+    assert result["roller_phase"]["off_line_mm"] == pytest.approx(0.0, abs=1e-6)
+    assert result["roller_phase"]["rotation_deg"] == pytest.approx(-math.degrees(
+        math.atan(0.002)), abs=1e-6)
     assert result["samples"][0] == [0.05, pytest.approx(1e3 * gains_only[0], abs=1e-3),
-                                    pytest.approx(1e3 * wander[0], abs=1e-3)]
+                                    pytest.approx(1e3 * wander[0], abs=1e-3),
+                                    pytest.approx(1e3 * phased[0], abs=1e-3)]
     assert len(result["samples"]) == 40
     with pytest.raises(ValueError, match="increasing"):
-        track_result(0.0, Track(d[::-1], gains_only, with_table))
+        track_result(0.0, Track(d[::-1], gains_only, with_table, phased))
 
 
 def test_the_tracks_figure_draws_every_track(tmp_path: Path) -> None:
@@ -150,7 +155,7 @@ def test_the_tracks_figure_draws_every_track(tmp_path: Path) -> None:
     from omni_humanoid_tools.analysis.figures import odometry_tracks_figure
 
     d = np.linspace(0.05, 1.0, 20)
-    tracks = [track_result(direction, Track(d, k * 0.001 * d, np.zeros_like(d)))
+    tracks = [track_result(direction, Track(d, k * 0.001 * d, np.zeros_like(d), -0.001 * d))
               for k, direction in enumerate((0.0, 45.0))]
     path = odometry_tracks_figure(tracks, tmp_path / "sub" / "tracks.png")
     height, width = imread(path).shape[:2]

@@ -269,8 +269,8 @@ def odometry_tracks_figure(tracks: Sequence[dict[str, Any]], path: Path) -> Path
     """The lateral odometry error along ``bench odometry``'s long tracks.
 
     ``tracks`` are :func:`omni_humanoid_sim.odometry_check.track_result` dicts (with their
-    ``samples``): one color per direction, the gains-only odometry solid and the corrected
-    one dashed.
+    ``samples``): one color per direction, the gains-only odometry solid, the corrected
+    one dashed and the roller-phase one dotted.
     """
     fig, (ax,) = _figure(height=4.5)
     for k, track in enumerate(tracks):
@@ -279,11 +279,13 @@ def odometry_tracks_figure(tracks: Sequence[dict[str, Any]], path: Path) -> Path
         ax.plot(rows[:, 0], rows[:, 1], color=f"C{k}", label=f"{direction}, gains only")
         ax.plot(rows[:, 0], rows[:, 2], color=f"C{k}", linestyle="--",
                 label=f"{direction}, with the table")
+        ax.plot(rows[:, 0], rows[:, 3], color=f"C{k}", linestyle=":",
+                label=f"{direction}, roller phase")
     ax.axhline(0.0, color="0.5", linewidth=0.8)
     ax.set_xlabel("true distance along the track [m]")
     ax.set_ylabel("odometry - truth, across the track [mm]")
     ax.set_title("lateral odometry error on long straight moves (bench odometry)")
-    ax.legend(ncol=2, fontsize="small")
+    ax.legend(ncol=3, fontsize="x-small")
     ax.grid(True, alpha=0.3)
     path.parent.mkdir(parents=True, exist_ok=True)
     return _save(fig, path)
