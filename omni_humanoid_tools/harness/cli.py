@@ -129,11 +129,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return EXIT_BAD_INPUT
         result = check_odometry(routes=args.routes, seed=args.seed, jobs=args.jobs)
-        if args.figure is not None:
-            from omni_humanoid_tools.analysis.figures import odometry_tracks_figure
-
-            print(f"wrote {odometry_tracks_figure(result['tracks'], args.figure)}",
-                  file=sys.stderr)
     else:
         from omni_humanoid_tools.harness.bench import bench_stack
         from omni_humanoid_tools.harness.scenario import load_scenario
@@ -153,6 +148,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     print(text)
     if args.out is not None:
         args.out.write_text(text + "\n")
+    if args.target == "odometry" and args.figure is not None:  # after the JSON is out
+        from omni_humanoid_tools.analysis.figures import odometry_tracks_figure
+
+        print(f"wrote {odometry_tracks_figure(result['tracks'], args.figure)}",
+              file=sys.stderr)
     return EXIT_OK
 
 
