@@ -25,7 +25,7 @@ import time
 from collections import Counter
 from functools import partial
 
-from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
+from omni_humanoid_control.core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_control.core.kinematics import (
     BaseKinematics,
     KinematicsMode,
@@ -83,7 +83,9 @@ class FusionObserverNode(LeanNode):
                 * robot.base.max_wheel_speed_rad_s,
                 odometry_lag_s=(robot.base.odometry_lag_s if correction is not None
                                 and config.odometry_lag_compensation else 0.0),
-                missed_pulse_probability=config.encoder_missed_pulse_probability)
+                missed_pulse_probability=config.encoder_missed_pulse_probability,
+                roller_phase=(RollerPhaseForward(robot.base) if correction is not None
+                              and config.odometry_roller_phase else None))
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
         self.wheel_names = list(robot.base.wheel_names)

@@ -69,6 +69,12 @@ class FusionObserverConfig(LockstepParam, RobotConfigParam):
         "Physical kinematics only. Off by default: the published results were measured "
         "without it (with it, four_points' observer error is 2.4-2.7 mm RMS instead of "
         "4.4-4.7; docs/plant.md \"Traction lag\").")
+    odometry_roller_phase: bool = param(
+        False, "Take the odometry's translation from the roller each wheel stands on "
+        "(encoder_odometry.RollerPhaseForward, before the direction table): on a diagonal "
+        "the two slow wheels' rollers make the lateral error swing by 8-9 mm, which this "
+        "follows. Physical kinematics only. Off by default: the published results were "
+        "measured without it (docs/equations.md, \"the long tracks\").")
     encoder_missed_pulse_probability: float = param(
         0.0, "The encoders' missed_pulse_probability (config/sensors.yaml: 0.001), "
         "compensated: the wheel angles are divided by 1 - p, the share of the motion the "

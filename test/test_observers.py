@@ -12,6 +12,7 @@ from numpy.testing import assert_allclose
 
 from omni_humanoid_control.core.encoder_odometry import (
     OdometryCorrection,
+    RollerPhaseForward,
     encoder_body_twist,
     encoder_yaw,
     encoder_yaw_rate,
@@ -416,6 +417,37 @@ def test_odometry_correction_applies_to_velocity_and_position() -> None:
                     0.612 * np.array([math.cos(turned), math.sin(turned)]), atol=1e-9)
     assert_allclose([corrected.vx_body, corrected.vy_body],
                     0.306 * np.array([math.cos(turned), math.sin(turned)]), atol=1e-9)
+
+
+def test_the_roller_phase_map_gives_the_translation_before_the_table() -> None:
+    # A 45-deg diagonal: wheels 0 and 2 turn slowly, wheels 1 and 3 fast. With
+    # roller_phase the observer's velocity and position are the map's at the sample's
+    # wheel angles, turned by the table; the yaw is the constant map's either way.
+    from omni_humanoid_control.core.robot_config import load_robot_config
+
+    base = load_robot_config().base
+    constant = BaseKinematics.from_geometry(base)
+    phase = RollerPhaseForward(base)
+    table = OdometryCorrection.from_table(np.radians([0.0]), [1.0], np.radians([0.5]))
+    rates = constant.inverse(np.array([0.2, 0.2, 0.0]))
+    start = np.array([0.25, 0.0, -0.25, 0.0])  # the slow wheels on tilted rollers
+    observers = [FusionObserver(constant.forward_matrix, VARIANCES,
+                                initial_pose=(0.0, 0.0, 0.0), odometry_correction=table,
+                                roller_phase=p) for p in (None, phase)]
+    for t in np.arange(0.0, 1.0001, 0.004):
+        for observer in observers:
+            observer.update_imu(float(t), 0.0, 0.0, [0.0, 0.0])
+            observer.update_encoders(float(t), start + rates * t)
+    plain, phased = (o.estimate() for o in observers)
+    assert plain is not None and phased is not None
+    expected = table.apply(phase.forward(start + rates, rates)[:2])
+    assert_allclose([phased.vx_body, phased.vy_body], expected, atol=1e-9)
+    assert_allclose([plain.vx_body, plain.vy_body],
+                    table.apply(constant.forward(rates)[:2]), atol=1e-9)
+    # the slow wheels' tilted rollers read as more motion across the diagonal
+    across = np.array([-1.0, 1.0]) / math.sqrt(2.0)
+    assert abs((np.array([phased.x, phased.y]) - [plain.x, plain.y]) @ across) > 1e-4
+    assert phased.yaw == pytest.approx(plain.yaw, abs=1e-12)
 
 
 def test_the_odometry_lag_moves_the_position_back_by_lag_times_velocity() -> None:

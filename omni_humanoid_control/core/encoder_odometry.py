@@ -334,17 +334,22 @@ class EncoderOdometry:
             quantisation noise and about 20 ms more lag.
         correction: the calibrated direction dependence of the translation, applied to
             the body velocity before it is published and integrated; None = identity.
+        roller_phase: if given, the body translation comes from this map at the sample's
+            wheel angles instead of ``forward_matrix`` (the yaw still from
+            ``forward_matrix``), and ``correction`` applies after it.
 
     Raises:
         ValueError: for a bad forward matrix, start or stride.
     """
 
     def __init__(self, forward_matrix: npt.ArrayLike, start_xy: npt.ArrayLike, *,
-                 rate_stride: int = 1, correction: OdometryCorrection | None = None) -> None:
+                 rate_stride: int = 1, correction: OdometryCorrection | None = None,
+                 roller_phase: RollerPhaseForward | None = None) -> None:
         if rate_stride < 1:
             raise ValueError(f"encoder_rate_stride must be >= 1, got {rate_stride}")
         self._forward = _forward(forward_matrix)
         self._correction = correction or OdometryCorrection.identity()
+        self._roller_phase = roller_phase
         self._stride = int(rate_stride)
         self._history: deque[tuple[float, FloatArray]] = deque(maxlen=2 * self._stride + 1)
         self._wheel_rates = BackwardDerivative()
@@ -396,6 +401,9 @@ class EncoderOdometry:
         first_velocity = self.rate_rad_s is None
         fine = encoder_body_twist(self._forward, phi_dot)  # Prop. 3, eqs. (21)-(22), (24)
         twist = encoder_body_twist(self._forward, smooth)
+        if self._roller_phase is not None:  # the tilt of each wheel's roller (not in the paper)
+            fine[:2] = self._roller_phase.forward(phi, phi_dot)[:2]
+            twist[:2] = self._roller_phase.forward(phi, smooth)[:2]
         # the calibrated direction dependence of the rollers (not in the paper)
         fine[:2] = self._correction.apply(fine[:2])
         twist[:2] = self._correction.apply(twist[:2])

@@ -15,7 +15,11 @@ import numpy as np
 import numpy.typing as npt
 
 from omni_humanoid_control.core.checks import all_finite
-from omni_humanoid_control.core.encoder_odometry import EncoderOdometry, OdometryCorrection
+from omni_humanoid_control.core.encoder_odometry import (
+    EncoderOdometry,
+    OdometryCorrection,
+    RollerPhaseForward,
+)
 from omni_humanoid_control.core.kinematics import rotation, wrap_angle
 from omni_humanoid_control.core.numerics import BackwardDerivative
 from omni_humanoid_control.core.sensor_checks import EncoderPlausibility, ImuFields, Verdict
@@ -130,6 +134,9 @@ class FusionObserver:
         missed_pulse_probability: the share of pulses the encoders miss: the wheel
             angles are divided by ``1 - p``, the share of the motion they count on
             average (0: taken as they are).
+        roller_phase: the body translation from this map of the roller each wheel
+            stands on (:class:`RollerPhaseForward`), before ``odometry_correction``;
+            None: from ``forward_matrix``.
 
     Raises:
         ValueError: for a bad forward matrix or non-finite initial pose.
@@ -154,6 +161,7 @@ class FusionObserver:
         max_wheel_rate_rad_s: float | None = None,
         odometry_lag_s: float = 0.0,
         missed_pulse_probability: float = 0.0,
+        roller_phase: RollerPhaseForward | None = None,
     ) -> None:
         self._fusion = make_fusion(
             mode, variances, bias_time_constant_s=gyro_bias_time_constant_s,
@@ -161,7 +169,8 @@ class FusionObserver:
             bias_process_std_rad_s_sqrt_s=bias_process_std_rad_s_sqrt_s)
         start = (0.0, 0.0) if initial_pose is None else initial_pose[:2]
         self._odometry = EncoderOdometry(forward_matrix, start, rate_stride=encoder_rate_stride,
-                                         correction=odometry_correction)
+                                         correction=odometry_correction,
+                                         roller_phase=roller_phase)
         if not (math.isfinite(odometry_lag_s) and odometry_lag_s >= 0.0):
             raise ValueError(f"odometry_lag_s must be >= 0, got {odometry_lag_s}")
         self._odometry_lag_s = odometry_lag_s
