@@ -19,8 +19,8 @@ Errata followed here (see ``docs/equations.md``):
 Beyond the paper: :class:`OdometryCorrection`, the calibrated direction dependence of
 the rollers' translation (docs/plant.md, "Odometry calibration"), and
 :class:`RollerPhaseForward`, a forward map that knows which roller each wheel stands on
-(docs/equations.md, "the long tracks"; measured by ``bench odometry``, not used by the
-observer yet).
+(docs/equations.md, "the long tracks"; measured by ``bench odometry``, used by the
+observer with ``fusion_observer``'s ``odometry_roller_phase``, off by default).
 """
 
 from __future__ import annotations
