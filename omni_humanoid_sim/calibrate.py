@@ -133,7 +133,7 @@ class Drive:
         self._wheels = self._start.joint_positions_rad[:4].copy()
         self._odometry = np.zeros(3)
         self._corrected = np.zeros(2)
-        self._phase = None if roller_phase is None else np.zeros(2)
+        self._phase = np.zeros(2)
 
     def __enter__(self) -> Drive:
         return self
@@ -188,7 +188,7 @@ class Drive:
                     true_xy_m=back @ (self._state.position_m - self._start.position_m)[:2],
                     true_yaw_rad=math.remainder(self._state.yaw_rad - self._start.yaw_rad,
                                                 2.0 * math.pi),
-                    roller_phase_xy_m=None if self._phase is None else self._phase.copy())
+                    roller_phase_xy_m=None if self._roller_phase is None else self._phase.copy())
 
     def _advance(self) -> None:
         self._plant.step(COMMAND_PERIOD_STEPS)
@@ -196,7 +196,7 @@ class Drive:
         wheels = self._state.joint_positions_rad[:4]
         body = self._kin.forward(wheels - self._wheels)
         turn = rotation(self._state.yaw_rad - self._start.yaw_rad)
-        if self._phase is not None and self._roller_phase is not None:
+        if self._roller_phase is not None:
             phased = self._roller_phase.forward(0.5 * (wheels + self._wheels),
                                                 wheels - self._wheels)
             self._phase += turn @ phased[:2]

@@ -57,7 +57,14 @@ import numpy as np
 from omni_humanoid_control.core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
 from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
-from omni_humanoid_sim.calibrate import TABLE_DIRECTIONS_DEG, TABLE_SPEED_M_S, Drive, Move
+from omni_humanoid_sim.calibrate import (
+    CRUISE_S,
+    TABLE_ACCEL_M_S2,
+    TABLE_DIRECTIONS_DEG,
+    TABLE_SPEED_M_S,
+    Drive,
+    Move,
+)
 
 #: Direction moves of the check: cruise speed (m/s), ramp acceleration (m/s^2) and cruise
 #: time (s); the fit used 0.4 m/s, 0.8 m/s^2 and 2 s.
@@ -73,8 +80,6 @@ CHECK_START_YAWS_DEG = (90.0, 45.0)
 #: cruise from heading 0: slower than the fit's 0.4 m/s, and the diagonal speed of both
 #: axes at their 0.4 m/s limit.
 SPEED_CHECK_M_S = (0.25, 0.566)
-FIT_ACCEL_M_S2 = 0.8
-FIT_CRUISE_S = 2.0
 #: Long tracks: body directions (deg: an axis, a diagonal, the other axis, the other
 #: diagonal), cruise time at the fit's speed and ramps (s), and the spacing of the samples
 #: kept, in true distance along the track (m).
@@ -417,7 +422,7 @@ def drive_track(cfg: RobotConfig, direction_deg: float) -> Track:
 
     with Drive(cfg, _kinematics(cfg), correction=OdometryCorrection.from_geometry(cfg.base),
                on_sample=sample, roller_phase=RollerPhaseForward(cfg.base)) as plant:
-        plant.leg(np.array([along[0], along[1], 0.0]) * TABLE_SPEED_M_S, FIT_ACCEL_M_S2,
+        plant.leg(np.array([along[0], along[1], 0.0]) * TABLE_SPEED_M_S, TABLE_ACCEL_M_S2,
                   hold_yaw=True, cruise_s=TRACK_CRUISE_S)
     # the first sample past each multiple of TRACK_SAMPLE_M (the rest at the end is
     # dropped: its distance no longer grows)
@@ -490,8 +495,8 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
         route_futures = [pool.submit(_route_run, cfg, route) for route in planned]
         move_futures = [pool.submit(_direction_move, cfg, d, yaw) for yaw, d in moves]
         speed_moves = [(v, d) for v in SPEED_CHECK_M_S for d in TABLE_DIRECTIONS_DEG]
-        speed_futures = [pool.submit(_direction_move, cfg, d, 0.0, v, FIT_ACCEL_M_S2,
-                                     FIT_CRUISE_S) for v, d in speed_moves]
+        speed_futures = [pool.submit(_direction_move, cfg, d, 0.0, v, TABLE_ACCEL_M_S2,
+                                     CRUISE_S) for v, d in speed_moves]
         track_futures = [pool.submit(drive_track, cfg, d) for d in TRACK_DIRECTIONS_DEG]
         labels: dict[Future[Any], str] = {f: f"route {i}" for i, f in enumerate(route_futures)}
         labels.update({f: f"track at {d:g} deg"
@@ -536,13 +541,13 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
         "direction_moves": {"speed_m_s": CHECK_SPEED_M_S, "accel_m_s2": CHECK_ACCEL_M_S2,
                             "cruise_s": CHECK_CRUISE_S,
                             "start_yaws_deg": list(CHECK_START_YAWS_DEG)},
-        "speed_moves": {"speeds_m_s": list(SPEED_CHECK_M_S), "accel_m_s2": FIT_ACCEL_M_S2,
-                        "cruise_s": FIT_CRUISE_S, "start_yaw_deg": 0.0},
+        "speed_moves": {"speeds_m_s": list(SPEED_CHECK_M_S), "accel_m_s2": TABLE_ACCEL_M_S2,
+                        "cruise_s": CRUISE_S, "start_yaw_deg": 0.0},
         "route_moves": {"count": routes, "seed": seed, "segments": list(ROUTE_SEGMENTS),
                         "length_m": list(ROUTE_LENGTH_M), "speed_m_s": ROUTE_SPEED_M_S,
                         "accel_m_s2": ROUTE_ACCEL_M_S2},
         "track_moves": {"directions_deg": list(TRACK_DIRECTIONS_DEG),
-                        "speed_m_s": TABLE_SPEED_M_S, "accel_m_s2": FIT_ACCEL_M_S2,
+                        "speed_m_s": TABLE_SPEED_M_S, "accel_m_s2": TABLE_ACCEL_M_S2,
                         "cruise_s": TRACK_CRUISE_S, "sample_m": TRACK_SAMPLE_M,
                         "start_yaw_deg": 0.0},
         "summary": summary,

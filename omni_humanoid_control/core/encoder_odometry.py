@@ -261,7 +261,9 @@ class RollerPhaseForward:
     (the two "standing" wheels of a diagonal) keeps one theta over metres, which the
     constant map cannot follow.
 
-    The increments are solved by least squares of the four rows at each wheel's tilt.
+    The increments are solved by least squares of the four rows at each wheel's tilt
+    (:meth:`matrix`, the pseudo-inverse of the rows, like ``BaseKinematics``' forward
+    matrix).
     ``body_axis_gains`` scale the result as in the constant map, divided by this map's
     own mean gain over a pitch for the same motion, so that for +x, +y and a turn (the
     wheels turning together) it agrees with the constant map on average.
@@ -283,16 +285,14 @@ class RollerPhaseForward:
         self._turn_x = -self._bx * length * np.sin(alpha)
         self._turn_y = self._by * length * np.cos(alpha)
         self._scale = geometry.wheel_radius_m * math.sin(geometry.roller_angle_rad)
-        self._gains = np.ones(3)
         tilts = (np.arange(self.MEAN_SAMPLES) + 0.5) / self.MEAN_SAMPLES - 0.5
         tilts *= 2.0 * math.pi / self._rollers
         level = self._rows(np.zeros(4))
-        mean = np.zeros(3)
-        for axis in range(3):
-            increments = level @ np.eye(3)[axis]
-            mean[axis] = np.mean([self._solve(np.full(4, t), increments)[axis]
-                                  for t in tilts])
-        self._gains = np.asarray(geometry.body_axis_gains, dtype=np.float64) / mean
+        # each axis' own motion read back through the rows of every tilt, averaged
+        mean = np.mean([np.diag(np.linalg.pinv(self._rows(np.full(4, t))) @ level)
+                        for t in tilts], axis=0)
+        self._gains: FloatArray = np.asarray(
+            np.asarray(geometry.body_axis_gains, dtype=np.float64) / mean, dtype=np.float64)
 
     @property
     def gains(self) -> FloatArray:
@@ -304,16 +304,19 @@ class RollerPhaseForward:
         return np.column_stack((self._bx, self._by * inv_cos,
                                 self._turn_x + self._turn_y * inv_cos)) / self._scale
 
-    def _solve(self, tilt_rad: FloatArray, increments: FloatArray) -> FloatArray:
-        solved = np.linalg.lstsq(self._rows(tilt_rad), increments, rcond=None)[0]
-        return np.asarray(solved * self._gains, dtype=np.float64)
+    def matrix(self, wheel_angles_rad: ArrayLike) -> FloatArray:
+        """The (3, 4) forward matrix at ``wheel_angles_rad`` (4,): body motion
+        ``(dx, dy, dyaw) = matrix @ dphi`` (or the twist of wheel rates)."""
+        tilt = roller_tilt_rad(finite_array(wheel_angles_rad, "wheel_angles_rad", (4,)),
+                               self._rollers)
+        return np.asarray(self._gains[:, None] * np.linalg.pinv(self._rows(tilt)),
+                          dtype=np.float64)
 
     def forward(self, wheel_angles_rad: ArrayLike, increments_rad: ArrayLike) -> FloatArray:
         """The (3,) body increment (dx, dy, dyaw) of wheel-angle ``increments_rad`` (4,)
         made about ``wheel_angles_rad`` (4,) (the midpoint of the step)."""
-        tilt = roller_tilt_rad(finite_array(wheel_angles_rad, "wheel_angles_rad", (4,)),
-                               self._rollers)
-        return self._solve(tilt, finite_array(increments_rad, "increments_rad", (4,)))
+        increments = finite_array(increments_rad, "increments_rad", (4,))
+        return np.asarray(self.matrix(wheel_angles_rad) @ increments, dtype=np.float64)
 
 
 class EncoderOdometry:
@@ -402,8 +405,9 @@ class EncoderOdometry:
         fine = encoder_body_twist(self._forward, phi_dot)  # Prop. 3, eqs. (21)-(22), (24)
         twist = encoder_body_twist(self._forward, smooth)
         if self._roller_phase is not None:  # the tilt of each wheel's roller (not in the paper)
-            fine[:2] = self._roller_phase.forward(phi, phi_dot)[:2]
-            twist[:2] = self._roller_phase.forward(phi, smooth)[:2]
+            at_phi = self._roller_phase.matrix(phi)
+            fine[:2] = encoder_body_twist(at_phi, phi_dot)[:2]
+            twist[:2] = encoder_body_twist(at_phi, smooth)[:2]
         # the calibrated direction dependence of the rollers (not in the paper)
         fine[:2] = self._correction.apply(fine[:2])
         twist[:2] = self._correction.apply(twist[:2])
