@@ -64,6 +64,35 @@ base:
     - [315.0, 1.00003, -0.2035]
     - [330.0, 0.99981, -0.0259]
     - [345.0, 1.00034, +0.0014]
+  # The same table for the odometry of encoder_odometry.RollerPhaseForward, which follows the
+  # roller each wheel stands on (fusion_observer's odometry_roller_phase), fitted on the same
+  # moves by the same command. It differs from the table above on the diagonals, where two
+  # wheels turn slowly and the constant map misreads their rollers' tilt.
+  odometry_roller_phase_direction_table_deg:
+    - [  0.0, 1.00012, +0.0013]
+    - [ 15.0, 1.00037, +0.0013]
+    - [ 30.0, 0.99992, +0.0304]
+    - [ 45.0, 1.00009, +0.1252]
+    - [ 60.0, 1.00033, +0.0860]
+    - [ 75.0, 1.00060, +0.0930]
+    - [ 90.0, 1.00011, +0.1035]
+    - [105.0, 1.00119, +0.0582]
+    - [120.0, 1.00168, +0.0458]
+    - [135.0, 1.00197, +0.0030]
+    - [150.0, 1.00221, +0.0408]
+    - [165.0, 1.00294, +0.0348]
+    - [180.0, 1.00293, -0.0023]
+    - [195.0, 1.00292, -0.0357]
+    - [210.0, 1.00217, -0.0427]
+    - [225.0, 1.00195, +0.0077]
+    - [240.0, 1.00167, -0.0478]
+    - [255.0, 1.00117, -0.0580]
+    - [270.0, 1.00010, -0.1025]
+    - [285.0, 1.00052, -0.0926]
+    - [300.0, 1.00029, -0.0842]
+    - [315.0, 1.00013, -0.1227]
+    - [330.0, 0.99989, -0.0281]
+    - [345.0, 1.00037, +0.0009]
   # The body trails the position its wheels report by this much motion (s): the compliant
   # tread shears under the traction (3.6 mm at 0.4 m/s), and gives it back when the base
   # stops, so the rest-to-rest gains and table above cannot see it. Fitted over moves in

@@ -66,7 +66,8 @@ class FusionObserverNode(LeanNode):
         robot = load_robot_config(config.robot_config or None)
         kinematics_mode = KinematicsMode(config.kinematics_mode)
         kinematics = BaseKinematics.from_geometry(robot.base, kinematics_mode)
-        correction = (OdometryCorrection.from_geometry(robot.base)
+        correction = (OdometryCorrection.from_geometry(
+            robot.base, roller_phase=config.odometry_roller_phase)
                       if kinematics_mode is KinematicsMode.PHYSICAL else None)
         mode = FusionMode(config.fusion_mode)
         x, y, yaw = (float(v) for v in config.initial_pose)

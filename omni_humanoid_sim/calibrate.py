@@ -13,7 +13,9 @@ the plant alone (no ROS), each move a trapezoid speed profile from rest to rest:
    with the heading held (a proportional yaw loop on the true yaw, as the cascade holds
    it) and returns, per direction, the true over the odometric translation as a scale
    and a rotation: robot.yaml's ``base.odometry_direction_table_deg``, used by the
-   observer (``encoder_odometry.OdometryCorrection``).
+   observer (``encoder_odometry.OdometryCorrection``). The same moves read through
+   ``encoder_odometry.RollerPhaseForward`` give ``odometry_roller_phase_direction_table_deg``,
+   the table of the observer's ``odometry_roller_phase``.
 
 3. ``calibrate_odometry_lag`` drives the fully corrected model in ``LAG_DIRECTIONS_DEG``
    and fits, over each whole move, the lead of the odometry over the true position as a
@@ -227,12 +229,17 @@ def _axis_gain(cfg: RobotConfig, axis: str) -> float:
     return float(move.true_xy_m[index] / move.odometry_xy_m[index])
 
 
-def _direction_row(cfg: RobotConfig, direction_deg: float) -> tuple[float, float, float]:
+def _direction_row(cfg: RobotConfig, direction_deg: float, *, roller_phase: bool = False
+                   ) -> tuple[float, float, float]:
     kin = BaseKinematics.from_geometry(cfg.base, KinematicsMode.PHYSICAL)
     heading = math.radians(direction_deg)
     twist = np.array([math.cos(heading), math.sin(heading), 0.0]) * TABLE_SPEED_M_S
-    move = drive(cfg, kin, twist, TABLE_ACCEL_M_S2, hold_yaw=True)
-    gain = complex(*move.true_xy_m) / complex(*move.odometry_xy_m)
+    with Drive(cfg, kin, roller_phase=RollerPhaseForward(cfg.base) if roller_phase
+               else None) as plant:
+        plant.leg(twist, TABLE_ACCEL_M_S2, hold_yaw=True)
+        move = plant.displacement()
+    odometry = move.odometry_xy_m if move.roller_phase_xy_m is None else move.roller_phase_xy_m
+    gain = complex(*move.true_xy_m) / complex(*odometry)
     return (direction_deg, abs(gain), math.degrees(math.atan2(gain.imag, gain.real)))
 
 
@@ -265,15 +272,20 @@ def calibrate_body_gains(cfg: RobotConfig | None = None) -> tuple[float, float, 
 
 
 def calibrate_direction_table(
-    cfg: RobotConfig | None = None, directions_deg: Sequence[float] = TABLE_DIRECTIONS_DEG
+    cfg: RobotConfig | None = None, directions_deg: Sequence[float] = TABLE_DIRECTIONS_DEG,
+    *, roller_phase: bool = False
 ) -> list[tuple[float, float, float]]:
-    """Measure (direction deg, scale, rotation deg) rows against ``cfg``'s axis gains.
+    """Measure (direction deg, scale, rotation deg) rows against ``cfg``'s axis gains:
+    of the constant map's odometry, or with ``roller_phase`` of
+    :class:`RollerPhaseForward`'s (robot.yaml's
+    ``odometry_roller_phase_direction_table_deg``).
 
     About 3.5 s of simulated motion per direction.
     """
     config = cfg or load_robot_config()
     with ProcessPoolExecutor(_workers(len(directions_deg))) as pool:
-        return list(pool.map(partial(_direction_row, config), directions_deg))
+        return list(pool.map(partial(_direction_row, config, roller_phase=roller_phase),
+                             directions_deg))
 
 
 def calibrate_odometry_lag(cfg: RobotConfig | None = None,
@@ -296,9 +308,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     calibrated = dataclasses.replace(cfg, base=dataclasses.replace(cfg.base,
                                                                    body_axis_gains=gains))
     table = calibrate_direction_table(calibrated)
-    print("  odometry_direction_table_deg:")
-    for direction, scale, rotation_deg in table:
-        print(f"    - [{direction:5.1f}, {scale:.5f}, {rotation_deg:+.4f}]")
+    for key, rows in (("odometry_direction_table_deg", table),
+                      ("odometry_roller_phase_direction_table_deg",
+                       calibrate_direction_table(calibrated, roller_phase=True))):
+        print(f"  {key}:")
+        for direction, scale, rotation_deg in rows:
+            print(f"    - [{direction:5.1f}, {scale:.5f}, {rotation_deg:+.4f}]")
     with_table = dataclasses.replace(calibrated, base=dataclasses.replace(
         calibrated.base, odometry_direction_table=tuple(
             (math.radians(d), scale, math.radians(r)) for d, scale, r in table)))

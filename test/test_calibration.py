@@ -1,4 +1,4 @@
-"""Odometry calibration: robot.yaml's body_axis_gains and direction table are what the
+"""Odometry calibration: robot.yaml's body_axis_gains and direction tables are what the
 plant really does."""
 
 from __future__ import annotations
@@ -55,6 +55,22 @@ def test_shipped_direction_table_matches_a_fresh_calibration() -> None:
     for direction, scale, rotation_deg in calibrate_direction_table(cfg, (0.0, 135.0, 180.0)):
         assert scale == pytest.approx(shipped[round(direction)][0], abs=3e-4)
         assert rotation_deg == pytest.approx(shipped[round(direction)][1], abs=0.02)
+
+
+def test_shipped_roller_phase_table_matches_a_fresh_calibration() -> None:
+    # The table of the observer's odometry_roller_phase, fitted on RollerPhaseForward's
+    # odometry: on the diagonals its rotation is about half the constant map's (45 deg:
+    # 0.13 against 0.21 deg; 135 deg: 0.00 against -0.11), elsewhere within 0.01 deg.
+    cfg = load_robot_config()
+    shipped = {round(math.degrees(d)): (scale, math.degrees(rot))
+               for d, scale, rot in cfg.base.odometry_roller_phase_direction_table}
+    constant = {round(math.degrees(d)): math.degrees(rot)
+                for d, _, rot in cfg.base.odometry_direction_table}
+    for direction, scale, rotation_deg in calibrate_direction_table(cfg, (45.0, 135.0),
+                                                                    roller_phase=True):
+        assert scale == pytest.approx(shipped[round(direction)][0], abs=3e-4)
+        assert rotation_deg == pytest.approx(shipped[round(direction)][1], abs=0.02)
+        assert abs(rotation_deg - constant[round(direction)]) > 0.05
 
 
 @pytest.mark.parametrize("direction_deg", [97.5, 172.5])

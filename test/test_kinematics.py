@@ -242,6 +242,10 @@ def test_shipped_direction_table_is_loaded() -> None:
     assert table.directions_rad.size == len(base.odometry_direction_table) >= 8
     # robot.yaml's -x row: the plant drives further backwards than the +x gain says
     assert abs(table.gain(math.pi)) > abs(table.gain(0.0))
+    phased = OdometryCorrection.from_geometry(base, roller_phase=True)
+    assert phased.directions_rad.size == len(base.odometry_roller_phase_direction_table) >= 8
+    # the two tables differ on a diagonal (135 deg: -0.11 deg against 0.00)
+    assert phased.gain(0.75 * math.pi) != table.gain(0.75 * math.pi)
 
 
 # -- roller phase ---------------------------------------------------------------------

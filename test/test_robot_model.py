@@ -128,11 +128,13 @@ def test_roller_keys_are_validated() -> None:
         ([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]], "increase"),
     ],
 )
-def test_odometry_direction_table_is_validated(rows: object, match: str) -> None:
+@pytest.mark.parametrize("key", ["odometry_direction_table",
+                                 "odometry_roller_phase_direction_table"])
+def test_odometry_direction_table_is_validated(rows: object, match: str, key: str) -> None:
     data = yaml.safe_load(Path(CFG.source).read_text())
-    data["base"]["odometry_direction_table_deg"] = rows
-    with pytest.raises(RobotConfigError, match=match):
+    data["base"][f"{key}_deg"] = rows
+    with pytest.raises(RobotConfigError, match=f"base\\.{key}_deg.*{match}"):
         parse_robot_config(data)
-    data["base"]["odometry_direction_table_deg"] = [[90.0, 1.01, -0.5]]
-    (row,) = parse_robot_config(data).base.odometry_direction_table
+    data["base"][f"{key}_deg"] = [[90.0, 1.01, -0.5]]
+    (row,) = getattr(parse_robot_config(data).base, key)
     assert row == pytest.approx((math.pi / 2, 1.01, math.radians(-0.5)))

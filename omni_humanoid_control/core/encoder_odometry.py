@@ -210,9 +210,14 @@ class OdometryCorrection:
         return cls(theta, scale * np.exp(1j * rot))
 
     @classmethod
-    def from_geometry(cls, geometry: BaseGeometry) -> OdometryCorrection:
-        """robot.yaml's ``base.odometry_direction_table`` (identity when absent)."""
-        rows = np.asarray(geometry.odometry_direction_table, dtype=np.float64).reshape(-1, 3)
+    def from_geometry(cls, geometry: BaseGeometry, *, roller_phase: bool = False
+                      ) -> OdometryCorrection:
+        """robot.yaml's ``base.odometry_direction_table`` (identity when absent), or with
+        ``roller_phase`` its ``odometry_roller_phase_direction_table``, fitted on the
+        odometry of :class:`RollerPhaseForward`."""
+        table = (geometry.odometry_roller_phase_direction_table if roller_phase
+                 else geometry.odometry_direction_table)
+        rows = np.asarray(table, dtype=np.float64).reshape(-1, 3)
         return cls.from_table(rows[:, 0], rows[:, 1], rows[:, 2])
 
     def gain(self, direction_rad: float) -> complex:

@@ -47,6 +47,9 @@ class BaseGeometry:
         odometry_direction_table: rows (direction rad, scale, rotation rad) of the
             observer's direction-dependent odometry correction, relative to the axis
             gains (``encoder_odometry.OdometryCorrection``); empty = none.
+        odometry_roller_phase_direction_table: the same, fitted on the odometry of
+            ``encoder_odometry.RollerPhaseForward`` (the observer's
+            ``odometry_roller_phase``); empty = none.
         odometry_lag_s: how far (s of motion) the compliant tread lets the body trail
             the position its wheels report, measured by the same calibration: the
             observer reports the odometry's position minus this times its velocity.
@@ -73,6 +76,7 @@ class BaseGeometry:
     roller_contact_damping_n_s_m: float
     body_axis_gains: tuple[float, float, float] = (1.0, 1.0, 1.0)
     odometry_direction_table: tuple[tuple[float, float, float], ...] = ()
+    odometry_roller_phase_direction_table: tuple[tuple[float, float, float], ...] = ()
     odometry_lag_s: float = 0.0
 
 
@@ -182,8 +186,9 @@ def _lag(value: Any) -> float:
     return lag
 
 
-def _direction_table(rows: Any) -> tuple[tuple[float, float, float], ...]:
-    where = "base.odometry_direction_table_deg"
+def _direction_table(b: dict[str, Any], key: str) -> tuple[tuple[float, float, float], ...]:
+    where = f"base.{key}"
+    rows = b.get(key, [])
     if not isinstance(rows, list):
         raise RobotConfigError(f"{where} must be a list of [direction_deg, scale, "
                                f"rotation_deg] rows, got {rows!r}")
@@ -255,7 +260,9 @@ def _parse_base(b: dict[str, Any]) -> BaseGeometry:
         roller_contact_stiffness_n_m=_positive(b, "roller_contact_stiffness_n_m", "base"),
         roller_contact_damping_n_s_m=_positive(b, "roller_contact_damping_n_s_m", "base"),
         body_axis_gains=_gains(b.get("body_axis_gains", [1.0, 1.0, 1.0])),
-        odometry_direction_table=_direction_table(b.get("odometry_direction_table_deg", [])),
+        odometry_direction_table=_direction_table(b, "odometry_direction_table_deg"),
+        odometry_roller_phase_direction_table=_direction_table(
+            b, "odometry_roller_phase_direction_table_deg"),
         odometry_lag_s=_lag(b.get("odometry_lag_s", 0.0)),
     )
 
