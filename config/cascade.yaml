@@ -70,7 +70,7 @@
     convergence_floor: true
     # Announce a goal reached when the estimate is within this fraction of goal_tolerance_m,
     # leaving the rest of the tolerance to the observer's error. Range [0.05, 1].
-    reach_fraction: 0.5
+    reach_fraction: 0.4
     # Hold the first observed yaw as the heading reference (else heading_ref_rad; omni-
     # humanoid run sets the scenario's initial yaw, which the first observed yaw misses by
     # the compass noise of one sample).

@@ -54,19 +54,18 @@ fusion_observer:
     # 3 = 12 ms at 250 Hz, three times less quantisation noise). Range [1, 50].
     encoder_rate_stride: 3
     # Report the odometry's position less robot.yaml's odometry_lag_s times the velocity:
-    # the body trails its wheels by about 9 ms of motion (the tread's shear). Physical
-    # kinematics only. Off by default: the published results were measured without it (with
-    # it, four_points' observer error is 2.4-2.7 mm RMS instead of 4.4-4.7; docs/plant.md
-    # "Traction lag").
-    odometry_lag_compensation: false
+    # the body trails its wheels by about 9 ms of motion (the tread's shear; docs/plant.md
+    # "Traction lag"). Physical kinematics only.
+    odometry_lag_compensation: true
     # Take the odometry's translation from the roller each wheel stands on
-    # (encoder_odometry.RollerPhaseForward, before the direction table): on a diagonal the
-    # two slow wheels' rollers make the lateral error swing by 8-9 mm, which this follows.
-    # Physical kinematics only. Off by default: the published results were measured without
-    # it (docs/equations.md, "the long tracks").
-    odometry_roller_phase: false
+    # (encoder_odometry.RollerPhaseForward) and correct it by robot.yaml's
+    # odometry_roller_phase_direction_table_deg: on a diagonal the two slow wheels' rollers
+    # make the lateral error swing by 8-9 mm, which this follows (docs/equations.md, "the
+    # long tracks"). false: the constant map and odometry_direction_table_deg. Physical
+    # kinematics only.
+    odometry_roller_phase: true
     # The encoders' missed_pulse_probability (config/sensors.yaml: 0.001), compensated: the
     # wheel angles are divided by 1 - p, the share of the motion the encoders count on
-    # average. 0: none (the default, as the published results were measured; omni-humanoid
-    # run sets 0 when the scenario's sensor_noise is none). Range [0, 0.5].
-    encoder_missed_pulse_probability: 0.0
+    # average. Set it with the encoders' (0: none; omni-humanoid run sets 0 when the
+    # scenario's sensor_noise is none). Range [0, 0.5].
+    encoder_missed_pulse_probability: 0.001

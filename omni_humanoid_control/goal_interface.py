@@ -50,7 +50,7 @@ class GoalConfig(NodeConfig):
         "(PAPER_NOTES 9); false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, "
         "which never holds for a goal at the origin.")
     reach_fraction: float = param(
-        0.5, "Announce a goal reached when the estimate is within this fraction of "
+        0.4, "Announce a goal reached when the estimate is within this fraction of "
         "goal_tolerance_m, leaving the rest of the tolerance to the observer's error.",
         0.05, 1.0)
     hold_initial_heading: bool = param(

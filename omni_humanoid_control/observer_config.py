@@ -64,22 +64,21 @@ class FusionObserverConfig(LockstepParam, RobotConfigParam):
         "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",
         1, 50)
     odometry_lag_compensation: bool = param(
-        False, "Report the odometry's position less robot.yaml's odometry_lag_s times the "
-        "velocity: the body trails its wheels by about 9 ms of motion (the tread's shear). "
-        "Physical kinematics only. Off by default: the published results were measured "
-        "without it (with it, four_points' observer error is 2.4-2.7 mm RMS instead of "
-        "4.4-4.7; docs/plant.md \"Traction lag\").")
+        True, "Report the odometry's position less robot.yaml's odometry_lag_s times the "
+        "velocity: the body trails its wheels by about 9 ms of motion (the tread's shear; "
+        "docs/plant.md \"Traction lag\"). Physical kinematics only.")
     odometry_roller_phase: bool = param(
-        False, "Take the odometry's translation from the roller each wheel stands on "
-        "(encoder_odometry.RollerPhaseForward, before the direction table): on a diagonal "
-        "the two slow wheels' rollers make the lateral error swing by 8-9 mm, which this "
-        "follows. Physical kinematics only. Off by default: the published results were "
-        "measured without it (docs/equations.md, \"the long tracks\").")
+        True, "Take the odometry's translation from the roller each wheel stands on "
+        "(encoder_odometry.RollerPhaseForward) and correct it by robot.yaml's "
+        "odometry_roller_phase_direction_table_deg: on a diagonal the two slow wheels' "
+        "rollers make the lateral error swing by 8-9 mm, which this follows (docs/"
+        "equations.md, \"the long tracks\"). false: the constant map and "
+        "odometry_direction_table_deg. Physical kinematics only.")
     encoder_missed_pulse_probability: float = param(
-        0.0, "The encoders' missed_pulse_probability (config/sensors.yaml: 0.001), "
+        0.001, "The encoders' missed_pulse_probability (config/sensors.yaml: 0.001), "
         "compensated: the wheel angles are divided by 1 - p, the share of the motion the "
-        "encoders count on average. 0: none (the default, as the published results were "
-        "measured; omni-humanoid run sets 0 when the scenario's sensor_noise is none).",
+        "encoders count on average. Set it with the encoders' (0: none; omni-humanoid run "
+        "sets 0 when the scenario's sensor_noise is none).",
         0.0, 0.5)
 
     def __post_init__(self) -> None:

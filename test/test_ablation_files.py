@@ -35,7 +35,10 @@ LITERAL = {
     "acceleration_loop": {"kinematics_mode": "paper", "limit_mode": "none", "accel_gain": 1.0,
                           "yaw_acceleration_feedback": "measured"},
     "fusion_observer": {"kinematics_mode": "paper", "fusion_mode": "paper",
-                        "gyro_bias_time_constant_s": 0.0, "encoder_rate_stride": 1},
+                        "gyro_bias_time_constant_s": 0.0, "encoder_rate_stride": 1,
+                        "odometry_lag_compensation": False,
+                        "encoder_missed_pulse_probability": 0.0,
+                        "odometry_roller_phase": False},
 }
 
 

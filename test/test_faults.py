@@ -29,6 +29,7 @@ from fault_support import WHEELS, Watch, stamp_ns
 
 from omni_humanoid_control.core.robot_config import load_robot_config
 from omni_humanoid_control.core.ticks import NS_PER_S
+from omni_humanoid_control.position_loop_node import PositionLoopConfig
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.scheduling import SCHED_POLICY_ENV
 from omni_humanoid_tools.bag.metadata import read_metadata
@@ -485,7 +486,10 @@ def test_19_cancel_stops_within_the_braking_distance_and_holds_there(stack: Stac
 
 def test_20_goal_at_the_tolerance_edge_is_reached_once_without_flapping(stack: Stack) -> None:
     w = stack.watch
-    edge = 0.5 * stack.scenario.tolerance  # the announce threshold (reach_fraction 0.5)
+    # the announce threshold: the shipped reach_fraction (0.4) of the tolerance
+    reach_fraction = {spec.name: spec.default for spec in PositionLoopConfig.specs()}[
+        "reach_fraction"]
+    edge = reach_fraction * stack.scenario.tolerance
     start = w.position()
     reached = len(w.probe.reached)
     t0 = w.sim_time()

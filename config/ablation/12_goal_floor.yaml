@@ -1,4 +1,4 @@
-# Ablation 12: 00 plus 01-11, and eq 46 with its absolute floor, reached at half the tolerance: the shipped defaults.
+# Ablation 12: 00 plus 01-11, and eq 46 with its absolute floor, reached at half the tolerance.
 # docs/ablation.md. Run: .venv/bin/omni-humanoid run config/ablation/12_goal_floor.yaml --lockstep --rtf 0
 name: ablation_12_goal_floor
 initial_pose:
@@ -29,6 +29,7 @@ params:
     cross_track_horizon_s: 0.3
     convergence_floor: true
     convergence_eps_rel: 0.0
+    reach_fraction: 0.5
   velocity_loop:
     kinematics_mode: physical
     feedback_form: horizon
@@ -44,3 +45,6 @@ params:
     fusion_mode: filter
     gyro_bias_time_constant_s: 1.0
     encoder_rate_stride: 3
+    odometry_lag_compensation: false
+    encoder_missed_pulse_probability: 0.0
+    odometry_roller_phase: false

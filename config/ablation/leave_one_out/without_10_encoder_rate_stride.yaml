@@ -29,6 +29,7 @@ params:
     cross_track_horizon_s: 0.3
     convergence_floor: true
     convergence_eps_rel: 0.0
+    reach_fraction: 0.4
   velocity_loop:
     kinematics_mode: physical
     feedback_form: horizon
@@ -44,3 +45,6 @@ params:
     fusion_mode: filter
     gyro_bias_time_constant_s: 1.0
     encoder_rate_stride: 1
+    odometry_lag_compensation: true
+    encoder_missed_pulse_probability: 0.001
+    odometry_roller_phase: true
