@@ -10,17 +10,21 @@
   lost (published minus recorded, per topic).
 
 Benchmarks, not tests: the numbers depend on the machine and its load. Quote medians of
-several runs.
+several runs. :func:`wake_probe` measures one part of the machine's state that moves them
+most here, the CPU a thread's work takes right after a sleep; ``bench stack`` reports it
+with every run.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -45,10 +49,45 @@ def _messages_between(bag_dir: Path, start_s: float, end_s: float) -> int:
     return count
 
 
+#: The work :func:`wake_probe` times: 200 integer additions (about 4 us of CPU in a loop).
+PROBE_ADDITIONS = 200
+#: The sleep before each timed sample of :func:`wake_probe`: one 250 Hz period (s).
+PROBE_SLEEP_S = 0.004
+
+
+def _probe_work() -> int:
+    total = 0
+    for i in range(PROBE_ADDITIONS):
+        total += i
+    return total
+
+
+def wake_probe(samples: int = 200, *, sleep: Callable[[float], None] = time.sleep,
+               clock_ns: Callable[[], int] = time.thread_time_ns) -> dict[str, float]:
+    """The median thread CPU (us) of a fixed piece of Python work, in a tight loop and
+    right after a ``PROBE_SLEEP_S`` sleep, over ``samples`` samples each.
+
+    On this machine the second has been 18 us on one day and 4 us on another while the
+    first stayed at about 4 us; the stack's cores followed it (README "Timing").
+    """
+    def median_us(pause_s: float) -> float:
+        costs = []
+        for _ in range(samples):
+            if pause_s:
+                sleep(pause_s)
+            start = clock_ns()
+            _probe_work()
+            costs.append(clock_ns() - start)
+        return statistics.median(costs) / 1e3
+
+    return {"work_us_hot": median_us(0.0), "work_us_after_sleep": median_us(PROBE_SLEEP_S)}
+
+
 def bench_stack(scenario: Scenario, out_dir: Path, *, rtf: float, lockstep: bool,
                 compose: bool = False, sched_policy: str = DEFAULT_SCHED_POLICY
                 ) -> dict[str, Any]:
     """Run ``scenario`` and measure it (module docstring)."""
+    machine = wake_probe()
     result = run_scenario(scenario, out_dir, rtf=rtf, lockstep=lockstep, compose=compose,
                           sched_policy=sched_policy,
                           progress=lambda text: print(text, file=sys.stderr))
@@ -90,6 +129,7 @@ def bench_stack(scenario: Scenario, out_dir: Path, *, rtf: float, lockstep: bool
         "recorder_us_per_message": (route.cpu_s.get("recorder", 0.0) / recorded * 1e6
                                     if recorded else None),
         "bag": str(result.output_dir),
+        "machine": machine,
     }
 
 
