@@ -20,7 +20,8 @@ Beyond the paper: :class:`OdometryCorrection`, the calibrated direction dependen
 the rollers' translation (docs/plant.md, "Odometry calibration"), and
 :class:`RollerPhaseForward`, a forward map that knows which roller each wheel stands on
 (docs/equations.md, "the long tracks"; measured by ``bench odometry``, used by the
-observer with ``fusion_observer``'s ``odometry_roller_phase``, off by default).
+observer with ``fusion_observer``'s ``odometry_roller_phase``, on by default, and its own
+direction table).
 """
 
 from __future__ import annotations
