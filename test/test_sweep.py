@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import subprocess
 import sys
@@ -200,6 +201,22 @@ def test_default_plan_and_its_files(tmp_path: Path) -> None:
     assert load_scenario(tmp_path / SCENARIOS_DIR / "sweep_r07_s2_pid.yaml").seed == 2
     with pytest.raises(ValueError, match="at least one"):
         plan_sweep(dataclasses.replace(options, seeds=0))
+    assert {r.scenario.initial_pose for r in runs} == {(0.0, 0.0, 0.0)}
+
+
+def test_a_start_yaw_turns_every_route_in_place(tmp_path: Path) -> None:
+    options = SweepOptions(3, 1, ("cascade",), 0, {}, start_yaw_deg=45.0)
+    runs = plan_sweep(options)
+    level = plan_sweep(dataclasses.replace(options, start_yaw_deg=0.0))
+    for run, at_zero in zip(runs, level, strict=True):
+        assert run.scenario.initial_pose == pytest.approx((0.0, 0.0, math.pi / 4.0))
+        assert run.scenario.goals == at_zero.scenario.goals  # the goals stay in odom
+    write_plan(tmp_path, options, runs)
+    plan, read = read_plan(tmp_path)
+    assert plan["start_yaw_deg"] == 45.0 and read == runs
+    for bad in (181.0, math.nan):
+        with pytest.raises(ValueError, match="start yaw"):
+            plan_sweep(dataclasses.replace(options, start_yaw_deg=bad))
 
 
 def test_cli_argument_handling(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -214,6 +231,8 @@ def test_cli_argument_handling(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert cli.main(["sweep", "--routes", "0", "--out", str(out)]) == 2
     assert "must be >= 1" in capsys.readouterr().err and not out.exists()
     assert cli.main(["sweep", "--controllers", "mpc"]) == 2
+    assert cli.main(["sweep", "--start-yaw", "200", "--out", str(out)]) == 2
+    assert "start yaw must be within" in capsys.readouterr().err and not out.exists()
     out.mkdir()
     (out / PLAN_FILE).write_text("runs: []\n")
     assert cli.main(["sweep", "--out", str(out)]) == 2

@@ -221,6 +221,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         SUMMARY_MD,
         SweepOptions,
         load_sweep_params,
+        plan_sweep,
         run_sweep,
         summarize,
     )
@@ -237,7 +238,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                                     f"--summarize {out} to summarise it again")
             params = load_sweep_params(args.params) if args.params is not None else {}
             options = SweepOptions(args.routes, args.seeds, tuple(dict.fromkeys(args.controllers)),
-                                   args.route_seed, params)
+                                   args.route_seed, params, args.start_yaw)
+            try:
+                plan_sweep(options)
+            except ValueError as exc:
+                raise ScenarioError(str(exc)) from exc
             summaries = run_sweep(out, options, jobs=args.jobs, compose=args.compose)
     except ScenarioError as exc:
         print(f"omni-humanoid sweep: error: {exc}", file=sys.stderr)
@@ -263,6 +268,9 @@ def _add_sweep(parser: argparse.ArgumentParser) -> None:
                         help="each run with --compose: faster, the same bags in lockstep")
     parser.add_argument("--route-seed", type=int, default=0,
                         help="seed of the random routes (default 0)")
+    parser.add_argument("--start-yaw", type=float, default=0.0, metavar="DEG",
+                        help="every route's initial yaw in odom, deg in [-180, 180] (default "
+                        "0, the heading of the odometry calibration); the goals stay put")
     parser.add_argument("--params", type=Path, default=None,
                         help="YAML {node or /**: {param: value}} merged into every scenario")
     parser.add_argument("--out", type=Path, default=Path("bags/sweep"),

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -76,6 +77,9 @@ class SweepOptions:
         controllers: each route and seed run with each.
         route_seed: the seed of the routes.
         params: ``{node or "/**": {param: value}}``, merged into every scenario's params.
+        start_yaw_deg: every route's initial yaw in ``odom`` (deg; the goals stay where
+            they are in ``odom``): the odometry was calibrated at 0, and the plant's floor
+            contact depends on the heading in the world (README "Results").
     """
 
     routes: int
@@ -83,6 +87,7 @@ class SweepOptions:
     controllers: tuple[str, ...]
     route_seed: int = 0
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    start_yaw_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -121,17 +126,22 @@ def plan_sweep(options: SweepOptions) -> list[SweepRun]:
     """Every run of the sweep, route by route, then seed, then controller.
 
     Raises:
-        ValueError: fewer than one route, seed or controller.
+        ValueError: fewer than one route, seed or controller, or a start yaw that is not
+            finite or not within [-180, 180] degrees.
     """
     if options.routes < 1 or options.seeds < 1 or not options.controllers:
         raise ValueError("a sweep needs at least one route, seed and controller")
+    if not (math.isfinite(options.start_yaw_deg) and abs(options.start_yaw_deg) <= 180.0):
+        raise ValueError(f"the start yaw must be within [-180, 180] deg, got "
+                         f"{options.start_yaw_deg}")
+    start = (0.0, 0.0, math.radians(options.start_yaw_deg))
     runs = []
     for route in random_routes.random_routes(options.routes, options.route_seed):
         for seed in range(options.seeds):
             for controller in options.controllers:
                 scenario = dataclasses.replace(
                     route, name=f"{route.name}_s{seed}", seed=seed, controller=controller,
-                    params=run_params(options.params, controller))
+                    params=run_params(options.params, controller), initial_pose=start)
                 runs.append(SweepRun(route.name, scenario))
     return runs
 
@@ -296,7 +306,8 @@ def _intro(plan: Mapping[str, Any], runs: Sequence[SweepRun], out_dir: Path) -> 
         f"{', '.join(controllers)} ({len(runs)} runs)",
         "",
         f"Routes: `random_routes({len(routes)}, seed={plan.get('route_seed', 0)})`, 3-4 "
-        f"goals each from the origin, inside ±{plan.get('box_m', random_routes.BOX_M)} m, "
+        f"goals each from the origin at yaw {plan.get('start_yaw_deg', 0.0):g} deg, inside "
+        f"±{plan.get('box_m', random_routes.BOX_M)} m, "
         "segments "
         f"{low}-{high} m, tolerance "
         f"{', '.join(f'{t * 1e3:g}' for t in tolerances)} mm; default sensor noise, seeds "
