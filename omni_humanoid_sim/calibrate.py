@@ -211,9 +211,10 @@ class Drive:
 
 
 def drive(cfg: RobotConfig, kin: BaseKinematics, twist: np.ndarray, accel: float,
-          *, hold_yaw: bool) -> Move:
-    """One :meth:`Drive.leg` of ``twist`` from the origin at yaw 0, without a table."""
-    with Drive(cfg, kin) as plant:
+          *, hold_yaw: bool, roller_phase: RollerPhaseForward | None = None) -> Move:
+    """One :meth:`Drive.leg` of ``twist`` from the origin at yaw 0, without a table (and
+    through ``roller_phase`` too, if given)."""
+    with Drive(cfg, kin, roller_phase=roller_phase) as plant:
         plant.leg(twist, accel, hold_yaw=hold_yaw)
         return plant.displacement()
 
@@ -234,10 +235,8 @@ def _direction_row(cfg: RobotConfig, direction_deg: float, *, roller_phase: bool
     kin = BaseKinematics.from_geometry(cfg.base, KinematicsMode.PHYSICAL)
     heading = math.radians(direction_deg)
     twist = np.array([math.cos(heading), math.sin(heading), 0.0]) * TABLE_SPEED_M_S
-    with Drive(cfg, kin, roller_phase=RollerPhaseForward(cfg.base) if roller_phase
-               else None) as plant:
-        plant.leg(twist, TABLE_ACCEL_M_S2, hold_yaw=True)
-        move = plant.displacement()
+    move = drive(cfg, kin, twist, TABLE_ACCEL_M_S2, hold_yaw=True,
+                 roller_phase=RollerPhaseForward(cfg.base) if roller_phase else None)
     odometry = move.odometry_xy_m if move.roller_phase_xy_m is None else move.roller_phase_xy_m
     gain = complex(*move.true_xy_m) / complex(*odometry)
     return (direction_deg, abs(gain), math.degrees(math.atan2(gain.imag, gain.real)))

@@ -487,9 +487,7 @@ def test_19_cancel_stops_within_the_braking_distance_and_holds_there(stack: Stac
 def test_20_goal_at_the_tolerance_edge_is_reached_once_without_flapping(stack: Stack) -> None:
     w = stack.watch
     # the announce threshold: the shipped reach_fraction (0.4) of the tolerance
-    reach_fraction = {spec.name: spec.default for spec in PositionLoopConfig.specs()}[
-        "reach_fraction"]
-    edge = reach_fraction * stack.scenario.tolerance
+    edge = PositionLoopConfig.from_params({}).reach_fraction * stack.scenario.tolerance
     start = w.position()
     reached = len(w.probe.reached)
     t0 = w.sim_time()

@@ -221,7 +221,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         SUMMARY_MD,
         SweepOptions,
         load_sweep_params,
-        plan_sweep,
         run_sweep,
         summarize,
     )
@@ -237,10 +236,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 raise ScenarioError(f"{out} already holds a sweep: pass another --out, or "
                                     f"--summarize {out} to summarise it again")
             params = load_sweep_params(args.params) if args.params is not None else {}
-            options = SweepOptions(args.routes, args.seeds, tuple(dict.fromkeys(args.controllers)),
-                                   args.route_seed, params, args.start_yaw)
             try:
-                plan_sweep(options)
+                options = SweepOptions(args.routes, args.seeds,
+                                       tuple(dict.fromkeys(args.controllers)),
+                                       args.route_seed, params, args.start_yaw)
             except ValueError as exc:
                 raise ScenarioError(str(exc)) from exc
             summaries = run_sweep(out, options, jobs=args.jobs, compose=args.compose)

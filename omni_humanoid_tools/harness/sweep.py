@@ -89,6 +89,11 @@ class SweepOptions:
     params: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     start_yaw_deg: float = 0.0
 
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.start_yaw_deg) and abs(self.start_yaw_deg) <= 180.0):
+            raise ValueError(f"the start yaw must be within [-180, 180] deg, got "
+                             f"{self.start_yaw_deg}")
+
 
 @dataclass(frozen=True)
 class SweepRun:
@@ -126,14 +131,10 @@ def plan_sweep(options: SweepOptions) -> list[SweepRun]:
     """Every run of the sweep, route by route, then seed, then controller.
 
     Raises:
-        ValueError: fewer than one route, seed or controller, or a start yaw that is not
-            finite or not within [-180, 180] degrees.
+        ValueError: fewer than one route, seed or controller.
     """
     if options.routes < 1 or options.seeds < 1 or not options.controllers:
         raise ValueError("a sweep needs at least one route, seed and controller")
-    if not (math.isfinite(options.start_yaw_deg) and abs(options.start_yaw_deg) <= 180.0):
-        raise ValueError(f"the start yaw must be within [-180, 180] deg, got "
-                         f"{options.start_yaw_deg}")
     start = (0.0, 0.0, math.radians(options.start_yaw_deg))
     runs = []
     for route in random_routes.random_routes(options.routes, options.route_seed):
