@@ -18,7 +18,12 @@ from omni_humanoid_control.core.cascade import (
     VelocityLoop,
 )
 from omni_humanoid_control.core.convergence import ConvergenceCriterion
-from omni_humanoid_control.core.kinematics import BaseKinematics, rotate_body_to_world, wrap_angle
+from omni_humanoid_control.core.kinematics import (
+    BaseKinematics,
+    rotate_body_to_world,
+    rotate_world_to_body,
+    wrap_angle,
+)
 from omni_humanoid_control.core.limits import AxisLimits, LimitMode, scale_to_limits
 
 KIN = BaseKinematics.from_parameters(
@@ -152,6 +157,21 @@ def test_heading_is_held_from_a_rotated_start() -> None:
     assert np.linalg.norm(plant.pose[:2] - [1.0, 1.0]) < 1e-3
     assert cross_track(path, np.zeros(2), np.array([1.0, 1.0])) < 1e-3
     assert abs(wrap_angle(float(plant.pose[2]) - yaw)) < 1e-4
+
+
+def test_the_limits_bind_along_the_body_axes_at_45_deg() -> None:
+    # The limits are the base's. Heading 45 deg, a segment along odom x: each body axis
+    # carries 1/sqrt(2) of the motion, so the robot may cruise at 0.4 sqrt(2) = 0.566 m/s
+    # along odom x (limited per odom axis it was held to 0.4 m/s).
+    yaw = math.radians(45.0)
+    plant, path, _ = run_cascade((2.0, 0.0, yaw), start=(0.0, 0.0, yaw), duration_s=10.0)
+    poses = np.array(path)
+    vel = np.diff(poses, axis=0) / SIM_DT
+    body = np.array([rotate_world_to_body(v, float(p[2])) for v, p in zip(vel, poses[1:],
+                                                                         strict=True)])
+    assert np.max(np.abs(body[:, :2])) <= 0.4 * 1.01
+    assert np.max(vel[:, 0]) > 0.4 * math.sqrt(2.0) * 0.99
+    assert np.linalg.norm(plant.pose[:2] - [2.0, 0.0]) < 2e-3
 
 
 def test_literal_one_period_horizon_overshoots_the_goal() -> None:
@@ -362,6 +382,24 @@ def test_bad_limits_and_gains_rejected() -> None:
         AccelerationLoop(KIN, LIMITS, accel_gain=1.5)
     with pytest.raises(ValueError, match="horizon"):
         VelocityLoop(KIN, LIMITS, horizon_s=0.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.tuples(*[st.floats(-10, 10)] * 3), st.floats(-math.pi, math.pi),
+       st.sampled_from(list(LimitMode)))
+def test_apply_at_heading_limits_the_body_components(
+        vec: tuple[float, float, float], yaw: float, mode: LimitMode) -> None:
+    limits = AxisLimits(LIMITS.max_velocity, LIMITS.max_acceleration, mode)
+    out = limits.apply_at_heading(vec, limits.max_velocity, yaw)
+    # In base_link it is exactly apply's result; at heading 0 the frames are one.
+    assert_allclose(rotate_world_to_body(out, yaw),
+                    limits.apply(rotate_world_to_body(vec, yaw), limits.max_velocity),
+                    atol=1e-12)
+    assert_allclose(limits.apply_at_heading(vec, limits.max_velocity, 0.0),
+                    limits.apply(vec, limits.max_velocity), atol=0.0)
+    if mode is not LimitMode.NONE:
+        assert np.all(np.abs(rotate_world_to_body(out, yaw))
+                      <= np.array(limits.max_velocity) + 1e-12)
 
 
 @settings(max_examples=100, deadline=None)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from omni_humanoid_control.core.kinematics import rotate_world_to_body
 from omni_humanoid_control.core.limits import AxisLimits
 from omni_humanoid_control.core.pid import PidGains, PidPositionController
 
@@ -33,6 +34,24 @@ def test_pid_reaches_goal_within_limits() -> None:
     acc = np.diff(vel, axis=0) / 0.02
     assert np.max(np.abs(acc[:, 0])) <= 0.8 + 1e-9
     assert np.max(np.abs(acc[:, 1])) <= 0.8 + 1e-9
+
+
+def test_pid_limits_bind_along_the_body_axes_at_45_deg() -> None:
+    # The limits are the base's: at heading 45 deg a move along odom x may reach
+    # 0.4 sqrt(2) m/s there, while each body axis stays within 0.4 m/s.
+    yaw = math.radians(45.0)
+    pid = PidPositionController(PidGains(kp=1.2, ki=0.0, kd=0.0, integral_limit=0.05), LIMITS)
+    pose = np.array([0.0, 0.0, yaw])
+    peak_x, peak_body = 0.0, 0.0
+    for _ in range(int(10.0 / 0.02)):
+        v = pid.update((3.0, 0.0, yaw), pose, 0.02)
+        pose = pose + v * 0.02
+        peak_x = max(peak_x, float(v[0]))
+        body = rotate_world_to_body(v, float(pose[2]))
+        peak_body = max(peak_body, float(np.max(np.abs(body[:2]))))
+    assert peak_body <= 0.4 + 1e-12
+    assert peak_x == pytest.approx(0.4 * math.sqrt(2.0), rel=1e-9)
+    assert np.linalg.norm(pose[:2] - [3.0, 0.0]) < 5e-3
 
 
 def test_pid_proportional_term_value() -> None:

@@ -36,7 +36,8 @@ docs/ablation.md measures each on the plant.
 
 Vectors ``u`` are world-frame (``odom``) ``(x, y, yaw)``; wheel-space quantities are
 (4,). The world error is rotated into ``base_link`` with the fused yaw before the
-inverse kinematics (PAPER_NOTES 2).
+inverse kinematics (PAPER_NOTES 2). The per-axis limits are the base's, so every loop
+applies them along ``base_link``'s axes at the fused yaw (``limits.AxisLimits``).
 """
 
 from __future__ import annotations
@@ -193,24 +194,29 @@ class PositionLoop:
             # Table 1 feedback 1 (step 1 -> 2): dPhi_{t+1}/dt, backward difference from
             # the observed angle to the goal over the horizon tau_position.
             rate_unlimited = (wheel_angle_goal - phi_hat) / self.horizon_s
-        velocity_world = rotate_body_to_world(self.kinematics.forward(rate_unlimited), yaw)
+        # The limits are the base's, so they apply along the body axes (core.limits).
+        velocity_body = self.kinematics.forward(rate_unlimited)
         if feed_forward is None:
-            budget = self._approach_limit(error)
+            budget = self._approach_limit(rotate_world_to_body(error, yaw))
         else:
-            velocity_world += finite_vector(feed_forward, 3, "feed_forward")
+            velocity_body += rotate_world_to_body(
+                finite_vector(feed_forward, 3, "feed_forward"), yaw)
             budget = np.asarray(self.limits.max_velocity, dtype=np.float64)
         cross = np.zeros(3)
         if segment_start is not None and self.cross_track_horizon_s is not None:
-            across = self._across_segment(
+            across = np.zeros(3)
+            across[:2] = self._across_segment(
                 finite_vector(segment_start, 2, "segment_start"), goal_v[:2], pose[:2])
+            across = rotate_world_to_body(across, yaw)
             # The across-segment part is closed over the shorter horizon and gets up to
             # half of each velocity limit first; the rest goes along the segment.
-            velocity_world[:2] -= across / self.horizon_s
-            cross[:2] = across / self.cross_track_horizon_s
-            cross = self.limits.apply(cross, 0.5 * np.asarray(self.limits.max_velocity))
+            velocity_body -= across / self.horizon_s
+            cross = self.limits.apply(across / self.cross_track_horizon_s,
+                                      0.5 * np.asarray(self.limits.max_velocity))
             budget = np.maximum(budget - np.abs(cross), 1e-9)
-        velocity_world = self.limits.apply(velocity_world, budget) + cross
-        wheel_rate_ref = inverse @ rotate_world_to_body(velocity_world, yaw)
+        velocity_body = self.limits.apply(velocity_body, budget) + cross
+        velocity_world = rotate_body_to_world(velocity_body, yaw)
+        wheel_rate_ref = inverse @ velocity_body
         # Table 1 feedback 4 (5 -> 6), eq. (25): Phi_{t+1} - Phi_hat_t = integral of the
         # rate over one period; eq. (34), Prop. 5, step 6: u_{t+1} = u_t + r K (...)
         increment_body = self.kinematics.forward(wheel_rate_ref * dt)
@@ -248,8 +254,9 @@ class PositionLoop:
         return across
 
     def _approach_limit(self, error: FloatArray) -> FloatArray:
-        """Per-axis speed bound: the velocity limit, and the speed from which the axis can
-        still stop within its remaining error at ``decel_fraction * max_acceleration``."""
+        """Per-axis speed bound along the body axes, given the error in ``base_link``: the
+        velocity limit, and the speed from which the axis can still stop within its
+        remaining error at ``decel_fraction * max_acceleration``."""
         v_max = np.asarray(self.limits.max_velocity)
         if self.decel_fraction == 0.0:
             return np.asarray(v_max, dtype=np.float64)
@@ -309,7 +316,8 @@ class VelocityLoop:
         )
         if velocity_feed_forward is not None:
             velocity_ref += finite_vector(velocity_feed_forward, 3, "velocity_feed_forward")
-        velocity_ref = self.limits.apply(velocity_ref, self.limits.max_velocity)
+        velocity_ref = self.limits.apply_at_heading(velocity_ref, self.limits.max_velocity,
+                                                    yaw_hat)
         if self.feedback_form is FeedbackForm.PRINTED:
             if dt is None:
                 raise ValueError("the printed feedback form needs dt")
@@ -321,7 +329,8 @@ class VelocityLoop:
             accel_ref = (velocity_ref - v_hat) / self.horizon_s
         if accel_feed_forward is not None:
             accel_ref += finite_vector(accel_feed_forward, 3, "accel_feed_forward")
-        return velocity_ref, self.limits.apply(accel_ref, self.limits.max_acceleration)
+        return velocity_ref, self.limits.apply_at_heading(
+            accel_ref, self.limits.max_acceleration, yaw_hat)
 
 
 @dataclass
@@ -405,7 +414,8 @@ class AccelerationLoop:
         accel_cmd = a_hat + rotate_body_to_world(
             self.kinematics.forward(self.wheel_accel - accel_hat_wheels), yaw_hat
         )
-        limited = self.limits.apply(accel_cmd, self.limits.max_acceleration)
+        limited = self.limits.apply_at_heading(accel_cmd, self.limits.max_acceleration,
+                                               yaw_hat)
         # np.allclose's rule (rtol 1e-5, atol 1e-8) on three finite numbers, without its cost
         if not all(abs(lim - cmd) <= 1e-8 + 1e-5 * abs(cmd)
                    for lim, cmd in zip(limited.tolist(), accel_cmd.tolist(), strict=True)):
@@ -418,7 +428,8 @@ class AccelerationLoop:
             v_hat = finite_vector(velocity_hat_world, 3, "velocity_hat_world")
             velocity_cmd = np.clip(velocity_cmd, v_hat - self.windup_margin,
                                    v_hat + self.windup_margin)
-        self.velocity_cmd = self.limits.apply(velocity_cmd, self.limits.max_velocity)
+        self.velocity_cmd = self.limits.apply_at_heading(
+            velocity_cmd, self.limits.max_velocity, yaw_hat)
         self.accel_cmd_prev = limited
         # eq. (38), Prop. 6, Table 1 step 5: Phi'_{t+1} = Phi'_t + (1/r) K+ (u'_{t+1} - u'_t);
         # with Phi'_t the image of u'_t the increments cancel to (1/r) K+ u'_{t+1}.

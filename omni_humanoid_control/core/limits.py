@@ -4,6 +4,12 @@ Both controllers are compared on the same limits, so neither owns them. How a li
 applied is itself a departure from the paper, whose Table 1 has no limits: ``scale``
 (the default) keeps the vector's direction, ``clip`` saturates each axis on its own, and
 ``none`` applies no limit at all (Table 1 as printed; docs/ablation.md).
+
+The limits are the base's: they bound motion along ``base_link``'s axes. A vector in
+``odom`` is limited through :meth:`AxisLimits.apply_at_heading`, in the body frame at the
+robot's yaw, which is also the frame the reference (``core.reference``) and ``analyze``'s
+time-optimal bound use. Limited per ``odom`` axis instead, a robot at 45 deg would be
+held to 0.4 m/s along odom x while the reference planned 0.57 m/s there.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_control.core.kinematics import rotate_body_to_world, rotate_world_to_body
 
 
 class LimitMode(Enum):
@@ -58,6 +65,23 @@ class AxisLimits:
             bound = np.asarray(max_abs, dtype=np.float64)
             return np.asarray(np.clip(v, -bound, bound), dtype=np.float64)
         return v
+
+    def apply_at_heading(self, vector_world: ArrayLike, max_abs: ArrayLike, yaw: float
+                         ) -> FloatArray:
+        """An ``odom`` vector (x, y, yaw) limited along the body axes of a robot at
+        ``yaw`` (rad): rotated into ``base_link``, :meth:`apply`, rotated back.
+
+        Example:
+            >>> limits = AxisLimits((0.4, 0.4, 1.0), (0.8, 0.8, 2.0))
+            >>> v = limits.apply_at_heading([0.5, 0.0, 0.0], limits.max_velocity,
+            ...                             math.pi / 4)
+            >>> v.round(3).tolist()[0]  # 0.354 m/s along each body axis: within 0.4
+            0.5
+            >>> limits.apply([0.5, 0.0, 0.0], limits.max_velocity).round(3).tolist()
+            [0.4, 0.0, 0.0]
+        """
+        body = self.apply(rotate_world_to_body(vector_world, yaw), max_abs)
+        return rotate_body_to_world(body, yaw)
 
 
 def scale_to_limits(vector: ArrayLike, max_abs: ArrayLike) -> FloatArray:

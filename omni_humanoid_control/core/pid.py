@@ -4,7 +4,8 @@ Per axis of the world-frame pose error (x, y, yaw): ``v = kp e + ki int(e) - kd 
 (derivative on the measurement, so a new goal gives no derivative kick), with the
 integral clamped (anti-windup). The velocity command then gets the same limits as the
 cascade: a uniform scale into the per-axis velocity limits, and a rate limit so that its
-change per step stays within the per-axis acceleration limits. The node maps it to wheel
+change per step stays within the per-axis acceleration limits, both along the body axes
+at the estimated yaw (``core.limits``). The node maps it to wheel
 rates with the same inverse kinematics.
 """
 
@@ -80,8 +81,9 @@ class PidPositionController:
         # (no reference) it is on the measurement alone, so a new goal gives no kick.
         raw = (reference_rate + self.gains.kp * error + self.gains.ki * self.integral
                + self.gains.kd * (reference_rate - pose_rate))
-        target = self.limits.apply(raw, self.limits.max_velocity)
-        step = self.limits.apply(
-            target - self.velocity_cmd, np.asarray(self.limits.max_acceleration) * dt)
+        yaw = float(pose[2])  # the limits are the base's: along its axes (core.limits)
+        target = self.limits.apply_at_heading(raw, self.limits.max_velocity, yaw)
+        step = self.limits.apply_at_heading(
+            target - self.velocity_cmd, np.asarray(self.limits.max_acceleration) * dt, yaw)
         self.velocity_cmd = self.velocity_cmd + step
         return self.velocity_cmd.copy()
