@@ -164,7 +164,7 @@ def test_noisy_route_reaches_every_goal_within_4_6mm(runs: dict[str, dict[str, A
     assert m["reached_count"] == m["goal_count"] == 4
     errors = [g["final_error_m"] for g in m["goals"]]
     # lockstep: 4.55 mm at worst (the 2 cm target of a noisy route). Before the limits
-    # applied along the body's axes (2026-12-24) 4.3 mm, and 0.23 degrees of heading:
+    # were applied along the body's axes (2026-12-24) 4.3 mm, and 0.23 degrees of heading:
     # this one run is chaotic at that scale, a 1e-12 rad change of the limits' frame
     # alone gives 4.3-5.2 mm and 0.24-0.32 degrees. 5.6 mm with the observer and the
     # announcement before 2026-12-24, 6.4 mm while the heading held was the first
@@ -178,7 +178,7 @@ def test_noisy_route_reaches_every_goal_within_4_6mm(runs: dict[str, dict[str, A
 def test_observer_tracks_ground_truth(runs: dict[str, dict[str, Any]]) -> None:
     # The estimate the loops run on, against the plant's truth over the whole route
     # (lockstep: RMS 0.83 / 1.16 mm, worst 1.5 / 2.2 mm, noise-free / default noise; 3.0
-    # / 4.3 mm RMS before the observer's odometry corrections of 2026-12-24).
+    # / 4.4 mm RMS before the observer's odometry corrections of 2026-12-24).
     for run, rms_m, worst_m in (("cascade", 0.001, 0.002), ("cascade_noisy", 0.0013, 0.0025)):
         error = runs[run]["metrics"]["observer"]
         assert error["position_rms_m"] <= rms_m, (run, error)
