@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Generic, TypeVar
 
 import numpy as np
@@ -323,7 +324,7 @@ class RunContext:
             return None
         return max(float(g.reached_s or 0.0) for g in self.reached) - self.start_s
 
-    @property
+    @cached_property
     def time_bound_s(self) -> float | None:
         """The time-optimal bound (s) through the reached goals, in the order reached.
 
@@ -339,6 +340,11 @@ class RunContext:
             return None
         return time_optimal_bound_s(route[0].start_xy, [(s.goal.x, s.goal.y) for s in route],
                                     self.yaw0, limits.max_velocity, limits.max_acceleration)
+
+    @cached_property
+    def truth_gaps(self) -> tuple[int, float | None]:
+        """:func:`truth_gaps` of the ground truth (two metrics read it)."""
+        return truth_gaps(self.run.truth.t_s)
 
     @property
     def time_ratio(self) -> float | None:
@@ -433,10 +439,10 @@ RUN_METRICS: tuple[Metric[RunContext], ...] = (
     Metric("truth_missing_samples", "", "ground-truth samples missing from the bag: each "
            "interval of 1.5 median periods or more counts its periods less one. Not 0: the "
            "recorder lost messages (a machine loaded past its cores), and the metrics near "
-           "a gap come from samples further away", lambda c: truth_gaps(c.run.truth.t_s)[0]),
+           "a gap come from samples further away", lambda c: c.truth_gaps[0]),
     Metric("truth_longest_gap_s", "s", "longest interval between two ground-truth stamps "
            "(the plant's period, 0.004, when none is missing)",
-           lambda c: truth_gaps(c.run.truth.t_s)[1]),
+           lambda c: c.truth_gaps[1]),
     Metric("max_final_error_m", "m", "largest `final_error_m` of the reached goals",
            lambda c: _max(np.array([g.final_error_m for g in c.goals
                                     if g.goal.reached_s is not None])), "max final error"),
