@@ -1,10 +1,12 @@
-"""omni_humanoid_tools.harness.bench: the machine-state probe reported with each stack run."""
+"""omni_humanoid_tools.harness.bench: the machine-state probe reported with each stack run,
+and the bench command's per-target options."""
 
 from __future__ import annotations
 
 import pytest
 
 from omni_humanoid_tools.harness.bench import PROBE_SLEEP_S, wake_probe
+from omni_humanoid_tools.harness.cli import main
 
 
 def test_wake_probe_takes_the_median_of_samples_after_each_sleep() -> None:
@@ -30,3 +32,12 @@ def test_wake_probe_measures_real_work() -> None:
     probe = wake_probe(20)
     assert 0.0 < probe["work_us_hot"] < 10_000.0
     assert 0.0 < probe["work_us_after_sleep"] < 10_000.0
+
+
+@pytest.mark.parametrize("argv", [["plant", "--rtf=1"], ["recorder", "--routes=3"],
+                                  ["odometry", "--lockstep"], ["stack", "--time-step=0.001"]])
+def test_an_option_of_another_target_is_an_error(argv: list[str],
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    # Each target parses its own options: nothing is silently ignored.
+    assert main(["bench", *argv]) == 2
+    assert f"unrecognized arguments: {' '.join(argv[1:])}" in capsys.readouterr().err

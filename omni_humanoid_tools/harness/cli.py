@@ -115,12 +115,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from omni_humanoid_sim.bench import bench_plant
         from omni_humanoid_sim.physics import DEFAULT_TIME_STEP_S
 
-        result = bench_plant(args.duration or 10.0, args.time_step or DEFAULT_TIME_STEP_S)
+        result = bench_plant(args.duration, args.time_step or DEFAULT_TIME_STEP_S)
     elif args.target == "recorder":
         from omni_humanoid_tools.harness.bench import bench_recorder
 
         result = bench_recorder(rate_hz=args.rate_hz, topics=args.topics,
-                                duration_s=args.duration or 20.0)
+                                duration_s=args.duration)
     elif args.target == "odometry":
         from omni_humanoid_sim.odometry_check import check_odometry
 
@@ -157,40 +157,50 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _add_bench(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("target", choices=("plant", "stack", "recorder", "odometry"),
-                        help="plant: physics alone; stack: a whole run; recorder: the "
-                             "recorder alone against a publisher; odometry: the shipped "
-                             "odometry model against the plant, out of sample")
-    parser.add_argument("scenario", type=Path, nargs="?",
-                        default=Path("config/scenarios/four_points.yaml"),
-                        help="stack: the scenario (default config/scenarios/four_points.yaml)")
-    parser.add_argument("--rtf", type=float, default=DEFAULT_RTF,
-                        help=f"stack: plant real-time factor, 0 = unthrottled (default "
-                             f"{DEFAULT_RTF:g})")
-    parser.add_argument("--lockstep", action="store_true", help="stack: run in lockstep")
-    parser.add_argument("--compose", action="store_true",
-                        help="stack: every node but the recorder in one process")
-    _add_sched_policy(parser)
-    parser.add_argument("--bags", type=Path, default=Path("bags"),
-                        help="stack: folder for the run's bag (default: bags)")
-    parser.add_argument("--rate-hz", type=float, default=250.0,
-                        help="recorder: publish rate per topic (default 250)")
-    parser.add_argument("--topics", type=int, default=10,
-                        help="recorder: number of topics of the topic table (default 10)")
-    parser.add_argument("--duration", type=float, default=None,
-                        help="plant: sim seconds (default 10); recorder: wall seconds "
-                             "(default 20)")
-    parser.add_argument("--time-step", type=float, default=None,
-                        help="plant: physics step in s (default: the plant's default)")
-    parser.add_argument("--routes", type=int, default=10,
-                        help="odometry: number of random routes (default 10)")
-    parser.add_argument("--seed", type=int, default=0,
-                        help="odometry: seed of the random routes (default 0)")
-    parser.add_argument("--jobs", type=int, default=2,
-                        help="odometry: parallel plant processes (default 2)")
-    parser.add_argument("--figure", type=Path, default=None,
-                        help="odometry: also draw the long tracks' lateral error (PNG)")
-    parser.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    """One sub-parser per target, so an option of another target is an error, not
+    silently ignored."""
+    targets = parser.add_subparsers(dest="target", required=True, metavar="TARGET")
+
+    def target(name: str, help_text: str) -> argparse.ArgumentParser:
+        child = targets.add_parser(name, help=help_text, description=help_text)
+        child.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+        return child
+
+    plant = target("plant", "the physics alone")
+    plant.add_argument("--duration", type=float, default=10.0,
+                       help="sim seconds (default 10)")
+    plant.add_argument("--time-step", type=float, default=None,
+                       help="physics step in s (default: the plant's default)")
+    stack = target("stack", "a whole run: cores, real-time factor, loop rates, recorder")
+    stack.add_argument("scenario", type=Path, nargs="?",
+                       default=Path("config/scenarios/four_points.yaml"),
+                       help="the scenario (default config/scenarios/four_points.yaml)")
+    stack.add_argument("--rtf", type=float, default=DEFAULT_RTF,
+                       help=f"plant real-time factor, 0 = unthrottled (default "
+                            f"{DEFAULT_RTF:g})")
+    stack.add_argument("--lockstep", action="store_true", help="run in lockstep")
+    stack.add_argument("--compose", action="store_true",
+                       help="every node but the recorder in one process")
+    _add_sched_policy(stack)
+    stack.add_argument("--bags", type=Path, default=Path("bags"),
+                       help="folder for the run's bag (default: bags)")
+    recorder = target("recorder", "the recorder alone against a publisher")
+    recorder.add_argument("--rate-hz", type=float, default=250.0,
+                          help="publish rate per topic (default 250)")
+    recorder.add_argument("--topics", type=int, default=10,
+                          help="number of topics of the topic table (default 10)")
+    recorder.add_argument("--duration", type=float, default=20.0,
+                          help="wall seconds (default 20)")
+    odometry = target("odometry", "the shipped odometry model against the plant, out of "
+                                  "sample")
+    odometry.add_argument("--routes", type=int, default=10,
+                          help="number of random routes (default 10)")
+    odometry.add_argument("--seed", type=int, default=0,
+                          help="seed of the random routes (default 0)")
+    odometry.add_argument("--jobs", type=int, default=2,
+                          help="parallel plant processes (default 2)")
+    odometry.add_argument("--figure", type=Path, default=None,
+                          help="also draw the long tracks' lateral error (PNG)")
 
 
 def _cmd_params(args: argparse.Namespace) -> int:
