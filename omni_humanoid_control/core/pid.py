@@ -5,8 +5,8 @@ Per axis of the world-frame pose error (x, y, yaw): ``v = kp e + ki int(e) - kd 
 integral clamped (anti-windup). The velocity command then gets the same limits as the
 cascade: a uniform scale into the per-axis velocity limits, and a rate limit so that its
 change per step stays within the per-axis acceleration limits, both along the body axes
-at the estimated yaw (``core.limits``). The node maps it to wheel
-rates with the same inverse kinematics.
+at the estimated yaw (``core.limits``). The node maps it to wheel rates with the same
+inverse kinematics.
 """
 
 from __future__ import annotations
