@@ -1,1 +1,1 @@
-"""omni_humanoid control: the pure-numpy core and the thin rclpy control nodes."""
+"""omni_humanoid control: the thin rclpy control nodes over omni_humanoid_core."""

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omni_humanoid_control.core.cascade import ACCELERATION_CONVERGED, AccelerationLoop
-from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.ticks import Tick
 from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_core.cascade import ACCELERATION_CONVERGED, AccelerationLoop
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.ticks import Tick
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import (
     decode_planar,

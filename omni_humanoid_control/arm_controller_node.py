@@ -26,9 +26,9 @@ from geometry_msgs.msg import PointStamped
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control.core.arm_motion import ArmMotion, ArmTargetRejectedError
-from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_core.arm_motion import ArmMotion, ArmTargetRejectedError
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import joint_values
 from omni_humanoid_ros.diagnostics import HealthReporter

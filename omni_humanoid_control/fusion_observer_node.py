@@ -25,19 +25,19 @@ import time
 from collections import Counter
 from functools import partial
 
-from omni_humanoid_control.core.encoder_odometry import OdometryCorrection, RollerPhaseForward
-from omni_humanoid_control.core.kinematics import (
+from omni_humanoid_control.observer_config import FusionObserverConfig
+from omni_humanoid_core.encoder_odometry import OdometryCorrection, RollerPhaseForward
+from omni_humanoid_core.kinematics import (
     BaseKinematics,
     KinematicsMode,
     yaw_from_quaternion,
 )
-from omni_humanoid_control.core.observer import Estimate, FusionObserver, Sensor
-from omni_humanoid_control.core.robot_config import load_robot_config
-from omni_humanoid_control.core.sensor_checks import Verdict, imu_fields
-from omni_humanoid_control.core.sensor_merge import SampleMerge
-from omni_humanoid_control.core.ticks import NS_PER_S
-from omni_humanoid_control.core.yaw_fusion import FusionMode
-from omni_humanoid_control.observer_config import FusionObserverConfig
+from omni_humanoid_core.observer import Estimate, FusionObserver, Sensor
+from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_core.sensor_checks import Verdict, imu_fields
+from omni_humanoid_core.sensor_merge import SampleMerge
+from omni_humanoid_core.ticks import NS_PER_S
+from omni_humanoid_core.yaw_fusion import FusionMode
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import (
     named_values,

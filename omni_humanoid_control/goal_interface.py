@@ -20,11 +20,11 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 
-from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.convergence import ConvergenceCriterion
-from omni_humanoid_control.core.goals import Goal, GoalFollower, GoalRejectedError, Workspace
-from omni_humanoid_control.core.limits import AxisLimits
-from omni_humanoid_control.core.reference import (
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.convergence import ConvergenceCriterion
+from omni_humanoid_core.goals import Goal, GoalFollower, GoalRejectedError, Workspace
+from omni_humanoid_core.limits import AxisLimits
+from omni_humanoid_core.reference import (
     ReferenceGenerator,
     ReferenceState,
     waypoint_velocity,

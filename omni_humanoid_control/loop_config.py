@@ -6,9 +6,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from omni_humanoid_control.core.cascade import FeedbackForm
-from omni_humanoid_control.core.kinematics import KinematicsMode
-from omni_humanoid_control.core.limits import AxisLimits, LimitMode
+from omni_humanoid_core.cascade import FeedbackForm
+from omni_humanoid_core.kinematics import KinematicsMode
+from omni_humanoid_core.limits import AxisLimits, LimitMode
 from omni_humanoid_ros.params import LockstepParam, ParameterError, RobotConfigParam, param
 
 MIN_ACCELERATION_RATE_HZ = 200.0

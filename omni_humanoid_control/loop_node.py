@@ -28,11 +28,11 @@ from typing import Any, Generic, TypeVar
 from builtin_interfaces.msg import Time
 from rclpy.subscription import Subscription
 
-from omni_humanoid_control.core.kinematics import BaseKinematics
-from omni_humanoid_control.core.loop_health import InputFreshness, LoopRateMonitor
-from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
-from omni_humanoid_control.core.ticks import NS_PER_S, Deferred, Tick, TickScheduler
 from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_core.kinematics import BaseKinematics
+from omni_humanoid_core.loop_health import InputFreshness, LoopRateMonitor
+from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
+from omni_humanoid_core.ticks import NS_PER_S, Deferred, Tick, TickScheduler
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import ns_to_stamp
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array, number

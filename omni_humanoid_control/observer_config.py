@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from omni_humanoid_control.core.kinematics import (
+from omni_humanoid_core.kinematics import (
     KinematicsMode,
 )
-from omni_humanoid_control.core.yaw_fusion import FusionMode, SensorVariances
+from omni_humanoid_core.yaw_fusion import FusionMode, SensorVariances
 from omni_humanoid_ros.params import LockstepParam, RobotConfigParam, param
 
 

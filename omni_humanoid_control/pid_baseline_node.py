@@ -16,18 +16,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.kinematics import rotate_world_to_body
-from omni_humanoid_control.core.pid import PidGains, PidPositionController
-from omni_humanoid_control.core.reference import (
+from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
+from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.kinematics import rotate_world_to_body
+from omni_humanoid_core.pid import PidGains, PidPositionController
+from omni_humanoid_core.reference import (
     ReferenceGenerator,
     ReferenceSamples,
     ReferenceState,
 )
-from omni_humanoid_control.core.ticks import Tick
-from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
-from omni_humanoid_control.loop_config import LoopConfig
-from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_core.ticks import Tick
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import (
     decode_pose_velocity,

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omni_humanoid_control.core.cascade import VELOCITY_CONVERGED, VelocityLoop
-from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.reference import ReferenceSamples
-from omni_humanoid_control.core.ticks import Tick
 from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.loop_node import LoopNode
+from omni_humanoid_core.cascade import VELOCITY_CONVERGED, VelocityLoop
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.reference import ReferenceSamples
+from omni_humanoid_core.ticks import Tick
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import (
     decode_pose_velocity,

@@ -19,8 +19,8 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Quaternion
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control.core import kinematics
-from omni_humanoid_control.core.checks import FloatArray, all_finite
+from omni_humanoid_core import kinematics
+from omni_humanoid_core.checks import FloatArray, all_finite
 from omni_humanoid_ros import cdr
 
 WORLD_FRAME = "odom"

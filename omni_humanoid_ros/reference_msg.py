@@ -13,8 +13,8 @@ from geometry_msgs.msg import Transform, Twist
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from omni_humanoid_control.core.checks import all_finite
-from omni_humanoid_control.core.reference import ReferenceSamples, ReferenceState
+from omni_humanoid_core.checks import all_finite
+from omni_humanoid_core.reference import ReferenceSamples, ReferenceState
 from omni_humanoid_ros.conversions import (
     BODY_FRAME,
     WORLD_FRAME,

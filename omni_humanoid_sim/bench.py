@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from omni_humanoid_control.core.kinematics import BaseKinematics
-from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_core.kinematics import BaseKinematics
+from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_sim.physics import DEFAULT_TIME_STEP_S, MecanumPlant, PlantSettings
 
 #: Body twist driven during the benchmark: (vx m/s, vy m/s, wz rad/s).

@@ -44,9 +44,9 @@ from functools import partial
 
 import numpy as np
 
-from omni_humanoid_control.core.encoder_odometry import OdometryCorrection, RollerPhaseForward
-from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode, rotation
-from omni_humanoid_control.core.robot_config import RobotConfig, load_robot_config
+from omni_humanoid_core.encoder_odometry import OdometryCorrection, RollerPhaseForward
+from omni_humanoid_core.kinematics import BaseKinematics, KinematicsMode, rotation
+from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
 
 #: Axis-gain moves: (body twist at cruise, acceleration) per axis, at the default

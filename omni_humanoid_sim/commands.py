@@ -17,7 +17,7 @@ from enum import Enum
 
 import numpy as np
 
-from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_core.checks import FloatArray
 
 
 class Rejection(Enum):

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 from std_srvs.srv import Trigger
 
-from omni_humanoid_control.core.robot_config import load_robot_config
-from omni_humanoid_control.core.ticks import NS_PER_S
+from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import joint_state_bytes, named_values
 from omni_humanoid_ros.diagnostics import HealthReporter

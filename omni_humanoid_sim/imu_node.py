@@ -21,8 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2
-from omni_humanoid_control.core.ticks import NS_PER_S
+from omni_humanoid_core.robot_config import STANDARD_GRAVITY_M_S2
+from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import BODY_FRAME
 from omni_humanoid_ros.diagnostics import HealthReporter

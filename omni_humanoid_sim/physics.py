@@ -22,8 +22,8 @@ import pybullet as pb
 from numpy.typing import ArrayLike
 from pybullet_utils import bullet_client
 
-from omni_humanoid_control.core.checks import FloatArray, all_finite
-from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2, RobotConfig
+from omni_humanoid_core.checks import FloatArray, all_finite
+from omni_humanoid_core.robot_config import STANDARD_GRAVITY_M_S2, RobotConfig
 from omni_humanoid_sim import robot_model
 
 #: Default physics step (s): 500 Hz. docs/plant.md: accurate to about 3 % against the

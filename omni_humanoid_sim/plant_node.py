@@ -31,8 +31,8 @@ from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
-from omni_humanoid_control.core.robot_config import load_robot_config
-from omni_humanoid_control.core.ticks import NS_PER_S
+from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import ns_to_stamp, stamp_to_s
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array

@@ -35,8 +35,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.robot_config import (
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.robot_config import (
     BaseGeometry,
     RobotConfig,
     RobotConfigError,

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.checks import FloatArray, all_finite
-from omni_humanoid_control.core.kinematics import wrap_angle
-from omni_humanoid_control.core.robot_config import STANDARD_GRAVITY_M_S2
+from omni_humanoid_core.checks import FloatArray, all_finite
+from omni_humanoid_core.kinematics import wrap_angle
+from omni_humanoid_core.robot_config import STANDARD_GRAVITY_M_S2
 
 #: Independent random streams of one ``seed`` (``default_rng([seed, stream])``).
 ENCODER_STREAM = 1

@@ -28,7 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from omni_humanoid_control.core.ticks import NS_PER_S
+from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.runtime import LeanNode, NodeRuntime
 

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.arm_kinematics import (
+from omni_humanoid_core.arm_kinematics import (
     UnreachableTargetError,
     check_reachable,
     closest_reachable_point,
@@ -25,12 +25,12 @@ from omni_humanoid_control.core.arm_kinematics import (
     motor_jacobian,
     reach_radii,
 )
-from omni_humanoid_control.core.arm_motion import (
+from omni_humanoid_core.arm_motion import (
     ArmMotion,
     ArmTargetRejectedError,
     solve_arm_target,
 )
-from omni_humanoid_control.core.robot_config import ArmGeometry, load_robot_config
+from omni_humanoid_core.robot_config import ArmGeometry, load_robot_config
 
 ARM = load_robot_config().arms
 LENGTHS = ARM.link_lengths_m
@@ -190,7 +190,7 @@ def test_arm_geometry_is_the_configured_one() -> None:
 
 
 def test_joint_step_towards_is_rate_limited_and_arrives() -> None:
-    from omni_humanoid_control.core.arm_motion import joint_step_towards
+    from omni_humanoid_core.arm_motion import joint_step_towards
 
     theta = np.zeros(3)
     goal = np.array([0.8, -0.4, 0.2])

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.encoder_odometry import OdometryCorrection
-from omni_humanoid_control.core.kinematics import BaseKinematics
-from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_core.encoder_odometry import OdometryCorrection
+from omni_humanoid_core.kinematics import BaseKinematics
+from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_sim.calibrate import (
     TABLE_ACCEL_M_S2,
     TABLE_SPEED_M_S,

@@ -11,20 +11,20 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.cascade import (
+from omni_humanoid_core.cascade import (
     AccelerationLoop,
     FeedbackForm,
     PositionLoop,
     VelocityLoop,
 )
-from omni_humanoid_control.core.convergence import ConvergenceCriterion
-from omni_humanoid_control.core.kinematics import (
+from omni_humanoid_core.convergence import ConvergenceCriterion
+from omni_humanoid_core.kinematics import (
     BaseKinematics,
     rotate_body_to_world,
     rotate_world_to_body,
     wrap_angle,
 )
-from omni_humanoid_control.core.limits import AxisLimits, LimitMode, scale_to_limits
+from omni_humanoid_core.limits import AxisLimits, LimitMode, scale_to_limits
 
 KIN = BaseKinematics.from_parameters(
     wheel_angles_rad=np.radians([45.0, 135.0, 225.0, 315.0]), wheel_radius_m=0.05,

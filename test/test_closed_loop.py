@@ -34,9 +34,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from sim_graph_support import live_processes_on_domain
 
-from omni_humanoid_control.core.arm_kinematics import forward_kinematics
-from omni_humanoid_control.core.kinematics import BaseKinematics
-from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_core.arm_kinematics import forward_kinematics
+from omni_humanoid_core.kinematics import BaseKinematics
+from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import stamp_to_s
 from omni_humanoid_ros.qos import profile_for

@@ -1,8 +1,8 @@
 """The core imports neither rclpy nor pybullet (DESIGN.md, STYLE.md habit 1).
 
-Every module of ``omni_humanoid_control.core`` is checked, found by walking the package,
+Every module of ``omni_humanoid_core`` is checked, found by walking the package,
 so a new core module cannot be forgotten here (mypy's strict override names the same
-package: ``omni_humanoid_control.core.*``).
+package: ``omni_humanoid_core.*``).
 """
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ import sys
 
 import pytest
 
-import omni_humanoid_control.core
+import omni_humanoid_core
 
 CORE_MODULES = sorted(
-    m.name for m in pkgutil.walk_packages(omni_humanoid_control.core.__path__,
-                                          "omni_humanoid_control.core.")
+    m.name for m in pkgutil.walk_packages(omni_humanoid_core.__path__,
+                                          "omni_humanoid_core.")
 )
 
 

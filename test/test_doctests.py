@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ("omni_humanoid_control", "omni_humanoid_ros", "omni_humanoid_sim",
-            "omni_humanoid_tools")
+PACKAGES = ("omni_humanoid_core", "omni_humanoid_control", "omni_humanoid_ros",
+            "omni_humanoid_sim", "omni_humanoid_tools")
 
 
 def _modules_with_examples() -> list[str]:
@@ -30,7 +30,7 @@ MODULES = _modules_with_examples()
 
 
 def test_the_core_carries_examples() -> None:
-    assert sum(m.startswith("omni_humanoid_control.core.") for m in MODULES) >= 4
+    assert sum(m.startswith("omni_humanoid_core.") for m in MODULES) >= 4
 
 
 @pytest.mark.parametrize("module", MODULES)

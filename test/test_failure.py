@@ -18,7 +18,7 @@ import synthetic_bags as syn
 from rclpy.serialization import deserialize_message, serialize_message
 from synthetic_bags import write_synthetic_bag
 
-from omni_humanoid_control.core.goals import Workspace
+from omni_humanoid_core.goals import Workspace
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.topics import ALL_TOPICS, message_class
 from omni_humanoid_tools.analysis.comparison import MARKDOWN_COLUMNS, ComparisonTable, compare

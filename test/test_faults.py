@@ -27,9 +27,9 @@ import pytest
 import yaml
 from fault_support import WHEELS, Watch, stamp_ns
 
-from omni_humanoid_control.core.robot_config import load_robot_config
-from omni_humanoid_control.core.ticks import NS_PER_S
 from omni_humanoid_control.position_loop_node import PositionLoopConfig
+from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.scheduling import SCHED_POLICY_ENV
 from omni_humanoid_tools.bag.metadata import read_metadata

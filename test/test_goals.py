@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from omni_humanoid_control.core.convergence import ConvergenceCriterion
-from omni_humanoid_control.core.goals import (
+from omni_humanoid_core.convergence import ConvergenceCriterion
+from omni_humanoid_core.goals import (
     Goal,
     GoalFollower,
     GoalQueue,
@@ -15,7 +15,7 @@ from omni_humanoid_control.core.goals import (
     GoalSequence,
     Workspace,
 )
-from omni_humanoid_control.core.route import RouteTracker, heading_warning
+from omni_humanoid_core.route import RouteTracker, heading_warning
 
 WS = Workspace(-5.0, 5.0, -5.0, 5.0)
 

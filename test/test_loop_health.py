@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from omni_humanoid_control.core.loop_health import InputFreshness, LoopRateMonitor
+from omni_humanoid_core.loop_health import InputFreshness, LoopRateMonitor
 
 
 def test_rate_and_jitter_of_a_jittery_loop() -> None:

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.numerics import (
+from omni_humanoid_core.numerics import (
     BackwardDerivative,
     TrapezoidIntegrator,
     composite_trapezoid,

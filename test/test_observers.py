@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.encoder_odometry import (
+from omni_humanoid_core.encoder_odometry import (
     OdometryCorrection,
     RollerPhaseForward,
     encoder_body_twist,
@@ -19,10 +19,10 @@ from omni_humanoid_control.core.encoder_odometry import (
     pulses_to_angle,
     wheel_rates_from_pulses,
 )
-from omni_humanoid_control.core.kinematics import BaseKinematics, wrap_angle
-from omni_humanoid_control.core.observer import FusionObserver, Sensor
-from omni_humanoid_control.core.yaw_filter import YawBiasFilter
-from omni_humanoid_control.core.yaw_fusion import (
+from omni_humanoid_core.kinematics import BaseKinematics, wrap_angle
+from omni_humanoid_core.observer import FusionObserver, Sensor
+from omni_humanoid_core.yaw_filter import YawBiasFilter
+from omni_humanoid_core.yaw_fusion import (
     FusionMode,
     GyroYawIntegrator,
     SensorVariances,
@@ -423,7 +423,7 @@ def test_the_roller_phase_map_gives_the_translation_before_the_table() -> None:
     # A 45-deg diagonal: wheels 0 and 2 turn slowly, wheels 1 and 3 fast. With
     # roller_phase the observer's velocity and position are the map's at the sample's
     # wheel angles, turned by the table; the yaw is the constant map's either way.
-    from omni_humanoid_control.core.robot_config import load_robot_config
+    from omni_humanoid_core.robot_config import load_robot_config
 
     base = load_robot_config().base
     constant = BaseKinematics.from_geometry(base)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.kinematics import rotate_world_to_body
-from omni_humanoid_control.core.limits import AxisLimits
-from omni_humanoid_control.core.pid import PidGains, PidPositionController
+from omni_humanoid_core.kinematics import rotate_world_to_body
+from omni_humanoid_core.limits import AxisLimits
+from omni_humanoid_core.pid import PidGains, PidPositionController
 
 LIMITS = AxisLimits(max_velocity=(0.4, 0.4, 1.0), max_acceleration=(0.8, 0.8, 2.0))
 

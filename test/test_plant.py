@@ -12,8 +12,8 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from omni_humanoid_control.core.kinematics import BaseKinematics
-from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_core.kinematics import BaseKinematics
+from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_sim.bench import bench_plant
 from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
 

@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.kinematics import rotate_world_to_body
-from omni_humanoid_control.core.limits import AxisLimits
-from omni_humanoid_control.core.reference import (
+from omni_humanoid_core.kinematics import rotate_world_to_body
+from omni_humanoid_core.limits import AxisLimits
+from omni_humanoid_core.reference import (
     ReferenceGenerator,
     ReferenceSamples,
     ReferenceState,

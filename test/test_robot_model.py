@@ -11,7 +11,7 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.robot_config import (
+from omni_humanoid_core.robot_config import (
     RobotConfigError,
     load_robot_config,
     parse_robot_config,

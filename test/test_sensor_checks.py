@@ -10,16 +10,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from omni_humanoid_control.core.kinematics import BaseKinematics, KinematicsMode
-from omni_humanoid_control.core.observer import FusionObserver
-from omni_humanoid_control.core.robot_config import load_robot_config
-from omni_humanoid_control.core.sensor_checks import (
+from omni_humanoid_core.kinematics import BaseKinematics, KinematicsMode
+from omni_humanoid_core.observer import FusionObserver
+from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_core.sensor_checks import (
     EncoderPlausibility,
     ImuFields,
     Verdict,
     imu_fields,
 )
-from omni_humanoid_control.core.yaw_fusion import FusionMode, SensorVariances
+from omni_humanoid_core.yaw_fusion import FusionMode, SensorVariances
 
 ROBOT = load_robot_config()
 FORWARD = BaseKinematics.from_geometry(ROBOT.base, KinematicsMode.PHYSICAL).forward_matrix

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_control.core.kinematics import wrap_angle
+from omni_humanoid_core.kinematics import wrap_angle
 from omni_humanoid_ros.params import ParamSpec
 from omni_humanoid_sim import encoders_node, imu_node
 from omni_humanoid_sim.sensor_models import (

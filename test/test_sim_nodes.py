@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from sim_graph_support import NodeProcesses, Probe, domain_id
 
-from omni_humanoid_control.core.kinematics import BaseKinematics
-from omni_humanoid_control.core.robot_config import load_robot_config
+from omni_humanoid_core.kinematics import BaseKinematics
+from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros.conversions import stamp_to_s, yaw_from_quaternion
 
 pytestmark = pytest.mark.integration

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from omni_humanoid_control.core.sensor_merge import SampleMerge
-from omni_humanoid_control.core.ticks import (
+from omni_humanoid_core.sensor_merge import SampleMerge
+from omni_humanoid_core.ticks import (
     Deferred,
     InputHistory,
     TickScheduler,

@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from omni_humanoid_control.core.goals import Workspace
-from omni_humanoid_control.core.robot_config import default_robot_config_path
+from omni_humanoid_core.goals import Workspace
+from omni_humanoid_core.robot_config import default_robot_config_path
 from omni_humanoid_tools.analysis.run_data import (
     DEFAULT_LIMITS_FILE,
     RUN_PARAMS_FILE,

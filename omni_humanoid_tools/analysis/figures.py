@@ -16,7 +16,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_ros.topics import ACCEL_REF, REFERENCE, VELOCITY_REF
 from omni_humanoid_tools.analysis.metrics import observer_errors
 from omni_humanoid_tools.analysis.run_data import Reference, RunData

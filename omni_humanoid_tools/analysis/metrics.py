@@ -20,9 +20,9 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.goals import SAME_GOAL_M
-from omni_humanoid_control.core.kinematics import wrap_angle
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.goals import SAME_GOAL_M
+from omni_humanoid_core.kinematics import wrap_angle
 from omni_humanoid_ros.topics import LOOP_OUTPUT_TOPICS
 from omni_humanoid_tools.analysis.run_data import RunData, Track, nearest_indices
 from omni_humanoid_tools.analysis.time_bound import time_optimal_bound_s

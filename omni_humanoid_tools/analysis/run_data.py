@@ -25,10 +25,10 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.kinematics import rotate_planar, yaw_from_quaternion
-from omni_humanoid_control.core.limits import AxisLimits
-from omni_humanoid_control.core.robot_config import default_robot_config_path
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.kinematics import rotate_planar, yaw_from_quaternion
+from omni_humanoid_core.limits import AxisLimits
+from omni_humanoid_core.robot_config import default_robot_config_path
 from omni_humanoid_ros.conversions import stamp_to_s
 from omni_humanoid_ros.topics import (
     ACCEL_REF,

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_core.checks import FloatArray
 
 
 def rest_to_rest_time_s(distance: ArrayLike, max_velocity: ArrayLike,

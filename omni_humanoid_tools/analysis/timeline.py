@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omni_humanoid_control.core.goals import GoalSequence
+from omni_humanoid_core.goals import GoalSequence
 from omni_humanoid_tools.analysis.run_data import GoalEvent, RunData, nearest_indices
 
 

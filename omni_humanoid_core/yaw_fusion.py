@@ -9,7 +9,7 @@ its rate). A :class:`YawFusion` strategy turns them into one yaw and one rate:
   ``variance`` (inverse-variance weights); the gyro bias is tracked by a zero-velocity
   update while the encoders show the base at rest;
 * :class:`FilterFusion`, mode ``filter``: eq 26 made recursive, the two-state Kalman
-  filter of :mod:`omni_humanoid_control.core.yaw_filter`, which estimates the bias itself.
+  filter of :mod:`omni_humanoid_core.yaw_filter`, which estimates the bias itself.
 
 Prop. 4 averages angles; here the average is taken on the circle (:func:`fuse_yaw`).
 """
@@ -24,10 +24,10 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.core.checks import FloatArray, finite_array
-from omni_humanoid_control.core.kinematics import wrap_angle
-from omni_humanoid_control.core.numerics import TrapezoidIntegrator
-from omni_humanoid_control.core.yaw_filter import YawBiasFilter
+from omni_humanoid_core.checks import FloatArray, finite_array
+from omni_humanoid_core.kinematics import wrap_angle
+from omni_humanoid_core.numerics import TrapezoidIntegrator
+from omni_humanoid_core.yaw_filter import YawBiasFilter
 
 
 class FusionMode(Enum):

@@ -20,7 +20,7 @@ from typing import Generic, Protocol, TypeVar
 
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.convergence import ConvergenceCriterion
+from omni_humanoid_core.convergence import ConvergenceCriterion
 
 WORLD_FRAME = "odom"
 #: Two goal points closer than this are the same goal (m).

@@ -5,7 +5,7 @@ from the shoulder axis; angles in rad. ``theta`` (3,) are the joint angles (shou
 elbow, wrist); ``phi`` (3,) the actuating-gear (motor) angles of Def. 1, with
 ``theta = gear_ratios * phi`` element-wise and ``gear_ratios = (1, n6/n8, n1/n5)``
 (``ArmGeometry.gear_ratios``). Joint limits apply to ``theta``. The Prop. 1 law (eq 6)
-and the motion towards a target are in :mod:`omni_humanoid_control.core.arm_motion`.
+and the motion towards a target are in :mod:`omni_humanoid_core.arm_motion`.
 
 Errata followed here (PAPER_NOTES 7, see ``docs/equations.md``): the text calls both
 elbow and wrist theta2 (the elbow is theta1); eq (7)'s last sum must run from i = 0;
@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.core.checks import FloatArray, finite_vector
+from omni_humanoid_core.checks import FloatArray, finite_vector
 
 
 class UnreachableTargetError(ValueError):

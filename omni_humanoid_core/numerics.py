@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy.typing as npt
 
-from omni_humanoid_control.core.checks import FloatArray, finite_array, finite_float
+from omni_humanoid_core.checks import FloatArray, finite_array, finite_float
 
 
 def three_point_backward_derivative(

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.checks import FloatArray, finite_vector
-from omni_humanoid_control.core.goals import Goal
-from omni_humanoid_control.core.kinematics import wrap_angle
+from omni_humanoid_core.checks import FloatArray, finite_vector
+from omni_humanoid_core.goals import Goal
+from omni_humanoid_core.kinematics import wrap_angle
 
 #: A heading error beyond this is worth a warning (rad): the loops hold the heading.
 HEADING_WARNING_RAD = math.radians(5.0)

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from omni_humanoid_control.core.kinematics import wrap_angle
+from omni_humanoid_core.kinematics import wrap_angle
 
 
 class YawBiasFilter:

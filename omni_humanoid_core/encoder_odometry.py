@@ -3,12 +3,12 @@
 Pure numpy; every function takes its timestamps explicitly and never reads a clock.
 The base model is not hard-coded: the functions take the (3, 4) forward matrix ``F``
 with ``(vx, vy, wz) = F @ phi_dot`` (body twist from wheel rates), for example
-``BaseKinematics.forward_matrix`` from :mod:`omni_humanoid_control.core.kinematics`.
+``BaseKinematics.forward_matrix`` from :mod:`omni_humanoid_core.kinematics`.
 
 Errata followed here (see ``docs/equations.md``):
 
 - PAPER_NOTES 3: wheel rates use the corrected three-point derivative of
-  :mod:`omni_humanoid_control.core.numerics` instead of eq (19)'s s^2 denominator.
+  :mod:`omni_humanoid_core.numerics` instead of eq (19)'s s^2 denominator.
 - PAPER_NOTES 5: eqs (21)-(22) swap sin and cos against K (eq 14) and lack the
   least-squares factor; the velocity observer is ``F @ phi_dot`` (least squares of the
   physical model: ``(vx, vy) = (r_eff / 2) K phi_dot`` for the 45-degree layout).
@@ -35,15 +35,15 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import ArrayLike, NDArray
 
-from omni_humanoid_control.core.checks import FloatArray, finite_array, finite_vector
-from omni_humanoid_control.core.kinematics import rotation
-from omni_humanoid_control.core.numerics import (
+from omni_humanoid_core.checks import FloatArray, finite_array, finite_vector
+from omni_humanoid_core.kinematics import rotation
+from omni_humanoid_core.numerics import (
     BackwardDerivative,
     TrapezoidIntegrator,
     lagrange_backward_derivative,
     three_point_backward_derivative,
 )
-from omni_humanoid_control.core.robot_config import BaseGeometry
+from omni_humanoid_core.robot_config import BaseGeometry
 
 
 def pulses_to_angle(pulses: npt.ArrayLike, pulses_per_rev: float) -> FloatArray:
@@ -88,7 +88,7 @@ def wheel_rates_from_pulses(
 
     Raises:
         ValueError: as :func:`pulses_to_angle` and
-            :func:`~omni_humanoid_control.core.numerics.three_point_backward_derivative`.
+            :func:`~omni_humanoid_core.numerics.three_point_backward_derivative`.
     """
     angles = pulses_to_angle(pulses, pulses_per_rev)  # eq. (18)
     return three_point_backward_derivative(times, angles)  # eqs. (19)-(20), PAPER_NOTES 3

@@ -1,7 +1,7 @@
 """The observer of the base: encoders and IMU fused into pose, twist and acceleration.
 
-Paper Section 4, eqs 18-27, composed from :mod:`~omni_humanoid_control.core.encoder_odometry`
-(eqs 18-25) and :mod:`~omni_humanoid_control.core.yaw_fusion` (Prop. 4 and Def. 3).
+Paper Section 4, eqs 18-27, composed from :mod:`~omni_humanoid_core.encoder_odometry`
+(eqs 18-25) and :mod:`~omni_humanoid_core.yaw_fusion` (Prop. 4 and Def. 3).
 Pure numpy; every update takes its timestamp explicitly and never reads a clock.
 """
 
@@ -14,16 +14,16 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.core.checks import all_finite
-from omni_humanoid_control.core.encoder_odometry import (
+from omni_humanoid_core.checks import all_finite
+from omni_humanoid_core.encoder_odometry import (
     EncoderOdometry,
     OdometryCorrection,
     RollerPhaseForward,
 )
-from omni_humanoid_control.core.kinematics import rotation, wrap_angle
-from omni_humanoid_control.core.numerics import BackwardDerivative
-from omni_humanoid_control.core.sensor_checks import EncoderPlausibility, ImuFields, Verdict
-from omni_humanoid_control.core.yaw_fusion import (
+from omni_humanoid_core.kinematics import rotation, wrap_angle
+from omni_humanoid_core.numerics import BackwardDerivative
+from omni_humanoid_core.sensor_checks import EncoderPlausibility, ImuFields, Verdict
+from omni_humanoid_core.yaw_fusion import (
     FusionMode,
     GyroYawIntegrator,
     SensorVariances,
@@ -95,7 +95,7 @@ class FusionObserver:
     Rejection: a sample with a non-finite field, or a stamp not later than the previous
     sample of the same sensor, is rejected, and so is an encoder sample whose implied
     wheel speed exceeds ``max_wheel_rate_rad_s``; the update returns a false
-    :class:`~omni_humanoid_control.core.sensor_checks.Verdict` naming the reason and the
+    :class:`~omni_humanoid_core.sensor_checks.Verdict` naming the reason and the
     state is unchanged. When the encoder samples after such a jump continue from it (a
     counter reset), the odometry is re-baselined (``sensor_checks.EncoderPlausibility``).
     An IMU field the caller marks unusable (``ImuFields``, from the message's
@@ -108,7 +108,7 @@ class FusionObserver:
     Args:
         forward_matrix: (3, 4) F with body twist ``(vx, vy, wz) = F @ phi_dot``.
         variances: the sources' variances (used for weights in VARIANCE mode).
-        mode: the fusion mode (:mod:`omni_humanoid_control.core.yaw_fusion`).
+        mode: the fusion mode (:mod:`omni_humanoid_core.yaw_fusion`).
         initial_pose: ``(x m, y m, yaw rad)`` in ``odom``; if None, ``(0, 0)`` and the
             first absolute yaw.
         gyro_bias_time_constant_s: zero-velocity update of the gyro bias. While the

@@ -35,8 +35,8 @@ from typing import overload
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.checks import FloatArray, finite_vector
-from omni_humanoid_control.core.robot_config import BaseGeometry
+from omni_humanoid_core.checks import FloatArray, finite_vector
+from omni_humanoid_core.robot_config import BaseGeometry
 
 #: Smallest singular value of K K^T accepted before the geometry is called singular.
 SINGULAR_TOL = 1e-9

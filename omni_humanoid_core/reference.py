@@ -34,13 +34,13 @@ import numpy as np
 import ruckig
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.checks import FloatArray, check_positive, finite_vector
-from omni_humanoid_control.core.kinematics import (
+from omni_humanoid_core.checks import FloatArray, check_positive, finite_vector
+from omni_humanoid_core.kinematics import (
     rotate_body_to_world,
     rotate_world_to_body,
     wrap_angle,
 )
-from omni_humanoid_control.core.limits import AxisLimits
+from omni_humanoid_core.limits import AxisLimits
 
 
 @dataclass(frozen=True)

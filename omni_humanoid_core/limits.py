@@ -21,8 +21,8 @@ from enum import Enum
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.checks import FloatArray
-from omni_humanoid_control.core.kinematics import rotate_body_to_world, rotate_world_to_body
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.kinematics import rotate_body_to_world, rotate_world_to_body
 
 
 class LimitMode(Enum):

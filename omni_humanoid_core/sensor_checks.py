@@ -29,7 +29,7 @@ from enum import Enum
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.core.checks import FloatArray
+from omni_humanoid_core.checks import FloatArray
 
 
 class Verdict(Enum):

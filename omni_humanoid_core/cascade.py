@@ -49,15 +49,15 @@ from enum import Enum
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.checks import FloatArray, check_dt, finite_vector
-from omni_humanoid_control.core.convergence import ConvergenceCriterion
-from omni_humanoid_control.core.kinematics import (
+from omni_humanoid_core.checks import FloatArray, check_dt, finite_vector
+from omni_humanoid_core.convergence import ConvergenceCriterion
+from omni_humanoid_core.kinematics import (
     BaseKinematics,
     rotate_body_to_world,
     rotate_world_to_body,
     wrap_angle,
 )
-from omni_humanoid_control.core.limits import AxisLimits
+from omni_humanoid_core.limits import AxisLimits
 
 #: Def. 4 (eq 46) for the inner loops' converged flag on /diagnostics: the velocity
 #: reference met within 1 mm/s, the acceleration command within 10 mm/s^2.

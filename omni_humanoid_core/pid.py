@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from omni_humanoid_control.core.checks import FloatArray, check_dt, finite_vector
-from omni_humanoid_control.core.kinematics import wrap_angle
-from omni_humanoid_control.core.limits import AxisLimits
+from omni_humanoid_core.checks import FloatArray, check_dt, finite_vector
+from omni_humanoid_core.kinematics import wrap_angle
+from omni_humanoid_core.limits import AxisLimits
 
 
 @dataclass(frozen=True)

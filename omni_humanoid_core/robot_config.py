@@ -147,7 +147,7 @@ def default_robot_config_path() -> Path:
             candidates.append(Path(get_package_share_directory(PACKAGE)) / "config")
     except ImportError:
         pass
-    candidates.append(Path(__file__).resolve().parents[2] / "config")
+    candidates.append(Path(__file__).resolve().parents[1] / "config")
     candidates.append(Path(sys.prefix) / "share" / PACKAGE / "config")
     for directory in candidates:
         path = directory / "robot.yaml"

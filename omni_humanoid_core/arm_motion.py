@@ -1,6 +1,6 @@
 """Arm motion: the Prop. 1 law (eq 6) solved for a Cartesian target, and joint stepping.
 
-Pure numpy, on :mod:`~omni_humanoid_control.core.arm_kinematics`' forward kinematics and
+Pure numpy, on :mod:`~omni_humanoid_core.arm_kinematics`' forward kinematics and
 Jacobians. :func:`solve_arm_target` iterates Prop. 1 to the joint angles that put the
 hand on a target; :class:`ArmMotion` is what the arm controller node runs: it checks
 each target (arm, plane, finiteness, reach), keeps one joint goal per arm, and steps the
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from omni_humanoid_control.core.arm_kinematics import (
+from omni_humanoid_core.arm_kinematics import (
     REACH_SLACK_M,
     UnreachableTargetError,
     check_reachable,
@@ -26,8 +26,8 @@ from omni_humanoid_control.core.arm_kinematics import (
     motor_jacobian,
     reach_radii,
 )
-from omni_humanoid_control.core.checks import FloatArray, check_dt, finite_vector
-from omni_humanoid_control.core.robot_config import ArmGeometry
+from omni_humanoid_core.checks import FloatArray, check_dt, finite_vector
+from omni_humanoid_core.robot_config import ArmGeometry
 
 
 def _limits(arm: ArmGeometry) -> tuple[FloatArray, FloatArray]:
