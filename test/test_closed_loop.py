@@ -40,6 +40,7 @@ from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import stamp_to_s
 from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_tools.harness import golden
 from omni_humanoid_tools.harness.processes import ProcessGroup
 from omni_humanoid_tools.harness.scenario import load_scenario
 from omni_humanoid_tools.harness.stack import node_overrides, node_set, params_files_for
@@ -73,42 +74,29 @@ def run_cli(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[int, s
     return proc.returncode, proc.stdout + proc.stderr, runs[-1] if runs else out
 
 
-#: Lockstep runs in one process (--compose): the same bag as one process per node
-#: (test_lockstep.py), at about 1 core each, so two of them share the machine.
-LOCKSTEP = ("--lockstep", "--rtf", "0", "--compose")
-
-
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any]]:
-    """The recorded routes: in lockstep (exact, repeatable numbers) the cascade noise-free
-    and noisy, the PID and a 30-degree start; free-running at real time, the noisy cascade.
-    The free-running run goes first and alone (its timing depends on the load); the
-    lockstep runs then go two at a time (their bags do not depend on it)."""
+    """The recorded routes: free-running at real time, the noisy cascade; in lockstep
+    (exact, repeatable numbers) the golden routes of :mod:`golden` (the cascade noise-free
+    and noisy, the PID, a 30-degree start, the time-optimal reference). The free-running
+    run goes first and alone (its timing depends on the load); the lockstep runs then go
+    two at a time (their bags do not depend on it)."""
     tmp = tmp_path_factory.mktemp("routes")
-    variants = {
-        "free_running": ("four_points_free", {"sensor_noise": "default"}, ()),
-        "cascade": ("four_points_clean", {"sensor_noise": "none"}, LOCKSTEP),
-        "cascade_noisy": ("four_points_noisy", {"sensor_noise": "default"}, LOCKSTEP),
-        "pid": ("four_points_pid", {"sensor_noise": "none", "controller": "pid"}, LOCKSTEP),
-        "yaw30": ("yaw30", {"sensor_noise": "none", "goals": [[1.0, 0.5], [2.0, 2.0]],
-                            "initial_pose": {"x": 0.0, "y": 0.0, "yaw": math.radians(30.0)}},
-                  LOCKSTEP),
-        "reference": ("four_points_reference", {"sensor_noise": "default", "params": {
-            node: {"reference_trajectory": True} for node in ("position_loop",
-                                                               "velocity_loop")}}, LOCKSTEP),
-    }
+    scenarios = {"free_running": (write_scenario(tmp, "four_points_free",
+                                                 sensor_noise="default"), ())}
+    scenarios.update((name, (golden.write_variant(REPO, name, tmp), golden.LOCKSTEP_FLAGS))
+                     for name in golden.VARIANTS)
 
     def run(i: int, key: str) -> dict[str, Any]:
-        name, changes, extra = variants[key]
-        code, output, run_dir = run_cli(write_scenario(tmp, name, **changes), tmp / key, i,
-                                        *extra)
+        scenario, extra = scenarios[key]
+        code, output, run_dir = run_cli(scenario, tmp / key, i, *extra)
         metrics_path = run_dir / "metrics.json"
         assert metrics_path.is_file(), f"{key}: no metrics.json (exit {code})\n{output[-3000:]}"
         print(f"\n{key}: exit {code}\n" + "\n".join(output.splitlines()[-14:]))
         return {"code": code, "output": output, "dir": run_dir,
                 "metrics": json.loads(metrics_path.read_text())}
 
-    keys = list(variants)
+    keys = list(scenarios)
     results = {keys[0]: run(0, keys[0])}
     with ThreadPoolExecutor(max_workers=2) as pool:
         futures = {key: pool.submit(run, i, key) for i, key in enumerate(keys) if i > 0}
@@ -125,25 +113,39 @@ def wheel_speed_limit() -> float:
     return float(np.max(np.abs((corners * limits) @ kin.inverse_matrix.T)))
 
 
-def test_cascade_reaches_every_goal(runs: dict[str, dict[str, Any]]) -> None:
-    m = runs["cascade"]["metrics"]
-    assert runs["cascade"]["code"] == 0
-    assert m["reached_count"] == m["goal_count"] == 4
+#: The targets the docs promise for a lockstep route (README "Results", docs/results.md):
+#: every goal within 5 mm of its point, at most 10 mm off the segment, the heading within
+#: 0.5 degrees; with the time-optimal reference, the route within 1.15x the bound. The
+#: exact numbers of each route are the golden file's (test_lockstep_routes_match_golden).
+FINAL_ERROR_TARGET_M = 0.005
+CROSS_TRACK_TARGET_M = 0.010
+HEADING_TARGET_RAD = math.radians(0.5)
+TIME_RATIO_TARGET = 1.15
 
 
-# The lockstep runs repeat bit for bit (test_lockstep.py), so their bounds sit just above
-# the numbers they give (in the comments) rather than at the loose targets a free-running
-# run needs: any change that makes them worse fails here.
+@pytest.mark.parametrize("key", list(golden.VARIANTS))
+def test_lockstep_routes_meet_the_targets(runs: dict[str, dict[str, Any]], key: str) -> None:
+    m = runs[key]["metrics"]
+    assert runs[key]["code"] == 0
+    assert m["reached_count"] == m["goal_count"] == len(golden.VARIANTS[key].get("goals", [0] * 4))
+    errors = [g["final_error_m"] for g in m["goals"]]
+    assert max(errors) <= FINAL_ERROR_TARGET_M, "true final errors (m): " + ", ".join(
+        f"{e:.4f}" for e in errors)
+    assert m["max_deviation_m"] <= CROSS_TRACK_TARGET_M
+    assert m["max_heading_deviation_rad"] <= HEADING_TARGET_RAD
+    if key == "reference":
+        assert m["time_ratio"] <= TIME_RATIO_TARGET
 
 
-def test_cascade_segments_are_straight(runs: dict[str, dict[str, Any]]) -> None:
-    for goal in runs["cascade"]["metrics"]["goals"]:
-        assert goal["max_deviation_m"] <= 0.004, goal  # lockstep: 3.4 mm at worst
-    assert runs["cascade"]["metrics"]["rms_deviation_m"] <= 0.001  # 0.80 mm
-
-
-def test_cascade_holds_heading(runs: dict[str, dict[str, Any]]) -> None:
-    assert runs["cascade"]["metrics"]["max_heading_deviation_rad"] <= math.radians(0.15)  # 0.12
+def test_lockstep_routes_match_golden(runs: dict[str, dict[str, Any]]) -> None:
+    """Every route metric of every golden route, against test/golden/lockstep_metrics.json
+    (rebuilt by `omni-humanoid golden`), within golden.RELATIVE_TOLERANCE."""
+    expected = golden.load_golden(REPO)
+    assert set(expected) == set(golden.VARIANTS)
+    found = [d for key in golden.VARIANTS
+             for d in golden.differences(expected[key],
+                                         golden.route_metrics(runs[key]["metrics"]), key)]
+    assert not found, "moved from the golden file:\n" + "\n".join(found[:40])
 
 
 def test_cascade_wheel_commands_within_limits(runs: dict[str, dict[str, Any]]) -> None:
@@ -151,45 +153,19 @@ def test_cascade_wheel_commands_within_limits(runs: dict[str, dict[str, Any]]) -
     assert 0.0 < m["max_wheel_cmd_radps"] <= wheel_speed_limit() * 1.001
 
 
-def test_cascade_final_error_within_4_5mm(runs: dict[str, dict[str, Any]]) -> None:
-    errors = [g["final_error_m"] for g in runs["cascade"]["metrics"]["goals"]]
-    # lockstep: 3.9, 3.8, 2.4, 3.7 mm (the 1 cm target with room for the observer; 4.9,
-    # 4.6, 4.6, 4.2 mm with the observer and the announcement before 2026-12-24)
-    assert max(errors) <= 0.0045, "true final errors (m): " + ", ".join(
-        f"{e:.4f}" for e in errors)
-
-
-def test_noisy_route_reaches_every_goal_within_4_6mm(runs: dict[str, dict[str, Any]]) -> None:
-    m = runs["cascade_noisy"]["metrics"]
-    assert m["reached_count"] == m["goal_count"] == 4
-    errors = [g["final_error_m"] for g in m["goals"]]
-    # lockstep: 4.55 mm at worst (the 2 cm target of a noisy route). Before the limits
-    # were applied along the body's axes (2026-12-24) 4.3 mm, and 0.23 degrees of heading:
-    # this one run is chaotic at that scale, a 1e-12 rad change of the limits' frame
-    # alone gives 4.3-5.2 mm and 0.24-0.32 degrees. 5.6 mm with the observer and the
-    # announcement before 2026-12-24, 6.4 mm while the heading held was the first
-    # estimate, one compass sample 0.5 degrees off.
-    assert max(errors) <= 0.0046, "true final errors (m): " + ", ".join(
-        f"{e:.4f}" for e in errors)
-    assert m["max_deviation_m"] <= 0.0045  # 4.2 mm (4.4 mm, then 6.2 mm, before)
-    assert m["max_heading_deviation_rad"] <= math.radians(0.33)  # 0.32 deg (0.65 once)
-
-
 def test_observer_tracks_ground_truth(runs: dict[str, dict[str, Any]]) -> None:
-    # The estimate the loops run on, against the plant's truth over the whole route
-    # (lockstep: RMS 0.83 / 1.16 mm, worst 1.5 / 2.2 mm, noise-free / default noise; 3.0
-    # / 4.4 mm RMS before the observer's odometry corrections of 2026-12-24).
-    for run, rms_m, worst_m in (("cascade", 0.001, 0.002), ("cascade_noisy", 0.0013, 0.0025)):
+    """The estimate the loops run on, against the plant's truth over the whole record: a
+    goal is announced on the estimate, so its error must sit well inside the 5 mm target
+    of a goal (at most 2 mm RMS, 4 mm at worst per axis)."""
+    for run in ("cascade", "cascade_noisy", "pid", "reference"):
         error = runs[run]["metrics"]["observer"]
-        assert error["position_rms_m"] <= rms_m, (run, error)
-        assert max(error["x_max_m"], error["y_max_m"]) <= worst_m, (run, error)
-
+        assert error["position_rms_m"] <= 0.002, (run, error)
+        assert max(error["x_max_m"], error["y_max_m"]) <= 0.004, (run, error)
 
 def test_pid_baseline_is_run_recorded_and_compared(runs: dict[str, dict[str, Any]]) -> None:
     m = runs["pid"]["metrics"]
     assert m["controller"] == "pid"
     assert m["reached_count"] == m["goal_count"] == 4
-    assert m["max_final_error_m"] <= 0.0045 and m["max_deviation_m"] <= 0.0045  # 4.2, 4.1 mm
     proc = subprocess.run([*CLI, "compare", str(runs["cascade"]["dir"]), str(runs["pid"]["dir"]),
                            "--out", str(runs["pid"]["dir"].parent / "overlay.png")],
                           capture_output=True, text=True, timeout=120, check=True)
@@ -213,35 +189,16 @@ def test_free_running_route_keeps_real_time_and_its_rates(runs: dict[str, dict[s
         assert loop["duplicate_ticks"] == 0, (node, loop)
 
 
-def test_reference_trajectory_meets_the_time_accuracy_and_heading_targets(
-        runs: dict[str, dict[str, Any]]) -> None:
-    """The Ruckig reference (reference_trajectory, off by default), against the per-axis
-    trapezoid bound of analyze; the targets are 1.15x the bound, 5 mm at every goal, 10 mm
-    off the segment and 0.5 degrees of heading. Lockstep, default noise: 19.16 s for a
-    17.00 s bound (1.13x; 23.26 s, 1.37x without it), final errors 1.8 / 0.7 / 4.0 /
-    4.6 mm, 3.8 mm off the segment, heading 0.31 degrees, 1.95 mm RMS from the reference
-    (1.09 mm for the estimate: the rest is the observer's error)."""
+def test_the_reference_shortens_the_route(runs: dict[str, dict[str, Any]]) -> None:
+    """The Ruckig reference (reference_trajectory, off by default) against the per-axis
+    trapezoid bound of analyze (17.0 s for four_points at the shipped limits): the route
+    takes at most 1.15x the bound (test_lockstep_routes_meet_the_targets) and at least
+    0.2 of the bound less than the same noisy route without the reference."""
     m = runs["reference"]["metrics"]
-    assert m["reached_count"] == m["goal_count"] == 4
     assert m["time_optimal_bound_s"] == pytest.approx(17.0, abs=0.01)
-    assert m["time_ratio"] <= 1.15
     assert m["time_ratio"] < runs["cascade_noisy"]["metrics"]["time_ratio"] - 0.2
-    assert max(g["final_error_m"] for g in m["goals"]) <= 0.005
-    # The issue's target. 3.8 mm (5.1 mm with the observer before 2026-12-24).
-    assert m["max_deviation_m"] <= 0.010
-    assert m["max_heading_deviation_rad"] <= math.radians(0.5)
-    assert m["reference_rms_m"] <= 0.002
-    assert m["reference_estimate_rms_m"] <= 0.0012
-
-
-def test_rotated_start_still_drives_straight_segments(runs: dict[str, dict[str, Any]]) -> None:
-    m = runs["yaw30"]["metrics"]
-    assert m["reached_count"] == 2
-    for goal in m["goals"]:
-        # lockstep: 1.1 mm at worst (2.0 mm with the observer before 2026-12-24)
-        assert goal["max_deviation_m"] <= 0.002, goal
-    # The heading held is the initial 30 degrees (the deviation is measured from it).
-    assert m["max_heading_deviation_rad"] <= math.radians(0.1)  # 0.04 deg
+    assert m["reference_rms_m"] is not None and m["reference_estimate_rms_m"] is not None
+    assert m["reference_estimate_rms_m"] < m["reference_rms_m"] <= FINAL_ERROR_TARGET_M
 
 
 # --- the harness itself (before the live stack, which would load the machine) ----------

@@ -1,0 +1,1 @@
+"""``omni-humanoid report``: the result pages, generated from stored run records."""
