@@ -4,7 +4,7 @@ Subscribes /cascade/accel_ref (from velocity_loop), /observer/accel and /observe
 publishes /cascade/accel_cmd (AccelStamped in odom: u''_{t+1} of step 4) and /wheel_cmd
 (JointState velocity: Phi'_{t+1} of step 5, rad/s). When an input is stale the wheels
 are commanded to zero and the loop state is reset. The math is
-``cascade.AccelerationLoop``.
+``acceleration_loop.AccelerationLoop``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 
 from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.loop_node import LoopNode
-from omni_humanoid_core.cascade import ACCELERATION_CONVERGED, AccelerationLoop
+from omni_humanoid_core.acceleration_loop import ACCELERATION_CONVERGED, AccelerationLoop
 from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_core.ticks import Tick
 from omni_humanoid_ros import topics
@@ -65,7 +65,7 @@ class AccelerationLoopConfig(LoopConfig):
 
 
 class AccelerationLoopNode(LoopNode[AccelerationLoopConfig]):
-    """Thin wrapper of :class:`cascade.AccelerationLoop`."""
+    """Thin wrapper of :class:`acceleration_loop.AccelerationLoop`."""
 
     def __init__(self) -> None:
         super().__init__("acceleration_loop", AccelerationLoopConfig,

@@ -14,7 +14,7 @@ position = the wheel-angle step Phi_{t+1} - Phi_hat_t of step 1, eq 33; velocity
 wheel-rate reference dPhi_{t+1}/dt of feedback 1) and /cascade/reference (the reference
 over the next period, on the velocity loop's grid) for the velocity loop,
 /cascade/predicted_pose (step 6, eq 34: the pose one period ahead) and /goal_reached.
-The math is ``cascade.PositionLoop``.
+The math is ``position_loop.PositionLoop``.
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ from geometry_msgs.msg import PoseStamped
 from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
 from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.loop_node import LoopNode
-from omni_humanoid_core.cascade import PositionLoop
 from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.position_loop import PositionLoop
 from omni_humanoid_core.reference import (
     ReferenceGenerator,
     ReferenceSamples,
@@ -77,7 +77,7 @@ class PositionLoopConfig(GoalConfig, LoopConfig):
 
 
 class PositionLoopNode(LoopNode[PositionLoopConfig]):
-    """Thin wrapper of :class:`cascade.PositionLoop` and :class:`route.RouteTracker`."""
+    """Thin wrapper of :class:`position_loop.PositionLoop` and :class:`route.RouteTracker`."""
 
     def __init__(self) -> None:
         super().__init__("position_loop", PositionLoopConfig, {"odom": "observer_rate_hz"})

@@ -5,7 +5,7 @@ Subscribes /cascade/wheel_rate_ref and, with ``reference_trajectory``, /cascade/
 fed forward) and /observer/odom; publishes
 /cascade/velocity_ref (TwistStamped in odom: u'_{t+1}) and /cascade/accel_ref
 (AccelStamped in odom: u''_{t+1}) for the acceleration loop. The math is
-``cascade.VelocityLoop``.
+``velocity_loop.VelocityLoop``.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ import numpy as np
 
 from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.loop_node import LoopNode
-from omni_humanoid_core.cascade import VELOCITY_CONVERGED, VelocityLoop
 from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_core.reference import ReferenceSamples
 from omni_humanoid_core.ticks import Tick
+from omni_humanoid_core.velocity_loop import VELOCITY_CONVERGED, VelocityLoop
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import (
     decode_pose_velocity,
@@ -54,7 +54,7 @@ class VelocityLoopConfig(LoopConfig):
 
 
 class VelocityLoopNode(LoopNode[VelocityLoopConfig]):
-    """Thin wrapper of :class:`cascade.VelocityLoop`."""
+    """Thin wrapper of :class:`velocity_loop.VelocityLoop`."""
 
     def __init__(self) -> None:
         super().__init__("velocity_loop", VelocityLoopConfig, _producers)

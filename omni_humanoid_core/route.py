@@ -3,7 +3,7 @@
 The paper's route is a chain of straight segments between goal points (Figs. 10-13).
 :class:`RouteTracker` turns "the current goal, or none" into the point to drive to and
 the start of the straight segment it lies on, which the cross-track term of
-``cascade.PositionLoop`` keeps the robot on:
+``position_loop.PositionLoop`` keeps the robot on:
 
 * with a goal, the segment starts at the previous goal driven to, or at the position
   where the first goal was taken up;

@@ -11,12 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_core.cascade import (
-    AccelerationLoop,
-    FeedbackForm,
-    PositionLoop,
-    VelocityLoop,
-)
+from omni_humanoid_core.acceleration_loop import AccelerationLoop
+from omni_humanoid_core.cascade import FeedbackForm
 from omni_humanoid_core.convergence import ConvergenceCriterion
 from omni_humanoid_core.kinematics import (
     BaseKinematics,
@@ -25,6 +21,8 @@ from omni_humanoid_core.kinematics import (
     wrap_angle,
 )
 from omni_humanoid_core.limits import AxisLimits, LimitMode, scale_to_limits
+from omni_humanoid_core.position_loop import PositionLoop
+from omni_humanoid_core.velocity_loop import VelocityLoop
 
 KIN = BaseKinematics.from_parameters(
     wheel_angles_rad=np.radians([45.0, 135.0, 225.0, 315.0]), wheel_radius_m=0.05,
