@@ -34,8 +34,8 @@ base:
   # model's, measured by `python -m omni_humanoid_sim.calibrate`; test_calibration.py
   # re-measures it. The lateral gain is lowest: rollers off the bottom tilt their axes.
   body_axis_gains: [0.9974, 0.9771, 0.9890]
-  # Direction table of the observer's odometry (encoder_odometry.OdometryCorrection): for travel
-  # in a body direction (deg, counter-clockwise from +x), the realised over the gain-
+  # Direction table of the observer's odometry (odometry_correction.OdometryCorrection): for
+  # travel in a body direction (deg, counter-clockwise from +x), the realised over the gain-
   # corrected translation as a scale and a rotation (deg), interpolated in between.
   # Measured by the same command, with the heading held; rows [direction, scale, rotation].
   # -x goes 0.3 % further than +x, and the diagonals turn by 0.1-0.2 deg.
@@ -64,7 +64,7 @@ base:
     - [315.0, 1.00003, -0.2035]
     - [330.0, 0.99981, -0.0259]
     - [345.0, 1.00034, +0.0014]
-  # The same table for the odometry of encoder_odometry.RollerPhaseForward, which follows the
+  # The same table for the odometry of roller_phase.RollerPhaseForward, which follows the
   # roller each wheel stands on (fusion_observer's odometry_roller_phase), fitted on the same
   # moves by the same command. It differs from the table above on the diagonals, where two
   # wheels turn slowly and the constant map misreads their rollers' tilt.

@@ -26,14 +26,15 @@ from collections import Counter
 from functools import partial
 
 from omni_humanoid_control.observer_config import FusionObserverConfig
-from omni_humanoid_core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_core.kinematics import (
     BaseKinematics,
     KinematicsMode,
     yaw_from_quaternion,
 )
 from omni_humanoid_core.observer import Estimate, FusionObserver, Sensor
+from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_core.roller_phase import RollerPhaseForward
 from omni_humanoid_core.sensor_checks import Verdict, imu_fields
 from omni_humanoid_core.sensor_merge import SampleMerge
 from omni_humanoid_core.ticks import NS_PER_S

@@ -69,7 +69,7 @@ class FusionObserverConfig(LockstepParam, RobotConfigParam):
         "docs/plant.md \"Traction lag\"). Physical kinematics only.")
     odometry_roller_phase: bool = param(
         True, "Take the odometry's translation from the roller each wheel stands on "
-        "(encoder_odometry.RollerPhaseForward) and correct it by robot.yaml's "
+        "(roller_phase.RollerPhaseForward) and correct it by robot.yaml's "
         "odometry_roller_phase_direction_table_deg: on a diagonal the two slow wheels' "
         "rollers make the lateral error swing by 8-9 mm, which this follows (docs/"
         "equations.md, \"the long tracks\"). false: the constant map and "

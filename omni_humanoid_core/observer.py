@@ -15,13 +15,11 @@ import numpy as np
 import numpy.typing as npt
 
 from omni_humanoid_core.checks import all_finite
-from omni_humanoid_core.encoder_odometry import (
-    EncoderOdometry,
-    OdometryCorrection,
-    RollerPhaseForward,
-)
+from omni_humanoid_core.encoder_odometry import EncoderOdometry
 from omni_humanoid_core.kinematics import rotation, wrap_angle
 from omni_humanoid_core.numerics import BackwardDerivative
+from omni_humanoid_core.odometry_correction import OdometryCorrection
+from omni_humanoid_core.roller_phase import RollerPhaseForward
 from omni_humanoid_core.sensor_checks import EncoderPlausibility, ImuFields, Verdict
 from omni_humanoid_core.yaw_fusion import (
     FusionMode,

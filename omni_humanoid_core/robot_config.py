@@ -46,9 +46,9 @@ class BaseGeometry:
             (odometry calibration; 1 = the pure geometric model).
         odometry_direction_table: rows (direction rad, scale, rotation rad) of the
             observer's direction-dependent odometry correction, relative to the axis
-            gains (``encoder_odometry.OdometryCorrection``); empty = none.
+            gains (``odometry_correction.OdometryCorrection``); empty = none.
         odometry_roller_phase_direction_table: the same, fitted on the odometry of
-            ``encoder_odometry.RollerPhaseForward`` (the observer's
+            ``roller_phase.RollerPhaseForward`` (the observer's
             ``odometry_roller_phase``); empty = none.
         odometry_lag_s: how far (s of motion) the compliant tread lets the body trail
             the position its wheels report, measured by the same calibration: the

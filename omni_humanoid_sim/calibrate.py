@@ -13,8 +13,8 @@ the plant alone (no ROS), each move a trapezoid speed profile from rest to rest:
    with the heading held (a proportional yaw loop on the true yaw, as the cascade holds
    it) and returns, per direction, the true over the odometric translation as a scale
    and a rotation: robot.yaml's ``base.odometry_direction_table_deg``, used by the
-   observer (``encoder_odometry.OdometryCorrection``). The same moves read through
-   ``encoder_odometry.RollerPhaseForward`` give ``odometry_roller_phase_direction_table_deg``,
+   observer (``odometry_correction.OdometryCorrection``). The same moves read through
+   ``roller_phase.RollerPhaseForward`` give ``odometry_roller_phase_direction_table_deg``,
    the table of the observer's ``odometry_roller_phase``.
 
 3. ``calibrate_odometry_lag`` drives the fully corrected model in ``LAG_DIRECTIONS_DEG``
@@ -44,9 +44,10 @@ from functools import partial
 
 import numpy as np
 
-from omni_humanoid_core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_core.kinematics import BaseKinematics, KinematicsMode, rotation
+from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
+from omni_humanoid_core.roller_phase import RollerPhaseForward
 from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
 
 #: Axis-gain moves: (body twist at cruise, acceleration) per axis, at the default

@@ -54,9 +54,10 @@ from typing import Any
 
 import numpy as np
 
-from omni_humanoid_core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_core.kinematics import BaseKinematics, KinematicsMode
+from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
+from omni_humanoid_core.roller_phase import RollerPhaseForward
 from omni_humanoid_sim.calibrate import (
     CRUISE_S,
     TABLE_ACCEL_M_S2,

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from omni_humanoid_core.encoder_odometry import OdometryCorrection
 from omni_humanoid_core.kinematics import BaseKinematics
+from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_sim.calibrate import (
     TABLE_ACCEL_M_S2,

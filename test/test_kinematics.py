@@ -11,11 +11,6 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from omni_humanoid_core.encoder_odometry import (
-    OdometryCorrection,
-    RollerPhaseForward,
-    roller_tilt_rad,
-)
 from omni_humanoid_core.kinematics import (
     SINGULAR_TOL,
     BaseKinematics,
@@ -25,7 +20,9 @@ from omni_humanoid_core.kinematics import (
     rotate_body_to_world,
     rotate_world_to_body,
 )
+from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_core.roller_phase import RollerPhaseForward, roller_tilt_rad
 
 ANGLES = np.radians([45.0, 135.0, 225.0, 315.0])
 R, L = 0.05, 0.25

@@ -11,8 +11,6 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from omni_humanoid_core.encoder_odometry import (
-    OdometryCorrection,
-    RollerPhaseForward,
     encoder_body_twist,
     encoder_yaw,
     encoder_yaw_rate,
@@ -21,6 +19,8 @@ from omni_humanoid_core.encoder_odometry import (
 )
 from omni_humanoid_core.kinematics import BaseKinematics, wrap_angle
 from omni_humanoid_core.observer import FusionObserver, Sensor
+from omni_humanoid_core.odometry_correction import OdometryCorrection
+from omni_humanoid_core.roller_phase import RollerPhaseForward
 from omni_humanoid_core.yaw_filter import YawBiasFilter
 from omni_humanoid_core.yaw_fusion import (
     FusionMode,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from omni_humanoid_core.encoder_odometry import OdometryCorrection
+from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_sim.calibrate import Move
 from omni_humanoid_sim.odometry_check import (
     ROUTE_LENGTH_M,
