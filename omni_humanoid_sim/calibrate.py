@@ -23,9 +23,9 @@ the plant alone (no ROS), each move a trapezoid speed profile from rest to rest:
    (3.6 mm at 0.4 m/s), which the rest-to-rest gains and table cannot see: robot.yaml's
    ``base.odometry_lag_s``, used by the observer.
 
-All run their moves on a :class:`Drive` (the plant and its wheel odometry), which
-``omni_humanoid_sim.odometry_check`` (``omni-humanoid bench odometry``) shares to check
-the shipped gains and table out of sample.
+All run their moves on a :class:`Drive` (the plant and its wheel odometry), which the
+moves of ``omni-humanoid bench odometry`` (``omni_humanoid_sim.odometry_moves``) share to
+check the shipped gains and table out of sample.
 
 ``python -m omni_humanoid_sim.calibrate`` measures all three (the table relative to the
 new gains, the lag relative to both) and prints them as robot.yaml lines; the moves run

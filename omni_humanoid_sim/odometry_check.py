@@ -36,405 +36,59 @@ Every move is measured twice on the same motion: with the gains only (the odomet
 the kinematic model reports it) and with the direction table applied to each 4 ms
 increment, as the observer applies it (``EncoderOdometry``). Both rotate the increments
 by the true yaw, so the check isolates the translation model from the yaw estimate.
-The moves run in parallel processes. ``omni-humanoid bench odometry`` prints the JSON.
+
+The moves and their settings (the constants named above) are in
+:mod:`omni_humanoid_sim.odometry_moves`, their residuals and summaries in
+:mod:`omni_humanoid_sim.odometry_results`. This module runs the moves in parallel
+processes and gathers the JSON that ``omni-humanoid bench odometry`` prints.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import platform
 import resource
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
-from omni_humanoid_core.kinematics import BaseKinematics, KinematicsMode
 from omni_humanoid_core.odometry_correction import OdometryCorrection
-from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
-from omni_humanoid_core.roller_phase import RollerPhaseForward
+from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_sim.calibrate import (
     CRUISE_S,
     TABLE_ACCEL_M_S2,
     TABLE_DIRECTIONS_DEG,
     TABLE_SPEED_M_S,
-    Drive,
-    Move,
 )
-
-#: Direction moves of the check: cruise speed (m/s), ramp acceleration (m/s^2) and cruise
-#: time (s); the fit used 0.4 m/s, 0.8 m/s^2 and 2 s.
-CHECK_SPEED_M_S = 0.25
-CHECK_ACCEL_M_S2 = 0.5
-CHECK_CRUISE_S = 2.5
-#: Start headings of the direction moves in odom (deg; the fit's was 0). The plant's floor
-#: contact is not isotropic in the world frame: a move's scale repeats every quarter turn
-#: of heading and differs most at 45 deg (docs/equations.md, "Odometry calibration"). So
-#: 90 changes the speed and distance alone, and 45 the heading as well.
-CHECK_START_YAWS_DEG = (90.0, 45.0)
-#: Cruise speeds of the speed check (m/s), each with the fit's 0.8 m/s^2 ramps and 2 s of
-#: cruise from heading 0: slower than the fit's 0.4 m/s, and the diagonal speed of both
-#: axes at their 0.4 m/s limit.
-SPEED_CHECK_M_S = (0.25, 0.566)
-#: Long tracks: body directions (deg: an axis, a diagonal, the other axis, the other
-#: diagonal), cruise time at the fit's speed and ramps (s), and the spacing of the samples
-#: kept, in true distance along the track (m).
-TRACK_DIRECTIONS_DEG = (0.0, 45.0, 90.0, 135.0)
-TRACK_CRUISE_S = 6.0
-TRACK_SAMPLE_M = 0.05
-#: Halfway between the table's rows (deg).
-MID_ROW_DIRECTIONS_DEG = tuple(d + 7.5 for d in TABLE_DIRECTIONS_DEG)
-#: Random routes: segments per route (inclusive range), segment length (m), cruise
-#: speed (m/s) and ramp acceleration (m/s^2).
-ROUTE_SEGMENTS = (4, 6)
-ROUTE_LENGTH_M = (0.5, 1.5)
-ROUTE_SPEED_M_S = 0.3
-ROUTE_ACCEL_M_S2 = 0.6
-
-
-@dataclass(frozen=True)
-class Route:
-    """A polyline driven from rest to rest with the heading held.
-
-    Attributes:
-        start_yaw_rad: the heading, held along the whole route (rad, in odom).
-        directions_rad: each segment's direction of travel in odom (rad).
-        lengths_m: each segment's length (m).
-    """
-
-    start_yaw_rad: float
-    directions_rad: tuple[float, ...]
-    lengths_m: tuple[float, ...]
-
-
-@dataclass(frozen=True)
-class RouteRun:
-    """What one route did.
-
-    Attributes:
-        corners: the :class:`Move` so far at rest after each segment, in the start frame.
-        max_error_gains_only_m: the largest distance between the gains-only odometry and
-            the true position at any command period (m).
-        max_error_with_table_m: the same for the corrected odometry (m).
-    """
-
-    corners: tuple[Move, ...]
-    max_error_gains_only_m: float
-    max_error_with_table_m: float
-
-
-@dataclass(frozen=True)
-class Track:
-    """The lateral error along one long straight move, sampled by distance.
-
-    Attributes:
-        distance_m: (n,) increasing true distance along the commanded direction (m).
-        lateral_gains_only_m: (n,) the gains-only odometry minus the truth, across the
-            direction of travel (m, positive to the left).
-        lateral_with_table_m: (n,) the same for the corrected odometry (m).
-        lateral_roller_phase_m: (n,) the same for the odometry through
-            :class:`RollerPhaseForward` (no table) (m).
-    """
-
-    distance_m: np.ndarray
-    lateral_gains_only_m: np.ndarray
-    lateral_with_table_m: np.ndarray
-    lateral_roller_phase_m: np.ndarray
-
-
-def random_routes(count: int, seed: int) -> list[Route]:
-    """``count`` routes from ``numpy.random.default_rng(seed)``.
-
-    Each route has a start heading uniform in [-pi, pi) and ``ROUTE_SEGMENTS`` segments
-    (uniform count), each in a direction uniform in [0, 2 pi) and ``ROUTE_LENGTH_M``
-    long (uniform). The routes are drawn in order, so the first k of any count agree.
-
-    Raises:
-        ValueError: for a negative count.
-    """
-    if count < 0:
-        raise ValueError(f"count must be >= 0, got {count}")
-    rng = np.random.default_rng(seed)
-    routes = []
-    for _ in range(count):
-        start_yaw = float(rng.uniform(-math.pi, math.pi))
-        segments = int(rng.integers(ROUTE_SEGMENTS[0], ROUTE_SEGMENTS[1] + 1))
-        directions = rng.uniform(0.0, 2.0 * math.pi, segments)
-        lengths = rng.uniform(ROUTE_LENGTH_M[0], ROUTE_LENGTH_M[1], segments)
-        routes.append(Route(start_yaw, tuple(map(float, directions)),
-                            tuple(map(float, lengths))))
-    return routes
-
-
-def _gain(true_xy: np.ndarray, odometry_xy: np.ndarray) -> complex:
-    return complex(*true_xy) / complex(*odometry_xy)
-
-
-def _residual(true_xy: np.ndarray, odometry_xy: np.ndarray) -> dict[str, float]:
-    gain = _gain(true_xy, odometry_xy)
-    error = float(np.hypot(*(odometry_xy - true_xy)) / np.hypot(*true_xy))
-    return {"scale_error_pct": round(100.0 * (abs(gain) - 1.0), 6),
-            "rotation_deg": round(math.degrees(math.atan2(gain.imag, gain.real)), 6),
-            "error_pct": round(100.0 * error, 6)}
-
-
-def direction_result(direction_deg: float, move: Move,
-                     correction: OdometryCorrection) -> dict[str, Any]:
-    """The residuals of one straight move in body direction ``direction_deg``.
-
-    A residual is the true over the odometric translation, ``g = scale exp(i rotation)``,
-    as a scale error ``100 (scale - 1)`` (%), a rotation (deg, counter-clockwise from the
-    odometry to the truth) and the position error over the distance (%). The gains-only
-    ``g`` is a fresh measurement of the table's entry for the direction, in the table's
-    form; ``table`` is the table's gain there (the shipped row, or the interpolation
-    between rows) and ``measured_minus_table`` the difference of the two (scale in %
-    points, rotation in deg).
-
-    Args:
-        direction_deg: the commanded body direction of travel (deg).
-        move: the move, in the start frame (the body frame: the heading was held).
-        correction: the table the corrected odometry used.
-
-    Returns:
-        A JSON-able dict.
-    """
-    fresh = _gain(move.true_xy_m, move.odometry_xy_m)
-    table = correction.gain(math.radians(direction_deg))
-    fresh_rotation = math.degrees(math.atan2(fresh.imag, fresh.real))
-    table_rotation = math.degrees(math.atan2(table.imag, table.real))
-    return {
-        "direction_deg": direction_deg,
-        "distance_m": round(float(np.hypot(*move.true_xy_m)), 6),
-        "gains_only": _residual(move.true_xy_m, move.odometry_xy_m),
-        "with_table": _residual(move.true_xy_m, move.corrected_xy_m),
-        "table": {"scale": round(abs(table), 7), "rotation_deg": round(table_rotation, 6)},
-        "measured_minus_table": {
-            "scale_pct": round(100.0 * (abs(fresh) - abs(table)), 6),
-            "rotation_deg": round(fresh_rotation - table_rotation, 6),
-        },
-    }
-
-
-def route_result(route: Route, run: RouteRun) -> dict[str, Any]:
-    """The final and largest position errors of one route.
-
-    The distance travelled is the length of the true polyline through the corners.
-
-    Returns:
-        A JSON-able dict: the route, its distance (m), and for the gains-only and the
-        corrected odometry the final and largest error in mm and in % of the distance.
-    """
-    corners = np.array([np.zeros(2)] + [corner.true_xy_m for corner in run.corners])
-    distance = float(np.sum(np.hypot(*np.diff(corners, axis=0).T)))
-    end = run.corners[-1]
-
-    def errors(odometry_xy: np.ndarray, max_error_m: float) -> dict[str, float]:
-        final = float(np.hypot(*(odometry_xy - end.true_xy_m)))
-        return {"final_error_mm": round(1e3 * final, 4),
-                "final_error_pct": round(100.0 * final / distance, 6),
-                "max_error_mm": round(1e3 * max_error_m, 4),
-                "max_error_pct": round(100.0 * max_error_m / distance, 6)}
-
-    return {
-        "start_yaw_deg": round(math.degrees(route.start_yaw_rad), 4),
-        "segments_deg_m": [[round(math.degrees(d), 4), round(length, 4)]
-                           for d, length in zip(route.directions_rad, route.lengths_m,
-                                                strict=True)],
-        "distance_m": round(distance, 6),
-        "gains_only": errors(end.odometry_xy_m, run.max_error_gains_only_m),
-        "with_table": errors(end.corrected_xy_m, run.max_error_with_table_m),
-    }
-
-
-def track_result(direction_deg: float, track: Track) -> dict[str, Any]:
-    """What a direction table can and cannot hold of one long track's lateral error.
-
-    For each odometry (gains only, with the table, through :class:`RollerPhaseForward`
-    without a table): the lateral error at the end, its
-    smallest and largest value on the way (mm); ``rotation_deg``, the rotation a table
-    row would hold (the least-squares line through the origin of lateral error against
-    distance, as the rotation from the odometry to the truth, like
-    :func:`direction_result`'s); and ``off_line_mm``, the largest distance of the error
-    from that line: the part no direction table can remove.
-
-    Returns:
-        A JSON-able dict, with the samples as ``[distance m, gains only mm, with table
-        mm, roller phase mm]`` rows for a figure.
-
-    Raises:
-        ValueError: for fewer than two samples or distances that do not increase.
-    """
-    d = np.asarray(track.distance_m, dtype=np.float64)
-    if d.size < 2 or np.any(np.diff(d) <= 0.0):
-        raise ValueError(f"a track needs two or more increasing distances, got {d.size}")
-
-    def fit(lateral_m: np.ndarray) -> dict[str, float]:
-        lateral = np.asarray(lateral_m, dtype=np.float64)
-        slope = float(d @ lateral / (d @ d))  # lateral = slope * distance
-        return {"final_mm": round(1e3 * float(lateral[-1]), 4),
-                "min_mm": round(1e3 * float(lateral.min()), 4),
-                "max_mm": round(1e3 * float(lateral.max()), 4),
-                # the odometry left of the truth is the truth turned clockwise from it
-                "rotation_deg": round(math.degrees(math.atan(-slope)), 6),
-                "off_line_mm": round(1e3 * float(np.max(np.abs(lateral - slope * d))), 4)}
-
-    return {
-        "direction_deg": direction_deg,
-        "distance_m": round(float(d[-1]), 6),
-        "gains_only": fit(track.lateral_gains_only_m),
-        "with_table": fit(track.lateral_with_table_m),
-        "roller_phase": fit(track.lateral_roller_phase_m),
-        "samples": [[round(float(x), 4)] + [round(1e3 * float(e), 4) for e in errors]
-                    for x, *errors in zip(d, track.lateral_gains_only_m,
-                                          track.lateral_with_table_m,
-                                          track.lateral_roller_phase_m, strict=True)],
-    }
-
-
-def spread(values: Sequence[float]) -> dict[str, float]:
-    """Median, 95th percentile (linear interpolation) and worst of ``|values|``.
-
-    Example:
-        >>> spread([1.0, -3.0, 2.0])
-        {'median': 2.0, 'p95': 2.9, 'worst': 3.0}
-    """
-    magnitudes = np.abs(np.asarray(values, dtype=np.float64))
-    return {"median": round(float(np.median(magnitudes)), 6),
-            "p95": round(float(np.percentile(magnitudes, 95.0)), 6),
-            "worst": round(float(np.max(magnitudes)), 6)}
-
-
-def _summary(results: Sequence[dict[str, Any]], names: Sequence[str], compared: str,
-             labels: Sequence[Any]) -> dict[str, Any]:
-    summary: dict[str, Any] = {
-        model: {name: spread([r[model][name] for r in results]) for name in names}
-        for model in ("gains_only", "with_table")
-    }
-    summary["worse_with_table"] = [
-        label for label, r in zip(labels, results, strict=True)
-        if r["with_table"][compared] > r["gains_only"][compared]]
-    return summary
-
-
-def _differences(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    return {name: spread([r["measured_minus_table"][name] for r in results])
-            for name in ("scale_pct", "rotation_deg")}
-
-
-def summarise(rows: Sequence[dict[str, Any]],
-              mid_rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Median, p95 and worst (of magnitudes) of the direction results, with and without
-    the table, and of the fresh rows minus the shipped or interpolated table.
-
-    ``worse_with_table`` lists the directions (deg) whose position error (``error_pct``)
-    the table makes larger.
-    """
-    residuals = ("error_pct", "scale_error_pct", "rotation_deg")
-    return {
-        "rows": _summary(rows, residuals, "error_pct", [r["direction_deg"] for r in rows]),
-        "rows_measured_minus_shipped": _differences(rows),
-        "mid_rows": _summary(mid_rows, residuals, "error_pct",
-                             [r["direction_deg"] for r in mid_rows]),
-        "mid_rows_measured_minus_interpolated": _differences(mid_rows),
-    }
-
-
-def summarise_speed(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Median, p95 and worst of the rows driven at another speed, with and without the
-    table, and the same of the diagonal rows (45 + 90 k deg) alone."""
-    residuals = ("error_pct", "scale_error_pct", "rotation_deg")
-    diagonals = [r for r in rows if r["direction_deg"] % 90.0 == 45.0]
-    return {
-        "rows": _summary(rows, residuals, "error_pct", [r["direction_deg"] for r in rows]),
-        "diagonals": _summary(diagonals, residuals, "error_pct",
-                              [r["direction_deg"] for r in diagonals]),
-    }
-
-
-def summarise_routes(routes: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Median, p95 and worst of the route errors, with and without the table.
-
-    ``worse_with_table`` lists the routes (index) whose final error the table makes larger.
-    """
-    errors = ("final_error_mm", "final_error_pct", "max_error_mm", "max_error_pct")
-    return _summary(routes, errors, "final_error_mm", range(len(routes)))
-
-
-def _kinematics(cfg: RobotConfig) -> BaseKinematics:
-    return BaseKinematics.from_geometry(cfg.base, KinematicsMode.PHYSICAL)
-
-
-def _direction_move(cfg: RobotConfig, direction_deg: float, start_yaw_deg: float,
-                    speed_m_s: float = CHECK_SPEED_M_S, accel_m_s2: float = CHECK_ACCEL_M_S2,
-                    cruise_s: float = CHECK_CRUISE_S) -> Move:
-    heading = math.radians(direction_deg)
-    twist = np.array([math.cos(heading), math.sin(heading), 0.0]) * speed_m_s
-    with Drive(cfg, _kinematics(cfg), start_yaw_rad=math.radians(start_yaw_deg),
-               correction=OdometryCorrection.from_geometry(cfg.base)) as plant:
-        plant.leg(twist, accel_m_s2, hold_yaw=True, cruise_s=cruise_s)
-        return plant.displacement()
-
-
-def _speed_key(speed_m_s: float) -> str:
-    return f"speed_{speed_m_s:g}"
-
-
-def _route_run(cfg: RobotConfig, route: Route) -> RouteRun:
-    peaks = [0.0, 0.0]
-
-    def track(move: Move) -> None:
-        peaks[0] = max(peaks[0], float(np.hypot(*(move.odometry_xy_m - move.true_xy_m))))
-        peaks[1] = max(peaks[1], float(np.hypot(*(move.corrected_xy_m - move.true_xy_m))))
-
-    corners = []
-    with Drive(cfg, _kinematics(cfg), start_yaw_rad=route.start_yaw_rad,
-               correction=OdometryCorrection.from_geometry(cfg.base), on_sample=track) as plant:
-        for direction, length in zip(route.directions_rad, route.lengths_m, strict=True):
-            body = direction - route.start_yaw_rad  # the heading is held
-            twist = np.array([math.cos(body), math.sin(body), 0.0]) * ROUTE_SPEED_M_S
-            ramp_s = float(np.max(np.abs(twist))) / ROUTE_ACCEL_M_S2
-            # a trapezoid covers speed * (cruise + one ramp)
-            plant.leg(twist, ROUTE_ACCEL_M_S2, hold_yaw=True,
-                      cruise_s=length / ROUTE_SPEED_M_S - ramp_s)
-            corners.append(plant.displacement())
-    return RouteRun(tuple(corners), peaks[0], peaks[1])
-
-
-def drive_track(cfg: RobotConfig, direction_deg: float) -> Track:
-    """One long track (``TRACK_DIRECTIONS_DEG``'s move) in body direction ``direction_deg``,
-    sampled every ``TRACK_SAMPLE_M`` of true distance."""
-    heading = math.radians(direction_deg)
-    along = np.array([math.cos(heading), math.sin(heading)])
-    across = np.array([-along[1], along[0]])
-    samples: list[tuple[float, float, float, float]] = []
-
-    def sample(move: Move) -> None:
-        phased = move.roller_phase_xy_m
-        assert phased is not None  # the drive has a roller-phase map
-        samples.append((float(move.true_xy_m @ along),
-                        float((move.odometry_xy_m - move.true_xy_m) @ across),
-                        float((move.corrected_xy_m - move.true_xy_m) @ across),
-                        float((phased - move.true_xy_m) @ across)))
-
-    with Drive(cfg, _kinematics(cfg), correction=OdometryCorrection.from_geometry(cfg.base),
-               on_sample=sample, roller_phase=RollerPhaseForward(cfg.base)) as plant:
-        plant.leg(np.array([along[0], along[1], 0.0]) * TABLE_SPEED_M_S, TABLE_ACCEL_M_S2,
-                  hold_yaw=True, cruise_s=TRACK_CRUISE_S)
-    # the first sample past each multiple of TRACK_SAMPLE_M (the rest at the end is
-    # dropped: its distance no longer grows)
-    rows, next_m = [], TRACK_SAMPLE_M
-    for row in samples:
-        if row[0] >= next_m:
-            rows.append(row)
-            next_m = (math.floor(row[0] / TRACK_SAMPLE_M) + 1) * TRACK_SAMPLE_M
-    distance, gains_only, with_table, phased = (np.array(column)
-                                                for column in zip(*rows, strict=True))
-    return Track(distance, gains_only, with_table, phased)
+from omni_humanoid_sim.odometry_moves import (
+    CHECK_ACCEL_M_S2,
+    CHECK_CRUISE_S,
+    CHECK_SPEED_M_S,
+    CHECK_START_YAWS_DEG,
+    MID_ROW_DIRECTIONS_DEG,
+    ROUTE_ACCEL_M_S2,
+    ROUTE_LENGTH_M,
+    ROUTE_SEGMENTS,
+    ROUTE_SPEED_M_S,
+    SPEED_CHECK_M_S,
+    TRACK_CRUISE_S,
+    TRACK_DIRECTIONS_DEG,
+    TRACK_SAMPLE_M,
+    drive_direction,
+    drive_route,
+    drive_track,
+    random_routes,
+)
+from omni_humanoid_sim.odometry_results import (
+    direction_result,
+    route_result,
+    summarise,
+    summarise_routes,
+    summarise_speed,
+    track_result,
+)
 
 
 def _print_stderr(text: str) -> None:
@@ -454,6 +108,10 @@ def _cpu_s() -> float:
 
 def _heading_key(start_yaw_deg: float) -> str:
     return f"start_yaw_{start_yaw_deg:g}"
+
+
+def _speed_key(speed_m_s: float) -> str:
+    return f"speed_{speed_m_s:g}"
 
 
 def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | None = None,
@@ -493,10 +151,10 @@ def check_odometry(*, routes: int, seed: int, jobs: int, robot_config: str | Non
     start, cpu_start = time.perf_counter(), _cpu_s()
     with ProcessPoolExecutor(jobs, initializer=_stdout_to_stderr) as pool:
         # the long routes first, so that the short moves fill in at the end
-        route_futures = [pool.submit(_route_run, cfg, route) for route in planned]
-        move_futures = [pool.submit(_direction_move, cfg, d, yaw) for yaw, d in moves]
+        route_futures = [pool.submit(drive_route, cfg, route) for route in planned]
+        move_futures = [pool.submit(drive_direction, cfg, d, yaw) for yaw, d in moves]
         speed_moves = [(v, d) for v in SPEED_CHECK_M_S for d in TABLE_DIRECTIONS_DEG]
-        speed_futures = [pool.submit(_direction_move, cfg, d, 0.0, v, TABLE_ACCEL_M_S2,
+        speed_futures = [pool.submit(drive_direction, cfg, d, 0.0, v, TABLE_ACCEL_M_S2,
                                      CRUISE_S) for v, d in speed_moves]
         track_futures = [pool.submit(drive_track, cfg, d) for d in TRACK_DIRECTIONS_DEG]
         labels: dict[Future[Any], str] = {f: f"route {i}" for i, f in enumerate(route_futures)}

@@ -22,7 +22,8 @@ from omni_humanoid_sim.calibrate import (
     calibrate_odometry_lag,
     drive,
 )
-from omni_humanoid_sim.odometry_check import drive_track, track_result
+from omni_humanoid_sim.odometry_moves import drive_track
+from omni_humanoid_sim.odometry_results import track_result
 
 
 def test_shipped_gains_match_a_fresh_calibration() -> None:

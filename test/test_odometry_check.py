@@ -10,14 +10,16 @@ import pytest
 
 from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_sim.calibrate import Move
-from omni_humanoid_sim.odometry_check import (
+from omni_humanoid_sim.odometry_moves import (
     ROUTE_LENGTH_M,
     ROUTE_SEGMENTS,
     Route,
     RouteRun,
     Track,
-    direction_result,
     random_routes,
+)
+from omni_humanoid_sim.odometry_results import (
+    direction_result,
     route_result,
     summarise,
     summarise_routes,

@@ -268,7 +268,7 @@ def overlay_figure(runs: Sequence[tuple[str, RunData]], path: Path) -> Path:
 def odometry_tracks_figure(tracks: Sequence[dict[str, Any]], path: Path) -> Path:
     """The lateral odometry error along ``bench odometry``'s long tracks.
 
-    ``tracks`` are :func:`omni_humanoid_sim.odometry_check.track_result` dicts (with their
+    ``tracks`` are :func:`omni_humanoid_sim.odometry_results.track_result` dicts (with their
     ``samples``): one color per direction, the gains-only odometry solid, the corrected
     one dashed and the roller-phase one dotted.
     """
