@@ -17,7 +17,9 @@ from synthetic_bags import Design, kinematics, write_synthetic_bag
 
 from omni_humanoid_tools.analysis.comparison import compare
 from omni_humanoid_tools.analysis.figures import FIGURE_NAMES
-from omni_humanoid_tools.analysis.metrics import compute_metrics, cross_track, period_statistics
+from omni_humanoid_tools.analysis.goal_metrics import cross_track
+from omni_humanoid_tools.analysis.loop_metrics import period_statistics
+from omni_humanoid_tools.analysis.metrics import compute_metrics
 from omni_humanoid_tools.analysis.report import analyze, format_metrics, metrics_markdown
 from omni_humanoid_tools.analysis.run_data import GoalEvent, load_run
 from omni_humanoid_tools.analysis.timeline import goal_timeline

@@ -16,14 +16,10 @@ from typing import Any
 
 from omni_humanoid_tools.analysis.failure import classify_failure, run_envelope
 from omni_humanoid_tools.analysis.figures import overlay_figure
-from omni_humanoid_tools.analysis.metrics import (
-    GOAL,
-    OBSERVER_METRICS,
-    RUN_METRICS,
-    Metric,
-    compute_metrics,
-    value_text,
-)
+from omni_humanoid_tools.analysis.goal_metrics import GOAL
+from omni_humanoid_tools.analysis.metric import Metric, value_text
+from omni_humanoid_tools.analysis.metrics import RUN_METRICS, compute_metrics
+from omni_humanoid_tools.analysis.observer_metrics import OBSERVER_METRICS
 from omni_humanoid_tools.analysis.run_data import RunData, load_run
 from omni_humanoid_tools.errors import BagInputError
 
@@ -106,8 +102,8 @@ def _labels(runs: Sequence[RunData]) -> list[str]:
 def comparison_rows(metrics: Sequence[dict[str, Any]]) -> list[tuple[str, list[str]]]:
     """The table rows for the metrics of each bag (one value per bag and row).
 
-    The rows are the metrics of ``metrics.py``'s tables that carry a label, in table
-    order: per goal the final error, then the run's, then the observer's.
+    The rows are the metrics of the metric tables that carry a label, in table order:
+    per goal the final error, then the run's, then the observer's.
     """
     goal_count = max((m["goal_count"] for m in metrics), default=0)
     rows: list[tuple[str, list[str]]] = [

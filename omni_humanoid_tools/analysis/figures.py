@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_ros.topics import ACCEL_REF, REFERENCE, VELOCITY_REF
-from omni_humanoid_tools.analysis.metrics import observer_errors
+from omni_humanoid_tools.analysis.observer_metrics import observer_errors
 from omni_humanoid_tools.analysis.run_data import Reference, RunData
 from omni_humanoid_tools.analysis.timeline import GoalRecord, goal_timeline, segments
 

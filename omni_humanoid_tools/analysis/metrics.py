@@ -1,294 +1,36 @@
-"""The metrics of a recorded run: one table of (key, unit, meaning, function) per level.
+"""The metrics of a recorded run: the run's own table, and all four tables composed.
 
-Every number of ``metrics.json`` is a :class:`Metric` of one of four tables: the run
-(:data:`RUN_METRICS`), each goal (:data:`GOAL_METRICS`), the observer's error against
-ground truth (:data:`OBSERVER_METRICS`) and each loop's timing (:data:`LOOP_METRICS`).
-Computing (:func:`compute_metrics`), the summary (:func:`format_metrics`), the comparison
-table (``comparison.py``) and the docs table (:func:`metrics_markdown`, checked against
-docs/recording.md) all read these tables, so a metric is named once. All of them come
-from ``/sim/ground_truth`` and recorded stamps, never from the controller's own estimate
-(the time-optimal bound also from the run's limits, :func:`run_data.run_limits`).
+Every number of ``metrics.json`` is a :class:`~omni_humanoid_tools.analysis.metric.Metric`
+of one of four tables: the run (:data:`RUN_METRICS`, here), each goal (``GOAL_METRICS``,
+:mod:`~omni_humanoid_tools.analysis.goal_metrics`), the observer's error against ground
+truth (``OBSERVER_METRICS``, :mod:`~omni_humanoid_tools.analysis.observer_metrics`) and
+each loop's timing (``LOOP_METRICS``, :mod:`~omni_humanoid_tools.analysis.loop_metrics`).
+Computing (:func:`compute_metrics`), the summary (``report.format_metrics``), the
+comparison table (``comparison.py``) and the docs table (``report.metrics_markdown``,
+checked against docs/recording.md) all read these tables, so a metric is named once. All
+of them come from ``/sim/ground_truth`` and recorded stamps, never from the controller's
+own estimate (the time-optimal bound also from the run's limits,
+:func:`run_data.run_limits`).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, Generic, TypeVar
+from typing import Any
 
 import numpy as np
 
 from omni_humanoid_core.checks import FloatArray
-from omni_humanoid_core.goals import SAME_GOAL_M
 from omni_humanoid_core.kinematics import wrap_angle
 from omni_humanoid_ros.topics import LOOP_OUTPUT_TOPICS
+from omni_humanoid_tools.analysis.goal_metrics import GOAL_METRICS, GoalContext, goal_context
+from omni_humanoid_tools.analysis.loop_metrics import LOOP_METRICS, Periods, reported_loops
+from omni_humanoid_tools.analysis.metric import Metric, by_key, largest, rms
+from omni_humanoid_tools.analysis.observer_metrics import OBSERVER_METRICS, observer_errors
 from omni_humanoid_tools.analysis.run_data import RunData, Track, nearest_indices
 from omni_humanoid_tools.analysis.time_bound import time_optimal_bound_s
-from omni_humanoid_tools.analysis.timeline import GoalRecord, Segment, goal_timeline, segments
-
-#: The loops whose output is /wheel_cmd: pid_baseline shares it with acceleration_loop.
-_SHARED_OUTPUT_LOOPS = {"pid_baseline": "acceleration_loop"}
-
-C = TypeVar("C")
-
-
-@dataclass(frozen=True)
-class Metric(Generic[C]):
-    """One metric: its metrics.json key, unit, meaning and how it is computed.
-
-    Attributes:
-        key: the metrics.json key (its unit is in the name, e.g. ``final_error_m``).
-        unit: the unit as printed (``""`` for counts, flags and names).
-        meaning: one line for docs/recording.md.
-        compute: the value from the level's context; None when it cannot be computed.
-        label: the row label in ``omni-humanoid compare``; ``""`` keeps it out of the table.
-        digits: decimals in that table.
-    """
-
-    key: str
-    unit: str
-    meaning: str
-    compute: Callable[[C], Any]
-    label: str = ""
-    digits: int = 4
-
-
-def _rms(values: FloatArray) -> float | None:
-    return float(np.sqrt(np.mean(np.square(values)))) if len(values) else None
-
-
-def _max(values: FloatArray) -> float | None:
-    return float(np.max(values)) if len(values) else None
-
-
-def cross_track(points_xy: FloatArray, start: Sequence[float], end: Sequence[float]) -> Any:
-    """Perpendicular distance (m) of each point to the straight line through start and end.
-
-    When start and end coincide, the distance to that point.
-
-    Example:
-        >>> cross_track(np.array([[0.5, 0.2], [2.0, -0.1]]), (0.0, 0.0), (1.0, 0.0)).tolist()
-        [0.2, 0.1]
-    """
-    points = np.asarray(points_xy, dtype=float).reshape(-1, 2)
-    a = np.asarray(start, dtype=float)
-    direction = np.asarray(end, dtype=float) - a
-    length = float(np.hypot(*direction))
-    rel = points - a
-    if length < SAME_GOAL_M:
-        return np.hypot(rel[:, 0], rel[:, 1])
-    return np.abs(direction[0] * rel[:, 1] - direction[1] * rel[:, 0]) / length
-
-
-# --------------------------------------------------------------------------- goals
-
-
-@dataclass(frozen=True)
-class GoalContext:
-    """What the goal metrics need: the goal, its segment, and the truth along it."""
-
-    goal: GoalRecord
-    segment: Segment | None
-    start_s: float
-    final_error_m: float | None
-    deviation_m: FloatArray
-    heading_deviation_rad: FloatArray
-
-
-def _goal_context(truth: Track, goal: GoalRecord, segment: Segment | None, start_s: float,
-                  yaw0: float) -> GoalContext:
-    if segment is None:
-        return GoalContext(goal, None, start_s, None, np.empty(0), np.empty(0))
-    t_end = goal.reached_s if goal.reached_s is not None else float(truth.t_s[-1])
-    k = int(nearest_indices(truth.t_s, np.array([t_end]))[0])
-    mask = truth.window(segment.t0_s, segment.t1_s)
-    return GoalContext(
-        goal, segment, start_s, math.hypot(truth.x_m[k] - goal.x, truth.y_m[k] - goal.y),
-        cross_track(truth.xy[mask], segment.start_xy, (goal.x, goal.y)),
-        np.abs(wrap_angle(truth.yaw_rad[mask] - yaw0)))
-
-
-GOAL_METRICS: tuple[Metric[GoalContext], ...] = (
-    Metric("index", "", "1-based, in the order the goals were queued", lambda c: c.goal.index),
-    Metric("x_m", "m", "the goal's x in `odom`", lambda c: c.goal.x),
-    Metric("y_m", "m", "the goal's y in `odom`", lambda c: c.goal.y),
-    Metric("reached", "", "a `/goal_reached` announced it",
-           lambda c: c.goal.reached_s is not None),
-    Metric("cancelled", "", "removed by a later `/goal_path`", lambda c: c.goal.cancelled),
-    Metric("sent_time_s", "s", "send time (stamp clock)", lambda c: c.goal.sent_s),
-    Metric("reach_time_s", "s", "reach time: the `/goal_reached` header stamp",
-           lambda c: c.goal.reached_s),
-    Metric("time_s", "s", "reach time minus the run's `start_time_s`",
-           lambda c: None if c.goal.reached_s is None else c.goal.reached_s - c.start_s),
-    Metric("final_error_m", "m", "planar distance from the goal to the ground-truth pose "
-           "nearest in time to the reach stamp (the end of the record for the active "
-           "unreached goal; null for goals never driven to)", lambda c: c.final_error_m,
-           "final error goal {index}"),
-    Metric("max_deviation_m", "m", "largest cross-track deviation over the goal's segment",
-           lambda c: _max(c.deviation_m)),
-    Metric("rms_deviation_m", "m", "RMS cross-track deviation over the goal's segment",
-           lambda c: _rms(c.deviation_m)),
-    Metric("max_heading_deviation_rad", "rad",
-           "largest abs(yaw - initial yaw) over the segment",
-           lambda c: _max(c.heading_deviation_rad)),
-    Metric("samples", "", "ground-truth samples in the segment", lambda c: len(c.deviation_m)),
-)
-
-
-# --------------------------------------------------------------------------- observer
-
-
-@dataclass(frozen=True)
-class ObserverErrors:
-    """Observer minus ground truth at each observer sample (nearest truth sample in time)."""
-
-    t_s: FloatArray
-    x_m: FloatArray
-    y_m: FloatArray
-    yaw_rad: FloatArray
-
-
-def observer_errors(run: RunData, window_s: tuple[float, float] | None = None
-                    ) -> ObserverErrors | None:
-    """The observer's errors inside the ground-truth span, or inside ``window_s`` (s, stamp
-    clock) within it; None without /observer/odom there."""
-    obs, truth = run.observer, run.truth
-    if obs is None:
-        return None
-    first, last = truth.t_s[0], truth.t_s[-1]
-    if window_s is not None:
-        first, last = max(first, window_s[0]), min(last, window_s[1])
-    inside = (obs.t_s >= first) & (obs.t_s <= last)
-    if not inside.any():
-        return None
-    k = nearest_indices(truth.t_s, obs.t_s[inside])
-    return ObserverErrors(obs.t_s[inside], obs.x_m[inside] - truth.x_m[k],
-                          obs.y_m[inside] - truth.y_m[k],
-                          wrap_angle(obs.yaw_rad[inside] - truth.yaw_rad[k]))
-
-
-OBSERVER_METRICS: tuple[Metric[ObserverErrors], ...] = (
-    Metric("samples", "", "observer samples compared", lambda e: len(e.t_s)),
-    Metric("x_rms_m", "m", "RMS error of x", lambda e: _rms(e.x_m)),
-    Metric("x_max_m", "m", "max abs error of x", lambda e: _max(np.abs(e.x_m))),
-    Metric("y_rms_m", "m", "RMS error of y", lambda e: _rms(e.y_m)),
-    Metric("y_max_m", "m", "max abs error of y", lambda e: _max(np.abs(e.y_m))),
-    Metric("position_rms_m", "m", "RMS of the planar position error",
-           lambda e: _rms(np.hypot(e.x_m, e.y_m)), "observer RMS position error"),
-    Metric("yaw_rms_rad", "rad", "RMS yaw error (wrapped)", lambda e: _rms(e.yaw_rad),
-           "observer RMS yaw error"),
-    Metric("yaw_max_rad", "rad", "max abs yaw error (wrapped)",
-           lambda e: _max(np.abs(e.yaw_rad))),
-)
-
-
-# --------------------------------------------------------------------------- loops
-
-
-@dataclass(frozen=True)
-class Periods:
-    """A loop's output stamps (s, sorted), its configured rate and its periods.
-
-    ``periods_s`` and ``jitter_ms`` are empty with fewer than two distinct stamps. Jitter
-    is ``|period - nominal|``; the nominal period is ``1/configured_rate_hz``, or the
-    median period when no rate is configured.
-    """
-
-    topic: str
-    configured_rate_hz: float | None
-    stamps_s: FloatArray
-    periods_s: FloatArray
-    jitter_ms: FloatArray
-    nominal_s: float | None = None
-
-    @classmethod
-    def of(cls, stamps_s: FloatArray, configured_rate_hz: float | None, topic: str = ""
-           ) -> Periods:
-        """The periods of ``stamps_s`` (any order)."""
-        stamps = np.sort(np.asarray(stamps_s, dtype=float))
-        if len(stamps) < 2 or stamps[-1] <= stamps[0]:
-            return cls(topic, configured_rate_hz, stamps, np.empty(0), np.empty(0))
-        periods = np.diff(stamps)
-        nominal = (1.0 / configured_rate_hz if configured_rate_hz
-                   else float(np.median(periods)))
-        return cls(topic, configured_rate_hz, stamps, periods, np.abs(periods - nominal) * 1e3,
-                   nominal)
-
-
-def _missed_ticks(p: Periods) -> int:
-    nominal = p.nominal_s
-    if nominal is None:
-        return 0
-    gaps = p.periods_s[p.periods_s >= 1.5 * nominal]
-    return int(np.sum(np.round(gaps / nominal) - 1))
-
-
-def _when_periodic(f: Callable[[Periods], Any]) -> Callable[[Periods], float | None]:
-    return lambda p: float(f(p)) if len(p.periods_s) else None
-
-
-LOOP_METRICS: tuple[Metric[Periods], ...] = (
-    Metric("output_topic", "", "its `LOOP_OUTPUT_TOPICS` entry, whose header stamps time it",
-           lambda p: p.topic),
-    Metric("configured_rate_hz", "Hz",
-           "`configured_rate_hz` of its `/diagnostics` status (name = node name)",
-           lambda p: p.configured_rate_hz),
-    Metric("samples", "", "output messages", lambda p: len(p.stamps_s)),
-    Metric("achieved_rate_hz", "Hz", "(samples - 1) / stamp span",
-           _when_periodic(lambda p: (len(p.stamps_s) - 1) / (p.stamps_s[-1] - p.stamps_s[0]))),
-    Metric("period_mean_ms", "ms", "mean period",
-           _when_periodic(lambda p: np.mean(p.periods_s) * 1e3)),
-    Metric("period_std_ms", "ms", "standard deviation of the periods",
-           _when_periodic(lambda p: np.std(p.periods_s) * 1e3)),
-    Metric("jitter_mean_ms", "ms", "mean of abs(period - nominal period)",
-           _when_periodic(lambda p: np.mean(p.jitter_ms))),
-    Metric("jitter_p99_ms", "ms", "99th percentile of abs(period - nominal period)",
-           _when_periodic(lambda p: np.percentile(p.jitter_ms, 99))),
-    Metric("jitter_max_ms", "ms", "largest abs(period - nominal period)",
-           _when_periodic(lambda p: np.max(p.jitter_ms))),
-    Metric("duplicate_ticks", "", "outputs stamped like the one before them",
-           lambda p: int(np.sum(p.periods_s <= 0.0))),
-    Metric("missed_ticks", "", "ticks missing in gaps of 1.5 nominal periods or more",
-           lambda p: _missed_ticks(p)),
-    Metric("longest_gap_ms", "ms", "the longest period", _when_periodic(
-        lambda p: np.max(p.periods_s) * 1e3)),
-)
-
-
-def period_statistics(stamps_s: FloatArray, nominal_rate_hz: float | None) -> dict[str, Any]:
-    """Achieved rate and jitter of a periodic output from its header stamps.
-
-    Returns:
-        ``samples``; ``achieved_rate_hz`` ((n-1)/span, Hz); ``period_mean_ms``,
-        ``period_std_ms``, ``jitter_mean_ms``, ``jitter_p99_ms``, ``jitter_max_ms`` (ms).
-        Values are None with fewer than two distinct stamps.
-
-    Example:
-        >>> s = period_statistics(np.array([0.0, 0.01, 0.021, 0.03]), 100.0)
-        >>> round(s["achieved_rate_hz"], 3), round(s["jitter_max_ms"], 3)
-        (100.0, 1.0)
-    """
-    periods = Periods.of(stamps_s, nominal_rate_hz)
-    return {m.key: m.compute(periods) for m in LOOP_METRICS[2:]}
-
-
-def reported_loops(run: RunData) -> list[str]:
-    """The loops that ran: those reporting in /diagnostics, else those with output.
-
-    /wheel_cmd is the output of both pid_baseline and acceleration_loop; without
-    diagnostics it counts for pid_baseline only if the acceleration loop left no output.
-    """
-    loops = [n for n in LOOP_OUTPUT_TOPICS if n in run.configured_rates_hz]
-    if loops:
-        return loops
-    with_output = [n for n, topic in LOOP_OUTPUT_TOPICS.items()
-                   if len(run.loop_stamps_s.get(topic, ())) >= 2]
-    return [n for n in with_output if _SHARED_OUTPUT_LOOPS.get(n) not in with_output]
-
-
-# --------------------------------------------------------------------------- the run
+from omni_humanoid_tools.analysis.timeline import GoalRecord, goal_timeline, segments
 
 
 @dataclass(frozen=True)
@@ -360,13 +102,13 @@ def run_context(run: RunData) -> RunContext:
     segs = {s.goal.index: s for s in segments(run, goals)}
     start = min((g.sent_s for g in goals), default=float(truth.t_s[0]))
     yaw0 = float(truth.yaw_rad[int(nearest_indices(truth.t_s, np.array([start]))[0])])
-    contexts = [_goal_context(truth, g, segs.get(g.index), start, yaw0) for g in goals]
+    contexts = [goal_context(truth, g, segs.get(g.index), start, yaw0) for g in goals]
     return RunContext(run, contexts, start, yaw0)
 
 
 def _peak_acceleration(c: RunContext) -> float | None:
     t, ax, ay = c.run.truth.acceleration()
-    return _max(np.hypot(ax, ay)) if len(t) >= 3 else None
+    return largest(np.hypot(ax, ay)) if len(t) >= 3 else None
 
 
 def truth_gaps(t_s: FloatArray) -> tuple[int, float | None]:
@@ -396,7 +138,7 @@ def _reference_rms(c: RunContext, track: Track | None) -> float | None:
     if not during.any():
         return None
     k = nearest_indices(track.t_s, reference.t_s[during])
-    return _rms(np.hypot(track.x_m[k] - reference.x[during], track.y_m[k] - reference.y[during]))
+    return rms(np.hypot(track.x_m[k] - reference.x[during], track.y_m[k] - reference.y[during]))
 
 
 RUN_METRICS: tuple[Metric[RunContext], ...] = (
@@ -444,18 +186,18 @@ RUN_METRICS: tuple[Metric[RunContext], ...] = (
            "(the plant's period, 0.004, when none is missing)",
            lambda c: c.truth_gaps[1]),
     Metric("max_final_error_m", "m", "largest `final_error_m` of the reached goals",
-           lambda c: _max(np.array([g.final_error_m for g in c.goals
+           lambda c: largest(np.array([g.final_error_m for g in c.goals
                                     if g.goal.reached_s is not None])), "max final error"),
     Metric("max_deviation_m", "m", "largest cross-track deviation over all segments",
-           lambda c: _max(c.deviation_m), "max cross-track deviation"),
+           lambda c: largest(c.deviation_m), "max cross-track deviation"),
     Metric("rms_deviation_m", "m", "RMS cross-track deviation over the samples of all segments",
-           lambda c: _rms(c.deviation_m), "RMS cross-track deviation"),
+           lambda c: rms(c.deviation_m), "RMS cross-track deviation"),
     Metric("max_heading_deviation_rad", "rad",
            "largest abs(yaw - yaw at `start_time_s`) after the start",
-           lambda c: _max(np.abs(wrap_angle(
+           lambda c: largest(np.abs(wrap_angle(
                c.run.truth.yaw_rad[c.run.truth.t_s >= c.start_s] - c.yaw0)))),
     Metric("peak_speed_mps", "m/s", "largest planar ground-truth speed",
-           lambda c: _max(np.hypot(c.run.truth.vx_mps, c.run.truth.vy_mps)), "peak speed", 3),
+           lambda c: largest(np.hypot(c.run.truth.vx_mps, c.run.truth.vy_mps)), "peak speed", 3),
     Metric("peak_acceleration_mps2", "m/s²", "largest planar acceleration, the ground-truth "
            "`odom` velocity differentiated over its stamps", _peak_acceleration,
            "peak acceleration", 3),
@@ -496,28 +238,4 @@ def compute_metrics(run: RunData) -> dict[str, Any]:
     }
 
 
-# --------------------------------------------------------------------------- output
-
-
-def value_text(metric: Metric[Any], value: Any, *, digits: int | None = None,
-               unit: bool = True) -> str:
-    """A metric's value as text: ``n/a`` for None, with its unit unless ``unit`` is false."""
-    if value is None:
-        return "n/a"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        text = f"{value:.{metric.digits if digits is None else digits}f}"
-    else:
-        text = str(value)
-    return f"{text} {metric.unit}" if unit and metric.unit else text
-
-
-def _by_key(table: Sequence[Metric[C]]) -> dict[str, Metric[C]]:
-    return {m.key: m for m in table}
-
-
-RUN = _by_key(RUN_METRICS)
-GOAL = _by_key(GOAL_METRICS)
-OBSERVER = _by_key(OBSERVER_METRICS)
-LOOP = _by_key(LOOP_METRICS)
+RUN = by_key(RUN_METRICS)

@@ -1,7 +1,7 @@
 """``omni-humanoid analyze``: metrics.json, figures and the summary of a bag.
 
 Every key of metrics.json is listed, with its unit, in docs/recording.md (generated from
-the tables of :mod:`omni_humanoid_tools.analysis.metrics`).
+the four metric tables, which :mod:`omni_humanoid_tools.analysis.metrics` composes).
 """
 
 from __future__ import annotations
@@ -15,19 +15,11 @@ from typing import Any
 import numpy as np
 
 from omni_humanoid_tools.analysis.figures import write_figures
-from omni_humanoid_tools.analysis.metrics import (
-    GOAL,
-    GOAL_METRICS,
-    LOOP,
-    LOOP_METRICS,
-    OBSERVER,
-    OBSERVER_METRICS,
-    RUN,
-    RUN_METRICS,
-    Metric,
-    compute_metrics,
-    value_text,
-)
+from omni_humanoid_tools.analysis.goal_metrics import GOAL, GOAL_METRICS
+from omni_humanoid_tools.analysis.loop_metrics import LOOP, LOOP_METRICS
+from omni_humanoid_tools.analysis.metric import Metric, value_text
+from omni_humanoid_tools.analysis.metrics import RUN, RUN_METRICS, compute_metrics
+from omni_humanoid_tools.analysis.observer_metrics import OBSERVER, OBSERVER_METRICS
 from omni_humanoid_tools.analysis.run_data import load_run
 
 METRICS_FILE = "metrics.json"
