@@ -13,8 +13,8 @@ the plant alone (no ROS), each move a trapezoid speed profile from rest to rest:
    with the heading held (a proportional yaw loop on the true yaw, as the cascade holds
    it) and returns, per direction, the true over the odometric translation as a scale
    and a rotation: robot.yaml's ``base.odometry_direction_table_deg``, used by the
-   observer (``encoder_odometry.OdometryCorrection``). The same moves read through
-   ``encoder_odometry.RollerPhaseForward`` give ``odometry_roller_phase_direction_table_deg``,
+   observer (``odometry_correction.OdometryCorrection``). The same moves read through
+   ``roller_phase.RollerPhaseForward`` give ``odometry_roller_phase_direction_table_deg``,
    the table of the observer's ``odometry_roller_phase``.
 
 3. ``calibrate_odometry_lag`` drives the fully corrected model in ``LAG_DIRECTIONS_DEG``
@@ -23,9 +23,9 @@ the plant alone (no ROS), each move a trapezoid speed profile from rest to rest:
    (3.6 mm at 0.4 m/s), which the rest-to-rest gains and table cannot see: robot.yaml's
    ``base.odometry_lag_s``, used by the observer.
 
-All run their moves on a :class:`Drive` (the plant and its wheel odometry), which
-``omni_humanoid_sim.odometry_check`` (``omni-humanoid bench odometry``) shares to check
-the shipped gains and table out of sample.
+All run their moves on a :class:`Drive` (the plant and its wheel odometry), which the
+moves of ``omni-humanoid bench odometry`` (``omni_humanoid_sim.odometry_moves``) share to
+check the shipped gains and table out of sample.
 
 ``python -m omni_humanoid_sim.calibrate`` measures all three (the table relative to the
 new gains, the lag relative to both) and prints them as robot.yaml lines; the moves run
@@ -44,9 +44,10 @@ from functools import partial
 
 import numpy as np
 
-from omni_humanoid_core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_core.kinematics import BaseKinematics, KinematicsMode, rotation
+from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
+from omni_humanoid_core.roller_phase import RollerPhaseForward
 from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
 
 #: Axis-gain moves: (body twist at cruise, acceleration) per axis, at the default

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from omni_humanoid_core.encoder_odometry import OdometryCorrection
 from omni_humanoid_core.kinematics import BaseKinematics
+from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_sim.calibrate import (
     TABLE_ACCEL_M_S2,
@@ -22,7 +22,8 @@ from omni_humanoid_sim.calibrate import (
     calibrate_odometry_lag,
     drive,
 )
-from omni_humanoid_sim.odometry_check import drive_track, track_result
+from omni_humanoid_sim.odometry_moves import drive_track
+from omni_humanoid_sim.odometry_results import track_result
 
 
 def test_shipped_gains_match_a_fresh_calibration() -> None:

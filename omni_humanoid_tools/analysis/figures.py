@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_ros.topics import ACCEL_REF, REFERENCE, VELOCITY_REF
-from omni_humanoid_tools.analysis.metrics import observer_errors
+from omni_humanoid_tools.analysis.observer_metrics import observer_errors
 from omni_humanoid_tools.analysis.run_data import Reference, RunData
 from omni_humanoid_tools.analysis.timeline import GoalRecord, goal_timeline, segments
 
@@ -268,7 +268,7 @@ def overlay_figure(runs: Sequence[tuple[str, RunData]], path: Path) -> Path:
 def odometry_tracks_figure(tracks: Sequence[dict[str, Any]], path: Path) -> Path:
     """The lateral odometry error along ``bench odometry``'s long tracks.
 
-    ``tracks`` are :func:`omni_humanoid_sim.odometry_check.track_result` dicts (with their
+    ``tracks`` are :func:`omni_humanoid_sim.odometry_results.track_result` dicts (with their
     ``samples``): one color per direction, the gains-only odometry solid, the corrected
     one dashed and the roller-phase one dotted.
     """
