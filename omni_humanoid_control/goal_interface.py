@@ -1,4 +1,4 @@
-"""The goal-point interface on topics (DESIGN.md), shared by position_loop and pid_baseline.
+"""The goal topics (docs/design.md#goals), shared by position_loop and pid_baseline.
 
 * ``/goal_point`` (PointStamped) appends a goal; ``/goal_path`` (Path, transient local)
   replaces the queue, and an empty path cancels it and stops the robot.
@@ -47,8 +47,8 @@ class GoalConfig(NodeConfig):
         "(0: off, the absolute floor alone).", 0.0, 0.1)
     convergence_floor: bool = param(
         True, "Eq 46 with its absolute floor, reach_fraction x goal_tolerance_m "
-        "(PAPER_NOTES 9); false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, "
-        "which never holds for a goal at the origin.")
+        "(docs/equations.md erratum 9); false: eq 46 as printed, |e| / |goal| < "
+        "convergence_eps_rel, which never holds for a goal at the origin.")
     reach_fraction: float = param(
         0.4, "Announce a goal reached when the estimate is within this fraction of "
         "goal_tolerance_m, leaving the rest of the tolerance to the observer's error.",

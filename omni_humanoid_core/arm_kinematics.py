@@ -7,7 +7,7 @@ elbow, wrist); ``phi`` (3,) the actuating-gear (motor) angles of Def. 1, with
 (``ArmGeometry.gear_ratios``). Joint limits apply to ``theta``. The Prop. 1 law (eq 6)
 and the motion towards a target are in :mod:`omni_humanoid_core.arm_motion`.
 
-Errata followed here (PAPER_NOTES 7, see ``docs/equations.md``): the text calls both
+Errata followed here (docs/equations.md erratum 7): the text calls both
 elbow and wrist theta2 (the elbow is theta1); eq (7)'s last sum must run from i = 0;
 eq (6)'s matrix is garbled (x row with cos terms, y row with sin, and cumulative sums
 over the wrong links). The Jacobian is derived from eqs (1)-(2) instead: column j of
@@ -132,7 +132,7 @@ def jacobian(theta: npt.ArrayLike, link_lengths_m: npt.ArrayLike) -> FloatArray:
     """
     lengths = _lengths(link_lengths_m)
     q = np.cumsum(finite_vector(theta, 3, "theta"))
-    # eq. (7), corrected: PAPER_NOTES 7; column j = sum_{i>=j} l_i (-sin q_i, cos q_i)
+    # eq. (7), docs/equations.md erratum 7; column j = sum_{i>=j} l_i (-sin q_i, cos q_i)
     return _suffix_sums(lengths * np.array([-np.sin(q), np.cos(q)]))
 
 
@@ -145,7 +145,7 @@ def motor_jacobian(
         ValueError: as :func:`jacobian` and :func:`joint_from_motor`.
     """
     gears = finite_vector(gear_ratios, 3, "gear_ratios")
-    # eq. (6), corrected: PAPER_NOTES 7 (derived from eqs 1-2 with the gears of eqs 3-5)
+    # eq. (6), corrected: docs/equations.md erratum 7 (from eqs 1-2 and the gears, eqs 3-5)
     return jacobian(joint_from_motor(phi, gears), link_lengths_m) * gears
 
 

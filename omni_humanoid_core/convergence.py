@@ -1,4 +1,4 @@
-"""The convergence criterion of Def. 4 (eq 46), with an absolute floor (PAPER_NOTES 9)."""
+"""The convergence criterion of Def. 4 (eq 46) with a floor (docs/equations.md erratum 9)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 
 @dataclass(frozen=True)
 class ConvergenceCriterion:
-    """Def. 4, eq (46), with an absolute floor (PAPER_NOTES 9).
+    """Def. 4, eq (46), with an absolute floor (docs/equations.md erratum 9).
 
     ``||ref - est|| < eps_abs + eps_rel * ||ref||``. The paper's relative form alone,
     ``||(ref - est) / ref|| < eps``, divides by zero for a zero reference; it is

@@ -1,4 +1,4 @@
-"""The goal queue behind /goal_point, /goal_path and /goal_reached (DESIGN.md), pure Python.
+"""The goal queue of /goal_point, /goal_path, /goal_reached (docs/design.md#goals), pure Python.
 
 Goals are points in the ``odom`` frame (metres). A bad goal is rejected with a reason and
 leaves the queue exactly as it was; a path with one bad point is rejected whole.

@@ -4,7 +4,7 @@ Conventions (REP-103): body frame ``base_link`` with +x forward, +y left, yaw
 counter-clockwise positive; world frame ``odom``. A body twist is ``(vx, vy, wz)`` in
 m/s, m/s, rad/s; wheel rates ``phi_dot`` are (4,) rad/s in the paper's order k = 1..4.
 
-Two models are offered (PAPER_NOTES 1-2, docs/equations.md):
+Two models are offered (docs/equations.md errata 1-2):
 
 * ``PAPER``: eqs (9)-(10) as printed, ``u_dot = r K phi_dot`` and
   ``phi_dot = (1/r) K+ u_dot`` on (x, y) only. The yaw column is the rigid-body term
@@ -94,7 +94,7 @@ def k_matrix(wheel_angles_rad: ArrayLike) -> FloatArray:
     """The paper's 2x4 kinematic matrix K (Def. 2, eq 14): column k = (cos b_k, sin b_k).
 
     Example:
-        For alpha = 45, 135, 225, 315 deg, ``K @ K.T == 2 I`` (PAPER_NOTES 1):
+        For alpha = 45, 135, 225, 315 deg, ``K @ K.T == 2 I`` (docs/equations.md erratum 1):
 
         >>> k = k_matrix(np.radians([45.0, 135.0, 225.0, 315.0]))
         >>> np.round(k @ k.T, 12).tolist()
@@ -239,14 +239,14 @@ class BaseKinematics:
         k = k_matrix(angles)
         k_plus = k_pseudo_inverse(k)  # raises for a singular layout
         length = wheel_center_distance_m
-        yaw_column = np.full((4, 1), -length)  # PAPER_NOTES 2: V_k = beta_k . v - L wz
+        yaw_column = np.full((4, 1), -length)  # erratum 2: V_k = beta_k . v - L wz
         if mode is KinematicsMode.PAPER:
             radius = wheel_radius_m
             # eq. (10), Prop. 2: phi_dot = (1/r) K+ u_dot, extended with the yaw column
             inverse = np.hstack((k_plus, yaw_column)) / radius
         else:
             radius = wheel_radius_m * math.sin(roller_angle_rad)
-            # Physical model (PAPER_NOTES 1-2): phi_dot_k = (beta_k . v - L wz) / r_eff
+            # Physical model (errata 1-2): phi_dot_k = (beta_k . v - L wz) / r_eff
             inverse = np.hstack((k.T, yaw_column)) / radius
         gains = np.ones(3) if body_gains is None else np.asarray(body_gains, dtype=np.float64)
         if gains.shape != (3,) or not np.all(np.isfinite(gains)) or np.any(gains <= 0.0):

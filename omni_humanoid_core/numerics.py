@@ -6,10 +6,10 @@ back as a 0-d float64 array, so call ``float()`` on it when a Python float is wa
 
 Errata followed here (see ``docs/equations.md``):
 
-- PAPER_NOTES 3: eq (19) divides by ``(t_k - t_{k-1})(t_{k-1} - t_{k-2})`` (units s^2).
+- Erratum 3: eq (19) divides by ``(t_k - t_{k-1})(t_{k-1} - t_{k-2})`` (units s^2).
   We use the exact three-point backward formula of the Lagrange polynomial instead,
   which reduces to ``(3 f2 - 4 f1 + f0) / (2 h)`` on uniform steps.
-- PAPER_NOTES 6: eq (25) is the composite trapezoid rule for uniform steps; the online
+- Erratum 6: eq (25) is the composite trapezoid rule for uniform steps; the online
   integrator uses the incremental form, which also handles unequal steps.
 """
 
@@ -66,7 +66,7 @@ def lagrange_backward_derivative(t0: float, t1: float, t2: float, f0: FloatArray
     observer takes three derivatives per 250 Hz sample."""
     h1 = t1 - t0
     h2 = t2 - t1
-    # eq. (19), corrected: PAPER_NOTES 3 (Lagrange three-point backward formula)
+    # eq. (19), corrected: docs/equations.md erratum 3 (Lagrange three-point backward)
     result: FloatArray = (
         h2 / (h1 * (h1 + h2)) * f0
         - (h1 + h2) / (h1 * h2) * f1
@@ -134,7 +134,7 @@ class TrapezoidIntegrator:
     """Online trapezoid integral of a sampled signal (Def. 3, eq 25, incremental form).
 
     Each sample after the first adds ``(t_k - t_{k-1}) (f_k + f_{k-1}) / 2``
-    (PAPER_NOTES 6), so unequal steps are handled. The first sample after construction
+    (erratum 6), so unequal steps are handled. The first sample after construction
     or :meth:`reset` only starts the integral at its time.
 
     Args:
@@ -186,7 +186,7 @@ class TrapezoidIntegrator:
             dt = t_s - t_prev
             if dt <= 0.0:
                 raise ValueError(f"dt must be positive, got {dt} (t={t_s} after {t_prev})")
-            self._value = self._value + dt * (f_k + f_prev) / 2.0  # eq. (25), PAPER_NOTES 6
+            self._value = self._value + dt * (f_k + f_prev) / 2.0  # eq. (25), erratum 6
         self._last = (t_s, f_k)
         return self.value
 

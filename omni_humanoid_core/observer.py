@@ -78,8 +78,8 @@ class FusionObserver:
       through the backward derivative (eq 19), the body twist (Prop. 3) and its yaw
       rate (eq 24);
     - IMU (:meth:`update_imu`): the gyro rate, integrated to a yaw (Def. 3, eq 25); the
-      absolute yaw (the paper's "inclinometer", PAPER_NOTES 11: a compass-like yaw in the
-      ``odom`` frame) and its backward derivative; the body acceleration.
+      absolute yaw (the paper's "inclinometer", docs/equations.md erratum 11: compass-like,
+      in the ``odom`` frame) and its backward derivative; the body acceleration.
 
     Yaw and yaw rate are fused over the sources received so far (Prop. 4). The position
     is the trapezoid integral (eq 25) of the body velocity rotated into ``odom`` by the
@@ -267,7 +267,7 @@ class FusionObserver:
         Args:
             t: sample time in s.
             gyro_z_rad_s: gyro yaw rate in rad/s.
-            absolute_yaw_rad: absolute yaw in ``odom`` (the paper's theta_l, PAPER_NOTES 11),
+            absolute_yaw_rad: absolute yaw in ``odom`` (the paper's theta_l, erratum 11),
                 rad, wrapped or not.
             accel_body: (2,) accelerometer (ax, ay) in ``base_link``, m/s^2.
             fields: which of the three may be used (default: all); the values of an

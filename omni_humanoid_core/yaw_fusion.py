@@ -1,7 +1,7 @@
 """Yaw and yaw-rate fusion (Prop. 4, eqs 25-27), one strategy per fusion mode.
 
 The observer holds the latest yaw and yaw rate of each source in :class:`YawSources`
-(encoder: eqs 23-24; absolute yaw, the paper's "inclinometer", PAPER_NOTES 11: a
+(encoder: eqs 23-24; absolute yaw, the paper's "inclinometer", erratum 11: a
 compass-like yaw in ``odom``, and its derivative; gyro: Def. 3's integral, eq 25, and
 its rate). A :class:`YawFusion` strategy turns them into one yaw and one rate:
 
@@ -64,7 +64,7 @@ class GyroYawIntegrator:
         Raises:
             ValueError: for a non-finite input or ``t`` not after the previous sample.
         """
-        return float(self._integral.update(t, rate_rad_s))  # Def. 3, eq. (25), PAPER_NOTES 6
+        return float(self._integral.update(t, rate_rad_s))  # Def. 3, eq. (25), erratum 6
 
 
 def fusion_weights(variances: npt.ArrayLike, mode: FusionMode) -> FloatArray:

@@ -32,7 +32,7 @@ def run_nodes(factories: Sequence[Callable[[], LeanNode]], args: list[str] | Non
     The node runs on :class:`~omni_humanoid_ros.runtime.NodeRuntime` (no rclpy executor).
     A signal ends the loop within ``runtime.MAX_WAIT_S``, after the running callback.
 
-    ``use_sim_time`` defaults to true (DESIGN.md); a later ``-p use_sim_time:=false``
+    ``use_sim_time`` defaults to true (docs/design.md#nodes); a later ``-p use_sim_time:=false``
     on the command line overrides it. A bad parameter or robot config is reported on
     stderr and gives exit code 2, not a traceback. Returns the process exit code (a node
     may set ``exit_code`` to end the process with an error of its own, e.g. the plant's

@@ -1,4 +1,4 @@
-"""Named QoS profiles used across the package (STYLE.md habit 5).
+"""Named QoS profiles used across the package (docs/design.md#qos).
 
 In lockstep (every node's ``lockstep`` parameter) the streams of the control chain must
 lose nothing and must reach a node that starts late: sensor and command topics are then

@@ -1,7 +1,7 @@
 """Every topic of the package: name, message type and QoS kind, in one place.
 
-Nodes, the recorder and the analysis all take names from here, so the table in the
-README and DESIGN.md has exactly one implementation.
+Nodes, the recorder and the analysis all take names from here, so the table of
+docs/design.md#topics has exactly one implementation.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ Subscribes /sim/ground_truth (the plant publishes it at 250 Hz, so the IMU can r
 * angular_velocity: true body rate + white noise, plus the constant bias on z;
 * linear_acceleration: specific force in base_link, +g on z for a level robot at rest
   (REP-145), the truth's ``delta v / delta t`` over the sample interval, plus white noise;
-* orientation: the quaternion of the absolute yaw (PAPER_NOTES 11: compass-like) + noise;
+* orientation: the quaternion of the absolute yaw (docs/equations.md erratum 11) + noise;
   roll and pitch are not measured (0, variance :data:`UNMEASURED_VARIANCE`).
 
 Covariances are diagonal from the configured noise (at least :data:`VARIANCE_FLOOR`, since

@@ -11,7 +11,7 @@
   accelerometer (specific force in base_link: the mean acceleration over the sample
   interval, ``delta v / delta t`` of the true world velocity, minus gravity, so a level
   robot at rest reads +g on z, REP-145), and an absolute yaw reference ("inclinometer",
-  PAPER_NOTES 11: compass-like, true yaw + white noise).
+  docs/equations.md erratum 11: compass-like, true yaw + white noise).
 """
 
 from __future__ import annotations

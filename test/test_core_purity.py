@@ -1,4 +1,4 @@
-"""The core imports neither rclpy nor pybullet (DESIGN.md, STYLE.md habit 1).
+"""The core imports neither rclpy nor pybullet (docs/architecture.md#which-way-imports-go).
 
 Every module of ``omni_humanoid_core`` is checked, found by walking the package,
 so a new core module cannot be forgotten here (mypy's strict override names the same

@@ -1,4 +1,4 @@
-"""Every worked ``Example:`` in a docstring of the package is a test (STYLE.md, ModernRobotics).
+"""Each docstring ``Example:`` is a test (docs/architecture.md#conventions-in-the-code).
 
 The modules are found by scanning the source for ``Example:``, so a new module with an
 example is covered without being listed here.

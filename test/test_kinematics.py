@@ -1,4 +1,4 @@
-"""Base kinematics: K, K+, the physical 4x3 map, rotations (eqs 9-17, 30; PAPER_NOTES 1-2)."""
+"""Base kinematics: K, K+, the 4x3 map, rotations (eqs 9-17, 30; docs/equations.md errata 1-2)."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def test_k_matrix_columns_are_drive_directions() -> None:
 
 
 def test_k_k_transpose_is_twice_identity() -> None:
-    # PAPER_NOTES 1: K K^T = 2 I for the 45/135/225/315 layout, so K+ = K^T / 2.
+    # Erratum 1: K K^T = 2 I for the 45/135/225/315 layout, so K+ = K^T / 2.
     k = k_matrix(ANGLES)
     assert_allclose(k @ k.T, 2.0 * np.eye(2), atol=1e-12)
     assert_allclose(k_pseudo_inverse(k), k.T / 2.0, atol=1e-12)
@@ -148,13 +148,13 @@ def test_paper_model_is_eq9_and_differs_by_two_over_sin_gamma() -> None:
     k = k_matrix(ANGLES)
     # eq. (9): u_dot = r K phi_dot on the (x, y) rows
     assert_allclose(paper.forward_matrix[:2], R * k, atol=1e-12)
-    # PAPER_NOTES 1: the physical forward gain is (r sin(gamma) / 2) K, 2 sqrt(2) smaller
+    # Erratum 1: the physical forward gain is (r sin(gamma) / 2) K, 2 sqrt(2) smaller
     ratio = paper.forward_matrix[:2] / physical().forward_matrix[:2]
     assert_allclose(ratio, 2.0 * math.sqrt(2.0), rtol=1e-9)
 
 
 def test_encoder_yaw_form_of_note_4() -> None:
-    # PAPER_NOTES 4: wz = -(r_eff / 4L) sum(phi_dot)
+    # Erratum 4: wz = -(r_eff / 4L) sum(phi_dot)
     kin = physical()
     phi = np.array([1.0, -2.0, 0.5, 3.0])
     assert kin.forward(phi)[2] == pytest.approx(-kin.effective_radius_m / (4 * L) * phi.sum())

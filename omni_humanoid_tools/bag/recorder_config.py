@@ -13,7 +13,7 @@ from omni_humanoid_tools.bag.writer import MIN_SPLIT_SIZE
 
 @dataclass(frozen=True, kw_only=True)
 class RecorderConfig(LockstepParam):
-    """The recorder's parameters (DESIGN.md: ``output`` and ``topics``, plus bag options)."""
+    """The recorder's parameters, as docs/recording.md#the-recorder lists them."""
 
     output: str = param(
         "", "Bag directory to create (required); an existing one is refused", in_file=False)

@@ -1,4 +1,4 @@
-"""``omni-humanoid run SCENARIO``: the launch-free harness (DESIGN.md, "Harness CLI").
+"""``omni-humanoid run SCENARIO``: the launch-free harness (docs/design.md#command-line).
 
 It starts every node as its own process on a fresh ROS_DOMAIN_ID with localhost-only
 discovery, waits for the graph, sends the goals on /goal_point, prints progress, stops

@@ -1,4 +1,4 @@
-"""Scenario files (config/scenarios/*.yaml, DESIGN.md): parsing and validation.
+"""Scenario files (docs/design.md#scenario-files): parsing and validation.
 
 A bad file raises :class:`ScenarioError` whose message names the bad key; the harness
 turns it into exit code 2.
