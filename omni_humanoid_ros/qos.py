@@ -48,8 +48,8 @@ PATH_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
-#: /clock as published by the plant: reliable keep-last-1 (the rclpy time source's QoS
-#: subscription is best effort compatible).
+#: /clock as published by the plant: best effort, keep last 1, as rclpy's time source
+#: subscribes it.
 CLOCK_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,

@@ -16,7 +16,7 @@ class QosKind(Enum):
     """Which named profile of :mod:`omni_humanoid_ros.qos` a topic uses."""
 
     SENSOR = "sensor"    # best effort, keep last 5
-    COMMAND = "command"  # reliable, keep last 10
+    COMMAND = "command"  # reliable, keep last 100
     GOAL = "goal"        # reliable, keep last 100
     PATH = "path"        # reliable, transient local, keep last 1
     CLOCK = "clock"      # best effort, keep last 1

@@ -1,8 +1,9 @@
 """``omni-humanoid run SCENARIO``: the launch-free harness (docs/design.md#command-line).
 
 It starts every node as its own process on a fresh ROS_DOMAIN_ID with localhost-only
-discovery, waits for the graph, sends the goals on /goal_point, prints progress, stops
-every process (SIGINT, then SIGTERM after 5 s, then SIGKILL after 5 s more) and
+discovery, waits for the graph, sends the goals on /goal_point (in lockstep as one
+/goal_path), prints progress, stops every process (SIGINT, then SIGTERM after 5 s, then
+SIGKILL after 5 s more) and
 analyses the bag. Each run leaves ``OUT/<name>_<controller>_<UTC stamp>/``: the rosbag2
 bag (metadata.yaml and the .mcap), params.yaml (every node's parameters as the run set
 them), metrics.json, figures/ and logs/ (one file per node).
