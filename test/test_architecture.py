@@ -212,7 +212,7 @@ def test_the_table_keeps_the_core_at_the_bottom() -> None:
     assert ROOMS["omni_humanoid_control/"].may_import == {core, ros}
     assert ROOMS["omni_humanoid_sim/"].may_import == {core, ros}
     tools = [r for f, r in ROOMS.items() if f.startswith("omni_humanoid_tools/")]
-    assert len(tools) == 4
+    assert len(tools) == 5
     assert all(r.may_import is None for r in tools)
 
 
