@@ -48,10 +48,12 @@ OUTPUT_NAMES = frozenset({"metrics.json", "metadata.yaml", "params.yaml", "summa
                           "summary.md", "sweep.yaml"})
 #: Folders of a colcon workspace, outside any checkout.
 WORKSPACE_TREES = frozenset({"install", "build", "log"})
-#: Pages that ``omni-humanoid report`` writes from docs/runs/ and that are not committed
-#: yet: a reference to one counts as resolved, its anchor unchecked, while it is missing.
-#: test_pending_pages_are_still_missing fails once they exist, to empty this set.
-PENDING_PAGES = frozenset({"docs/results.md", "docs/performance.md"})
+#: What ``omni-humanoid report`` writes from docs/runs/ once the records are stored, and
+#: main already links to: a page (``path``) or a section (``path#anchor``). A reference to
+#: one counts as resolved while it is missing; test_pending_targets_are_still_missing
+#: fails once it exists, to take it out of this set.
+PENDING = frozenset({"docs/results.md#ablation-one-change-at-a-time",
+                     "docs/results.md#ablation-leave-one-out"})
 
 _EXTENSIONS = "py|md|yaml|yml|json|png|urdf|txt|cfg|toml|xml|lock|cff|csv"
 #: A file path in running text, with an optional ``#anchor``.
@@ -158,8 +160,8 @@ class Resolver:
 
     def __init__(self, files: Iterable[str], read: dict[str, str] | None = None,
                  pending: Iterable[str] = ()) -> None:
-        self.pending = frozenset(pending) - frozenset(files)
-        self.files = frozenset(files) | self.pending
+        self.pending = frozenset(pending)
+        self.files = frozenset(files) | {p for p in self.pending if "#" not in p}
         self.folders = frozenset(posixpath.dirname(f) for f in self.files) - {""}
         self.folders |= {posixpath.join(*f.split("/")[:i]) for f in self.folders
                          for i in range(1, f.count("/") + 1)}
@@ -206,7 +208,7 @@ class Resolver:
         """None if ``#anchor`` is a heading of the markdown file ``target``."""
         if not target.endswith(".md"):
             return f"#{anchor} on {target}, which is not a markdown file"
-        if target in self.pending:
+        if target in self.pending or f"{target}#{anchor}" in self.pending:
             return None
         if anchor not in self.anchors_of(target):
             return f"{target} has no heading #{anchor}"
@@ -300,7 +302,7 @@ def python_modules(files: Iterable[str]) -> list[str]:
 
 
 FILES = repo_files()
-RESOLVER = Resolver(FILES, pending=PENDING_PAGES)
+RESOLVER = Resolver(FILES, pending=PENDING)
 
 
 def _texts(path: str) -> Iterator[Text]:
@@ -325,8 +327,11 @@ def test_every_reference_in_the_python_files_resolves() -> None:
     assert found == []
 
 
-def test_pending_pages_are_still_missing() -> None:
-    assert not PENDING_PAGES & FILES, "committed now: drop them from PENDING_PAGES"
+@pytest.mark.parametrize("target", sorted(PENDING))
+def test_pending_targets_are_still_missing(target: str) -> None:
+    path, _, anchor = target.partition("#")
+    exists = path in FILES and (not anchor or anchor in Resolver(FILES).anchors_of(path))
+    assert not exists, f"{target} exists now: take it out of PENDING"
 
 
 def test_the_checked_files_are_found() -> None:
@@ -350,7 +355,8 @@ _FAKE = {
     "omni_humanoid_core/bag/goals.py": "",
     "omni_humanoid_sim/bag/goals.py": "",
 }
-_FAKE_RESOLVER = Resolver(_FAKE, read=_FAKE, pending={"docs/later.md"})
+_FAKE_RESOLVER = Resolver(_FAKE, read=_FAKE,
+                          pending={"docs/later.md", "docs/plant.md#coming-soon"})
 
 
 def _md(line: str, path: str = "docs/guide.md") -> list[str]:
@@ -365,8 +371,8 @@ def test_checker_accepts_good_references() -> None:
             'config/robot.yaml "not a markdown file", '
             "robot.yaml, [ROS](https://docs.ros.org/en/jazzy/x.md), bags/<run>/metrics.json, "
             "install/omni_humanoid/share/omni_humanoid/config/cascade.yaml, "
-            "`[not a link](nowhere.md)`, a pending [page](later.md#any) and a folder "
-            "[config](../config).")
+            "`[not a link](nowhere.md)`, a pending [page](later.md#any) and "
+            "[section](plant.md#coming-soon), and a folder [config](../config).")
     assert _md(good) == []
 
 
