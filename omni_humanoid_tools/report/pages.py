@@ -66,7 +66,8 @@ def typed_digits(text: str) -> list[str]:
     text = re.sub(r"\]\([^)]*\)", "](link)", text)
     for word in TEMPLATE_WORDS:
         text = text.replace(word, "")
-    return [text[max(0, m.start() - 30):m.end() + 10] for m in re.finditer(r"\d+", text)]
+    found = re.finditer(r"\d+(?:\.\d+)?", text)
+    return [text[max(0, m.start() - 30):m.end() + 10] for m in found]
 
 
 def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
