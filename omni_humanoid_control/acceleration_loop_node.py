@@ -9,11 +9,9 @@ are commanded to zero and the loop state is reset. The math is
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.config import AccelerationLoopConfig
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_core.cascade import ACCELERATION_CONVERGED, AccelerationLoop
 from omni_humanoid_core.checks import FloatArray
@@ -26,42 +24,6 @@ from omni_humanoid_ros.conversions import (
     planar_bytes,
 )
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError, param
-
-#: The values of ``yaw_acceleration_feedback``.
-YAW_ACCELERATION_FEEDBACK = ("command", "measured")
-
-
-@dataclass(frozen=True, kw_only=True)
-class AccelerationLoopConfig(LoopConfig):
-    """acceleration_loop's parameters (its own and the shared loop ones)."""
-
-    accel_gain: float = param(
-        0.1, "Relaxation of step 3's successive approximation (eq 44); 1 is literal. "
-        "Low, because the accelerometer feedback carries the rollers' vibration; the "
-        "acceleration follows its reference with a time constant of about 4 ms / gain.",
-        0.001, 1.0)
-    yaw_acceleration_feedback: str = param(
-        "command", "u''_hat of step 3 (eq 44) for yaw, which the IMU does not measure "
-        "(/observer/accel's yaw is 0): 'command' takes the loop's own previous command, "
-        "'measured' the published 0 (Table 1 as printed: the integrator never closes).")
-    windup_horizon_s: float = param(
-        0.125, "Anti-wind-up: the integrated velocity command stays within max_acceleration "
-        "x this of the observed velocity, so a plant that does not follow (e.g. before its "
-        "/wheel_cmd subscription has matched) cannot wind it up into a lurch. 0.1 m/s with "
-        "the default limits; normal runs stay within 0.025 m/s and 0.05 rad/s of it.",
-        0.01, 10.0)
-
-    def __post_init__(self) -> None:
-        if self.yaw_acceleration_feedback not in YAW_ACCELERATION_FEEDBACK:
-            raise ParameterError("yaw_acceleration_feedback must be 'command' or 'measured', "
-                                 f"got {self.yaw_acceleration_feedback!r}")
-        super().__post_init__()
-
-    @property
-    def loop_rate_hz(self) -> float:
-        """The acceleration loop's rate."""
-        return self.acceleration_rate_hz
 
 
 class AccelerationLoopNode(LoopNode[AccelerationLoopConfig]):

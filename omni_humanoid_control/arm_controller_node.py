@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable
-from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
+from omni_humanoid_control.config import ArmControllerConfig
 from omni_humanoid_core.arm_motion import ArmMotion, ArmTargetRejectedError
 from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_core.robot_config import load_robot_config
@@ -33,21 +33,8 @@ from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import joint_values
 from omni_humanoid_ros.diagnostics import HealthReporter
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import LockstepParam, RobotConfigParam, param
+from omni_humanoid_ros.params import declare_config
 from omni_humanoid_ros.runtime import LeanNode
-
-
-@dataclass(frozen=True, kw_only=True)
-class ArmControllerConfig(LockstepParam, RobotConfigParam):
-    """arm_controller's parameters (config/arm.yaml)."""
-
-    rate_hz: float = param(50.0, "Command rate of /arm_cmd (sim time).", 1.0, 500.0)
-    gain: float = param(0.5, "Prop. 1 step fraction per iteration, in (0, 1].", 0.01, 1.0)
-    damping_m: float = param(0.01, "Damped least-squares lambda (m).", 1e-5, 1.0)
-    plane_tolerance_m: float = param(
-        0.001, "Largest accepted |point.y|: the arm moves in its x-z plane only.", 0.0, 0.1)
-    arrived_rad: float = param(
-        0.002, "An arm has arrived when every joint is this close to its goal.", 1e-5, 0.5)
 
 
 class ArmControllerNode(LeanNode):
@@ -55,7 +42,7 @@ class ArmControllerNode(LeanNode):
 
     def __init__(self) -> None:
         super().__init__("arm_controller")
-        self.config = config = ArmControllerConfig.declare(self)
+        self.config = config = declare_config(ArmControllerConfig, self)
         self.lockstep = config.lockstep  # the plant's /arm_cmd subscription is lockstep QoS
         arm = load_robot_config(config.robot_config or None).arms
         self.motion = ArmMotion(arm, gain=config.gain, damping_m=config.damping_m,

@@ -25,7 +25,7 @@ import time
 from collections import Counter
 from functools import partial
 
-from omni_humanoid_control.observer_config import FusionObserverConfig
+from omni_humanoid_control.config import FusionObserverConfig
 from omni_humanoid_core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_core.kinematics import (
     BaseKinematics,
@@ -33,6 +33,7 @@ from omni_humanoid_core.kinematics import (
     yaw_from_quaternion,
 )
 from omni_humanoid_core.observer import Estimate, FusionObserver, Sensor
+from omni_humanoid_core.param_schema import ParameterError
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_core.sensor_checks import Verdict, imu_fields
 from omni_humanoid_core.sensor_merge import SampleMerge
@@ -48,7 +49,7 @@ from omni_humanoid_ros.conversions import (
 )
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError
+from omni_humanoid_ros.params import declare_config
 from omni_humanoid_ros.runtime import LeanNode
 
 #: Variance reported for a quantity whose sensor is stale or that is not modelled.
@@ -61,7 +62,7 @@ class FusionObserverNode(LeanNode):
     def __init__(self) -> None:
         super().__init__("fusion_observer")
         self.drop_clock()  # every output carries its input's stamp
-        self.config = config = FusionObserverConfig.declare(self)
+        self.config = config = declare_config(FusionObserverConfig, self)
         self.lockstep = config.lockstep
         robot = load_robot_config(config.robot_config or None)
         kinematics_mode = KinematicsMode(config.kinematics_mode)

@@ -13,16 +13,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 
+from omni_humanoid_control.config import GoalConfig
 from omni_humanoid_core.checks import FloatArray
-from omni_humanoid_core.convergence import ConvergenceCriterion
-from omni_humanoid_core.goals import Goal, GoalFollower, GoalRejectedError, Workspace
+from omni_humanoid_core.goals import Goal, GoalFollower, GoalRejectedError
 from omni_humanoid_core.limits import AxisLimits
 from omni_humanoid_core.reference import (
     ReferenceGenerator,
@@ -30,62 +29,7 @@ from omni_humanoid_core.reference import (
     waypoint_velocity,
 )
 from omni_humanoid_ros import topics
-from omni_humanoid_ros.params import NodeConfig, ParameterError, param
 from omni_humanoid_ros.qos import profile_for
-
-
-@dataclass(frozen=True, kw_only=True)
-class GoalConfig(NodeConfig):
-    """The goal parameters of position_loop and pid_baseline."""
-
-    goal_tolerance_m: float = param(
-        0.01, "The goal tolerance (m): a goal is announced reached when the estimate is within "
-        "reach_fraction of it (eq 46's floor), leaving the rest to the observer's error.",
-        1e-4, 1.0)
-    convergence_eps_rel: float = param(
-        0.0, "Relative term of eq 46: reached when |e| < reach_fraction tol + eps_rel |goal| "
-        "(0: off, the absolute floor alone).", 0.0, 0.1)
-    convergence_floor: bool = param(
-        True, "Eq 46 with its absolute floor, reach_fraction x goal_tolerance_m "
-        "(PAPER_NOTES 9); false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, "
-        "which never holds for a goal at the origin.")
-    reach_fraction: float = param(
-        0.4, "Announce a goal reached when the estimate is within this fraction of "
-        "goal_tolerance_m, leaving the rest of the tolerance to the observer's error.",
-        0.05, 1.0)
-    hold_initial_heading: bool = param(
-        True, "Hold the first observed yaw as the heading reference (else heading_ref_rad; "
-        "omni-humanoid run sets the scenario's initial yaw, which the first observed yaw "
-        "misses by the compass noise of one sample).")
-    heading_ref_rad: float = param(
-        0.0, "Heading reference when not holding the initial one.", -math.pi, math.pi,
-        in_file=False)
-    workspace: tuple[float, ...] = param(
-        (-10.0, 10.0, -10.0, 10.0),
-        "Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m).")
-
-    def __post_init__(self) -> None:
-        _ = self.goal_workspace  # validates the bounds at start-up
-        if not self.convergence_floor and self.convergence_eps_rel == 0.0:
-            raise ParameterError("convergence_floor false (eq 46 as printed) needs "
-                                 "convergence_eps_rel > 0: no goal could be reached")
-
-    @property
-    def goal_workspace(self) -> Workspace:
-        """The accepted goal bounds; ParameterError if malformed."""
-        if len(self.workspace) != 4:
-            raise ParameterError(
-                f"workspace must be [x_min, x_max, y_min, y_max], got {list(self.workspace)}")
-        try:
-            return Workspace(*(float(v) for v in self.workspace))
-        except ValueError as exc:
-            raise ParameterError(f"workspace: {exc}") from exc
-
-    @property
-    def criterion(self) -> ConvergenceCriterion:
-        """Eq (46) with the announced fraction of the tolerance as its floor (or none)."""
-        floor = self.goal_tolerance_m * self.reach_fraction if self.convergence_floor else 0.0
-        return ConvergenceCriterion(eps_rel=self.convergence_eps_rel, eps_abs=floor)
 
 
 class GoalInterface:

@@ -4,7 +4,7 @@ The position, velocity and acceleration loops and the PID baseline subclass
 :class:`LoopNode` and implement :meth:`LoopNode.step` and :meth:`LoopNode.on_stale`.
 This base class:
 
-* declares the parameters common to all loops (``loop_config.LoopConfig``: robot config,
+* declares the parameters common to all loops (``config.LoopConfig``: robot config,
   kinematic model, limits, the three cascade rates, the stale-input timeout, lockstep);
 * refuses at start-up rates that break position < velocity < acceleration, or an
   acceleration loop slower than 200 Hz;
@@ -28,7 +28,7 @@ from typing import Any, Generic, TypeVar
 from builtin_interfaces.msg import Time
 from rclpy.subscription import Subscription
 
-from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.config import LoopConfig
 from omni_humanoid_core.kinematics import BaseKinematics
 from omni_humanoid_core.loop_health import InputFreshness, LoopRateMonitor
 from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
@@ -36,6 +36,7 @@ from omni_humanoid_core.ticks import NS_PER_S, Deferred, Tick, TickScheduler
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import ns_to_stamp
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array, number
+from omni_humanoid_ros.params import declare_config
 from omni_humanoid_ros.runtime import LeanNode
 
 C = TypeVar("C", bound=LoopConfig)
@@ -57,7 +58,7 @@ class LoopNode(LeanNode, Generic[C]):
                  producer_rate_params: dict[str, str] | Callable[[C], dict[str, str]],
                  *, trigger: str | None = None, check_cascade_rates: bool = True) -> None:
         super().__init__(name)
-        self.config: C = config_type.declare(self)
+        self.config: C = declare_config(config_type, self)
         config = self.config
         if callable(producer_rate_params):
             producer_rate_params = producer_rate_params(config)

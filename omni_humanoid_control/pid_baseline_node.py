@@ -12,16 +12,14 @@ so that a comparison sees what each controller tracked.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
-from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.config import PidBaselineConfig
+from omni_humanoid_control.goal_interface import GoalInterface
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_core.kinematics import rotate_world_to_body
-from omni_humanoid_core.pid import PidGains, PidPositionController
+from omni_humanoid_core.pid import PidPositionController
 from omni_humanoid_core.reference import (
     ReferenceGenerator,
     ReferenceSamples,
@@ -34,35 +32,7 @@ from omni_humanoid_ros.conversions import (
     joint_state_bytes,
 )
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import param
 from omni_humanoid_ros.reference_msg import reference_bytes
-
-
-@dataclass(frozen=True, kw_only=True)
-class PidBaselineConfig(GoalConfig, LoopConfig):
-    """pid_baseline's parameters (its own, the goal ones and the shared loop ones)."""
-
-    rate_hz: float = param(50.0, "PID tick rate in sim time (Hz).", 5.0, 1000.0)
-    kp: float = param(1.2, "Proportional gain (1/s).", 0.01, 50.0)
-    ki: float = param(0.1, "Integral gain (1/s^2).", 0.0, 50.0)
-    kd: float = param(0.05, "Derivative gain on the measurement (dimensionless).", 0.0, 10.0)
-    integral_limit: float = param(
-        0.05, "Clamp of each axis' error integral (m s).", 0.0, 10.0)
-
-    def __post_init__(self) -> None:
-        LoopConfig.__post_init__(self)
-        GoalConfig.__post_init__(self)
-        _ = self.gains  # validates the gains at start-up
-
-    @property
-    def loop_rate_hz(self) -> float:
-        """The PID's own rate."""
-        return self.rate_hz
-
-    @property
-    def gains(self) -> PidGains:
-        """The PID gains."""
-        return PidGains(self.kp, self.ki, self.kd, self.integral_limit)
 
 
 class PidBaselineNode(LoopNode[PidBaselineConfig]):

@@ -20,13 +20,12 @@ The math is ``cascade.PositionLoop``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 
-from omni_humanoid_control.goal_interface import GoalConfig, GoalInterface
-from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.config import PositionLoopConfig
+from omni_humanoid_control.goal_interface import GoalInterface
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_core.cascade import PositionLoop
 from omni_humanoid_core.checks import FloatArray
@@ -44,36 +43,7 @@ from omni_humanoid_ros.conversions import (
     quaternion_from_yaw,
 )
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import param
 from omni_humanoid_ros.reference_msg import reference_bytes
-
-
-@dataclass(frozen=True, kw_only=True)
-class PositionLoopConfig(GoalConfig, LoopConfig):
-    """position_loop's parameters (its own, the goal ones and the shared loop ones)."""
-
-    horizon_s: float = param(
-        0.8, "tau_position: feedback 1 asks to close the pose error over this time.",
-        0.05, 10.0)
-    reference_horizon_s: float = param(
-        0.15, "tau_position with a reference (reference_trajectory): the error to the "
-        "reference's pose is closed over this time (the reference feeds its velocity "
-        "forward, so the feedback only closes the tracking error).", 0.05, 10.0)
-    decel_fraction: float = param(
-        0.7, "Share of max_acceleration the approach profile brakes with (0: no approach "
-        "profile, the paper's).", 0.0, 1.0)
-    cross_track_horizon_s: float = param(
-        0.3, "Close the error across the straight segment over this time (0: off, the "
-        "paper's plain goal error).", 0.0, 10.0)
-
-    def __post_init__(self) -> None:
-        LoopConfig.__post_init__(self)
-        GoalConfig.__post_init__(self)
-
-    @property
-    def loop_rate_hz(self) -> float:
-        """The position loop's rate."""
-        return self.position_rate_hz
 
 
 class PositionLoopNode(LoopNode[PositionLoopConfig]):

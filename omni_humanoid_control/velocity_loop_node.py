@@ -10,11 +10,9 @@ fed forward) and /observer/odom; publishes
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from omni_humanoid_control.loop_config import LoopConfig
+from omni_humanoid_control.config import LoopConfig, VelocityLoopConfig
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_core.cascade import VELOCITY_CONVERGED, VelocityLoop
 from omni_humanoid_core.checks import FloatArray
@@ -27,7 +25,6 @@ from omni_humanoid_ros.conversions import (
     planar_bytes,
 )
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import param
 from omni_humanoid_ros.reference_msg import decode_reference
 
 
@@ -37,20 +34,6 @@ def _producers(config: LoopConfig) -> dict[str, str]:
     if config.reference_trajectory:
         inputs["reference"] = "position_rate_hz"
     return inputs
-
-
-@dataclass(frozen=True, kw_only=True)
-class VelocityLoopConfig(LoopConfig):
-    """velocity_loop's parameters (its own and the shared loop ones)."""
-
-    horizon_s: float = param(
-        0.15, "tau_velocity: feedback 2 asks to close the velocity error over this time.",
-        0.005, 5.0)
-
-    @property
-    def loop_rate_hz(self) -> float:
-        """The velocity loop's rate."""
-        return self.velocity_rate_hz
 
 
 class VelocityLoopNode(LoopNode[VelocityLoopConfig]):

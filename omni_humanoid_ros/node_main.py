@@ -11,8 +11,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
+from omni_humanoid_core.param_schema import ParameterError
 from omni_humanoid_core.robot_config import RobotConfigError
-from omni_humanoid_ros.params import ParameterError
 from omni_humanoid_ros.runtime import LeanNode, NodeRuntime
 from omni_humanoid_ros.scheduling import SCHED_POLICY_ENV, apply_sched_policy
 

@@ -1,119 +1,52 @@
-"""Node parameters, declared once: a frozen config dataclass per node (rclpy side).
+"""A node's config declared as ROS parameters (the rclpy side of ``core.param_schema``).
 
-Each node's parameters are the fields of one ``@dataclass(frozen=True, kw_only=True)``
-subclass of :class:`NodeConfig`. A field made with :func:`param` carries its default,
-description and valid range, so every default is written exactly once, in that field::
-
-    @dataclass(frozen=True, kw_only=True)
-    class VelocityLoopConfig(LoopConfig):
-        horizon_s: float = param(0.15, "tau_velocity of feedback 2 (s).", 0.005, 5.0)
-
-:meth:`NodeConfig.declare` declares every field on the node with a
+:func:`declare_config` declares every field of a config dataclass
+(:class:`~omni_humanoid_core.param_schema.NodeConfig`) on the node with a
 ``ParameterDescriptor`` (description and range), reads the values, checks them and
-builds the config; an invalid value stops the node at start-up with a message naming
-the parameter, not a NaN later. List parameters are tuples in the config.
-``omni-humanoid params`` writes ``config/*.yaml`` from the same fields.
+builds the config; an invalid value stops the node at start-up with a
+:class:`~omni_humanoid_core.param_schema.ParameterError` naming the parameter.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
-from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Any, Self, TypeVar, cast
+from typing import Any, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
-T = TypeVar("T")
+from omni_humanoid_core.param_schema import NodeConfig, ParameterError, ParamSpec, check_value
+
+C = TypeVar("C", bound=NodeConfig)
 
 
-class ParameterError(ValueError):
-    """An invalid parameter value, named in the message."""
+def declare_config(config_cls: type[C], node: Node) -> C:
+    """Declare every parameter of ``config_cls`` on ``node`` (unless already declared) and
+    build the config from the node's values.
 
+    ``use_sim_time`` is declared by rclpy itself and defaults to true through
+    :func:`omni_humanoid_ros.node_main.run_node`.
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter: name, default, description, and optional inclusive range.
-
-    ``default`` fixes the type (bool, int, float, str, or a tuple of float/str).
-    ``in_file`` is false for parameters that are left to the command line (paths,
-    per-run values) and so are not written into ``config/*.yaml``.
+    Raises:
+        ParameterError: naming the parameter, for out-of-range values, wrong types (an
+            integer given for a float says to add a decimal point), non-finite floats, or
+            a value the config's own checks refuse.
     """
-
-    name: str
-    default: Any
-    description: str
-    low: float | None = None
-    high: float | None = None
-    in_file: bool = True
-
-
-_META = "omni_humanoid_param"
-
-
-def param(default: T, description: str, low: float | None = None, high: float | None = None,
-          *, in_file: bool = True) -> T:
-    """A config field that is also a ROS parameter (module docstring)."""
-    info = {"description": description, "low": low, "high": high, "in_file": in_file}
-    return cast(T, dataclasses.field(default=default, metadata={_META: info}))
-
-
-@dataclass(frozen=True, kw_only=True)
-class NodeConfig:
-    """Base of every node's config; subclasses add :func:`param` fields."""
-
-    @classmethod
-    def specs(cls) -> tuple[ParamSpec, ...]:
-        """Every parameter of the config, in field order."""
-        return tuple(
-            ParamSpec(f.name, f.default, **f.metadata[_META])
-            for f in dataclasses.fields(cls) if _META in f.metadata
-        )
-
-    @classmethod
-    def from_params(cls, values: Mapping[str, Any]) -> Self:
-        """Build from checked parameter values; ParameterError for invalid ones.
-
-        Missing names take their defaults; list values become tuples.
-        """
-        names = {s.name for s in cls.specs()}
-        unknown = sorted(set(values) - names)
-        if unknown:
-            raise ParameterError(f"{cls.__name__} has no parameters {unknown}")
-        kwargs = {k: tuple(v) if isinstance(v, list | tuple) else v for k, v in values.items()}
-        try:
-            return cls(**kwargs)
-        except ParameterError:
-            raise
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
-
-    @classmethod
-    def declare(cls, node: Node) -> Self:
-        """Declare every parameter on ``node`` (unless already declared) and build the config.
-
-        ``use_sim_time`` is declared by rclpy itself and defaults to true through
-        :func:`omni_humanoid_ros.node_main.run_node`. Raises ParameterError naming the
-        parameter for out-of-range values, wrong types, or non-finite floats.
-        """
-        values: dict[str, Any] = {}
-        for spec in cls.specs():
-            if not node.has_parameter(spec.name):
-                default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-                try:
-                    node.declare_parameter(spec.name, default, _descriptor(spec))
-                except InvalidParameterTypeException as exc:
-                    integer_given = "of type 'INTEGER'" in str(exc)
-                    hint = (" (a float parameter: give it a decimal point, as in 5.0)"
-                            if isinstance(spec.default, float) and integer_given else "")
-                    raise ParameterError(f"parameter {spec.name!r}: {exc}{hint}") from exc
-                except InvalidParameterValueException as exc:  # outside the descriptor's range
-                    raise ParameterError(f"parameter {spec.name!r}: {exc}") from exc
-            values[spec.name] = check_value(spec, node.get_parameter(spec.name).value)
-        return cls.from_params(values)
+    values: dict[str, Any] = {}
+    for spec in config_cls.specs():
+        if not node.has_parameter(spec.name):
+            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+            try:
+                node.declare_parameter(spec.name, default, _descriptor(spec))
+            except InvalidParameterTypeException as exc:
+                integer_given = "of type 'INTEGER'" in str(exc)
+                hint = (" (a float parameter: give it a decimal point, as in 5.0)"
+                        if isinstance(spec.default, float) and integer_given else "")
+                raise ParameterError(f"parameter {spec.name!r}: {exc}{hint}") from exc
+            except InvalidParameterValueException as exc:  # outside the descriptor's range
+                raise ParameterError(f"parameter {spec.name!r}: {exc}") from exc
+        values[spec.name] = check_value(spec, node.get_parameter(spec.name).value)
+    return config_cls.from_params(values)
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -130,44 +63,3 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
                 FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high), step=0.0)
             ]
     return descriptor
-
-
-def check_value(spec: ParamSpec, value: Any) -> Any:
-    """``value`` checked against ``spec``'s type and range; ParameterError naming it."""
-    if isinstance(spec.default, bool):
-        if not isinstance(value, bool):
-            raise ParameterError(f"parameter {spec.name!r} must be a bool, got {value!r}")
-        return value
-    if isinstance(spec.default, float | int):
-        if isinstance(value, bool) or not isinstance(value, float | int):
-            raise ParameterError(f"parameter {spec.name!r} must be a number, got {value!r}")
-        if isinstance(spec.default, float):
-            value = float(value)
-            if not math.isfinite(value):
-                raise ParameterError(f"parameter {spec.name!r} must be finite, got {value}")
-        if spec.low is not None and value < spec.low:
-            raise ParameterError(f"parameter {spec.name!r}={value} is below {spec.low}")
-        if spec.high is not None and value > spec.high:
-            raise ParameterError(f"parameter {spec.name!r}={value} is above {spec.high}")
-        return value
-    if isinstance(spec.default, list | tuple):
-        return tuple(value)
-    return value
-
-
-@dataclass(frozen=True, kw_only=True)
-class RobotConfigParam(NodeConfig):
-    """The ``robot_config`` parameter every node that needs the robot's dimensions takes."""
-
-    robot_config: str = param("", "Path of robot.yaml; empty for the installed one.",
-                              in_file=False)
-
-
-@dataclass(frozen=True, kw_only=True)
-class LockstepParam(NodeConfig):
-    """The ``lockstep`` parameter of every node of the control chain (docs/lockstep.md)."""
-
-    lockstep: bool = param(
-        False, "Lockstep: a tick waits for every input it uses (by stamp, no time limit), and "
-        "the sensor and command streams are reliable and transient local (docs/lockstep.md).",
-        in_file=False)

@@ -20,7 +20,8 @@ import numpy as np
 
 from omni_humanoid_core.kinematics import BaseKinematics
 from omni_humanoid_core.robot_config import load_robot_config
-from omni_humanoid_sim.physics import DEFAULT_TIME_STEP_S, MecanumPlant, PlantSettings
+from omni_humanoid_sim.config import DEFAULT_TIME_STEP_S, PlantSettings
+from omni_humanoid_sim.physics import MecanumPlant
 
 #: Body twist driven during the benchmark: (vx m/s, vy m/s, wz rad/s).
 BENCH_TWIST = (0.3, 0.15, 0.4)

@@ -47,7 +47,8 @@ import numpy as np
 from omni_humanoid_core.encoder_odometry import OdometryCorrection, RollerPhaseForward
 from omni_humanoid_core.kinematics import BaseKinematics, KinematicsMode, rotation
 from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
-from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
+from omni_humanoid_sim.config import PlantSettings
+from omni_humanoid_sim.physics import MecanumPlant
 
 #: Axis-gain moves: (body twist at cruise, acceleration) per axis, at the default
 #: velocity limits of the controllers (0.4 m/s per axis) and 1 rad/s.

@@ -14,8 +14,6 @@ re-baseline, not integrate the jump. The model is :class:`sensor_models.EncoderM
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from std_srvs.srv import Trigger
 
 from omni_humanoid_core.robot_config import load_robot_config
@@ -24,43 +22,15 @@ from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import joint_state_bytes, named_values
 from omni_humanoid_ros.diagnostics import HealthReporter
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import LockstepParam, RobotConfigParam, param
+from omni_humanoid_ros.params import declare_config
 from omni_humanoid_ros.runtime import LeanNode
+from omni_humanoid_sim.config import EncodersConfig
 from omni_humanoid_sim.sensor_models import (
     ENCODER_STREAM,
     EncoderModel,
-    EncoderNoise,
     SampleDecimator,
     make_rng,
 )
-
-
-@dataclass(frozen=True, kw_only=True)
-class EncodersConfig(LockstepParam, RobotConfigParam):
-    """The encoders node's parameters (config/sensors.yaml)."""
-
-    pulses_per_rev: int = param(2048, "Encoder pulses per wheel revolution, R (eq 18).",
-                                1, 10_000_000)
-    rate_hz: float = param(
-        250.0, "/encoders rate in sim time (Hz); at most the joint-state rate.", 1.0, 10000.0)
-    missed_pulse_probability: float = param(
-        0.001, "Probability that a pulse is not counted.", 0.0, 0.5)
-    dropout_probability: float = param(
-        0.002, "Probability that a sample is not published.", 0.0, 0.5)
-    seed: int = param(0, "Seed of the noise generator.", 0, 2**31 - 1)
-    noise_free: bool = param(
-        False, "True: no missed pulses and no dropouts (quantisation only).")
-
-    def __post_init__(self) -> None:
-        _ = self.noise  # validates the noise at start-up
-
-    @property
-    def noise(self) -> EncoderNoise:
-        """The noise model (none if ``noise_free``)."""
-        if self.noise_free:
-            return EncoderNoise()
-        return EncoderNoise(missed_pulse_probability=self.missed_pulse_probability,
-                            dropout_probability=self.dropout_probability)
 
 
 class EncodersNode(LeanNode):
@@ -69,7 +39,7 @@ class EncodersNode(LeanNode):
     def __init__(self) -> None:
         super().__init__("encoders")
         self.drop_clock()  # every output carries its input's stamp
-        self.config = EncodersConfig.declare(self)
+        self.config = declare_config(EncodersConfig, self)
         self.lockstep = self.config.lockstep
         self.wheel_names = list(load_robot_config(self.config.robot_config or None)
                                 .base.wheel_names)

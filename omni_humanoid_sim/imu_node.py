@@ -19,20 +19,17 @@ rejected inputs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from omni_humanoid_core.robot_config import STANDARD_GRAVITY_M_S2
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import BODY_FRAME
 from omni_humanoid_ros.diagnostics import HealthReporter
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import LockstepParam, param
+from omni_humanoid_ros.params import declare_config
 from omni_humanoid_ros.runtime import LeanNode
+from omni_humanoid_sim.config import ImuConfig
 from omni_humanoid_sim.sensor_models import (
     IMU_STREAM,
     ImuModel,
-    ImuNoise,
     ImuSample,
     SampleDecimator,
     make_rng,
@@ -43,36 +40,6 @@ UNMEASURED_VARIANCE = 1e6
 #: Smallest reported variance, so a noise-free IMU does not read as "covariance unknown".
 VARIANCE_FLOOR = 1e-12
 
-@dataclass(frozen=True, kw_only=True)
-class ImuConfig(LockstepParam):
-    """The imu node's parameters (config/sensors.yaml)."""
-
-    rate_hz: float = param(
-        250.0, "/imu rate in sim time (Hz); at most the ground-truth rate.", 1.0, 10000.0)
-    gyro_bias_rad_s: float = param(0.005, "Constant bias of the yaw-rate gyro (rad/s).",
-                                   -1.0, 1.0)
-    gyro_noise_std_rad_s: float = param(0.01, "Gyro white noise std, each axis (rad/s).",
-                                        0.0, 10.0)
-    accel_noise_std_m_s2: float = param(
-        0.05, "Accelerometer white noise std, each axis (m/s^2).", 0.0, 100.0)
-    yaw_noise_std_rad: float = param(0.01, "Absolute-yaw white noise std (rad).", 0.0, 3.14)
-    gravity: float = param(STANDARD_GRAVITY_M_S2, "Gravity magnitude (m/s^2).", 0.0, 100.0)
-    seed: int = param(0, "Seed of the noise generator.", 0, 2**31 - 1)
-    noise_free: bool = param(False, "True: no bias and no noise on any output.")
-
-    def __post_init__(self) -> None:
-        _ = self.noise  # validates the noise at start-up
-
-    @property
-    def noise(self) -> ImuNoise:
-        """The noise model (none if ``noise_free``)."""
-        if self.noise_free:
-            return ImuNoise()
-        return ImuNoise(gyro_bias_rad_s=self.gyro_bias_rad_s,
-                        gyro_noise_std_rad_s=self.gyro_noise_std_rad_s,
-                        accel_noise_std_m_s2=self.accel_noise_std_m_s2,
-                        yaw_noise_std_rad=self.yaw_noise_std_rad)
-
 
 class ImuNode(LeanNode):
     """Thin wrapper of :class:`ImuModel`."""
@@ -80,7 +47,7 @@ class ImuNode(LeanNode):
     def __init__(self) -> None:
         super().__init__("imu")
         self.drop_clock()  # every output carries its input's stamp
-        self.config = ImuConfig.declare(self)
+        self.config = declare_config(ImuConfig, self)
         self.lockstep = self.config.lockstep
         self.model = ImuModel(self.config.noise, make_rng(self.config.seed, IMU_STREAM),
                               self.config.gravity)

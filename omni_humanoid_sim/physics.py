@@ -23,45 +23,9 @@ from numpy.typing import ArrayLike
 from pybullet_utils import bullet_client
 
 from omni_humanoid_core.checks import FloatArray, all_finite
-from omni_humanoid_core.robot_config import STANDARD_GRAVITY_M_S2, RobotConfig
+from omni_humanoid_core.robot_config import RobotConfig
 from omni_humanoid_sim import robot_model
-
-#: Default physics step (s): 500 Hz. docs/plant.md: accurate to about 3 % against the
-#: kinematics, and about twice as fast as 1 kHz, which missed the real-time target.
-DEFAULT_TIME_STEP_S = 1.0 / 500.0
-
-
-@dataclass(frozen=True)
-class PlantSettings:
-    """Simulation settings that are not robot dimensions.
-
-    Attributes:
-        time_step_s: fixed physics step (s).
-        solver_iterations: constraint-solver iterations per step.
-        ground_friction: Coulomb coefficient of the floor (PyBullet multiplies it with the
-            roller tread's ``roller_friction``).
-        gravity_m_s2: magnitude of gravity along -z (m/s^2).
-        initial_pose: (x m, y m, yaw rad) of ``base_link`` in ``odom`` at t = 0.
-    """
-
-    time_step_s: float = DEFAULT_TIME_STEP_S
-    solver_iterations: int = 30
-    ground_friction: float = 1.0
-    gravity_m_s2: float = STANDARD_GRAVITY_M_S2
-    initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        """Raises ValueError for a non-positive step, friction or iteration count."""
-        if not (math.isfinite(self.time_step_s) and 0.0 < self.time_step_s <= 0.05):
-            raise ValueError(f"time_step_s must be in (0, 0.05], got {self.time_step_s}")
-        if self.solver_iterations < 1:
-            raise ValueError(f"solver_iterations must be >= 1, got {self.solver_iterations}")
-        if not (math.isfinite(self.ground_friction) and self.ground_friction > 0.0):
-            raise ValueError(f"ground_friction must be positive, got {self.ground_friction}")
-        if not (math.isfinite(self.gravity_m_s2) and self.gravity_m_s2 >= 0.0):
-            raise ValueError(f"gravity_m_s2 must be >= 0, got {self.gravity_m_s2}")
-        if len(self.initial_pose) != 3 or not all(map(math.isfinite, self.initial_pose)):
-            raise ValueError(f"initial_pose must be 3 finite numbers, got {self.initial_pose}")
+from omni_humanoid_sim.config import PlantSettings
 
 
 @dataclass(frozen=True)

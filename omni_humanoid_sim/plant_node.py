@@ -37,11 +37,12 @@ from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import ns_to_stamp, stamp_to_s
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
+from omni_humanoid_ros.params import declare_config
 from omni_humanoid_ros.runtime import LeanNode
 from omni_humanoid_sim.commands import ArmCommandGate, Rejection, WheelCommandGate
+from omni_humanoid_sim.config import PlantNodeConfig
 from omni_humanoid_sim.pacing import Pacer, StepSchedule
 from omni_humanoid_sim.physics import MecanumPlant
-from omni_humanoid_sim.plant_config import PlantNodeConfig
 from omni_humanoid_sim.truth_messages import ground_truth_bytes, joint_state_bytes
 
 #: Minimum wall time between two warnings about rejected commands (s).
@@ -58,7 +59,7 @@ class PlantNode(LeanNode):
         # The plant owns the clock: its node clock must not wait for its own /clock (and
         # need not receive it). Every stamp it publishes is the physics time.
         self.set_parameters([Parameter("use_sim_time", value=False)])
-        self.config = config = PlantNodeConfig.declare(self)
+        self.config = config = declare_config(PlantNodeConfig, self)
         self.lockstep = config.lockstep
         robot = load_robot_config(config.robot_config or None)
         self.plant = MecanumPlant(robot, config.settings)

@@ -12,11 +12,13 @@ from typing import Any
 
 import pytest
 
-from omni_humanoid_control.acceleration_loop_node import AccelerationLoopConfig
-from omni_humanoid_control.observer_config import FusionObserverConfig
-from omni_humanoid_control.position_loop_node import PositionLoopConfig
-from omni_humanoid_control.velocity_loop_node import VelocityLoopConfig
-from omni_humanoid_ros.params import NodeConfig, ParameterError
+from omni_humanoid_control.config import (
+    AccelerationLoopConfig,
+    FusionObserverConfig,
+    PositionLoopConfig,
+    VelocityLoopConfig,
+)
+from omni_humanoid_core.param_schema import NodeConfig, ParameterError
 from omni_humanoid_tools.harness.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -20,7 +20,7 @@ from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from synthetic_bags import write_synthetic_bag
 
-from omni_humanoid_ros.params import ParameterError
+from omni_humanoid_core.param_schema import ParameterError
 from omni_humanoid_ros.topics import (
     ALL_TOPICS,
     GOAL_POINT,
@@ -45,10 +45,10 @@ from omni_humanoid_tools.bag.metadata import (
     read_metadata,
 )
 from omni_humanoid_tools.bag.reader import BagReader, storage_order
-from omni_humanoid_tools.bag.recorder_config import RecorderConfig
 from omni_humanoid_tools.bag.recovery import recover
 from omni_humanoid_tools.bag.scan import scan_mcap
 from omni_humanoid_tools.bag.writer import BagWriter
+from omni_humanoid_tools.config import RecorderConfig
 from omni_humanoid_tools.errors import (
     BagExistsError,
     BagInputError,

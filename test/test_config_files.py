@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from omni_humanoid_control.loop_config import LoopConfig
-from omni_humanoid_ros.params import LockstepParam
+from omni_humanoid_control.config import LoopConfig
+from omni_humanoid_core.param_schema import LockstepParam
 from omni_humanoid_tools.harness import cli
 from omni_humanoid_tools.harness.param_files import PARAM_FILES, rendered_files
 from omni_humanoid_tools.harness.stack import LOCKSTEP_NODES

@@ -27,7 +27,7 @@ import pytest
 import yaml
 from fault_support import WHEELS, Watch, stamp_ns
 
-from omni_humanoid_control.position_loop_node import PositionLoopConfig
+from omni_humanoid_control.config import PositionLoopConfig
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics

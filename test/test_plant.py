@@ -15,7 +15,8 @@ import pytest
 from omni_humanoid_core.kinematics import BaseKinematics
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_sim.bench import bench_plant
-from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
+from omni_humanoid_sim.config import PlantSettings
+from omni_humanoid_sim.physics import MecanumPlant
 
 CFG = load_robot_config()
 KIN = BaseKinematics.from_geometry(CFG.base)

@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from omni_humanoid_core.kinematics import wrap_angle
-from omni_humanoid_ros.params import ParamSpec
-from omni_humanoid_sim import encoders_node, imu_node
+from omni_humanoid_core.param_schema import ParamSpec
+from omni_humanoid_sim.config import EncodersConfig, ImuConfig
 from omni_humanoid_sim.sensor_models import (
     EncoderModel,
     EncoderNoise,
@@ -179,8 +179,8 @@ def test_decimator_restarts_when_time_goes_back() -> None:
     assert decimator.due(0.0)
 
 
-@pytest.mark.parametrize(("node", "specs"), [("encoders", encoders_node.EncodersConfig.specs()),
-                                             ("imu", imu_node.ImuConfig.specs())])
+@pytest.mark.parametrize(("node", "specs"), [("encoders", EncodersConfig.specs()),
+                                             ("imu", ImuConfig.specs())])
 def test_node_defaults_are_the_default_sensor_noise(
     node: str, specs: Sequence[ParamSpec]
 ) -> None:

@@ -39,15 +39,16 @@ from typing import Any, cast
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
+from omni_humanoid_core.param_schema import ParameterError
 from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
-from omni_humanoid_ros.params import ParameterError
+from omni_humanoid_ros.params import declare_config
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.runtime import LeanNode
 from omni_humanoid_ros.topics import CLOCK, DIAGNOSTICS, GOAL_REACHED, Topic, message_class
 from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
-from omni_humanoid_tools.bag.recorder_config import RecorderConfig, select_topics
 from omni_humanoid_tools.bag.writer import BagWriter
+from omni_humanoid_tools.config import RecorderConfig, select_topics
 from omni_humanoid_tools.errors import BagError, BagInputError
 
 
@@ -93,7 +94,7 @@ class RecorderNode(LeanNode):
 
     def __init__(self) -> None:
         super().__init__("recorder")
-        config = RecorderConfig.declare(self)
+        config = declare_config(RecorderConfig, self)
         self.lockstep = config.lockstep
         topics = select_topics(list(config.topics))
         self._bag = BagWriter(

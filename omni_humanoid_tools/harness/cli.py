@@ -113,7 +113,7 @@ def _add_sched_policy(parser: argparse.ArgumentParser) -> None:
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.target == "plant":
         from omni_humanoid_sim.bench import bench_plant
-        from omni_humanoid_sim.physics import DEFAULT_TIME_STEP_S
+        from omni_humanoid_sim.config import DEFAULT_TIME_STEP_S
 
         result = bench_plant(args.duration, args.time_step or DEFAULT_TIME_STEP_S)
     elif args.target == "recorder":

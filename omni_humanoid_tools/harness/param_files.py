@@ -1,6 +1,6 @@
 """``config/*.yaml``, written from the nodes' parameter declarations (``omni-humanoid params``).
 
-Every default is written once, in a node's config dataclass (:mod:`omni_humanoid_ros.params`);
+Every default is written once, in a node's config dataclass (``core.param_schema``);
 the parameter files are generated from those fields, each key with its description and
 range as a comment, so they are usable with ``--ros-args --params-file`` and can never
 disagree with the nodes. ``omni-humanoid params --check`` (and test_config_files.py) says
@@ -18,19 +18,19 @@ from typing import Any
 
 import yaml
 
-from omni_humanoid_control.acceleration_loop_node import AccelerationLoopConfig
-from omni_humanoid_control.arm_controller_node import ArmControllerConfig
-from omni_humanoid_control.goal_interface import GoalConfig
-from omni_humanoid_control.loop_config import LoopConfig
-from omni_humanoid_control.observer_config import FusionObserverConfig
-from omni_humanoid_control.pid_baseline_node import PidBaselineConfig
-from omni_humanoid_control.position_loop_node import PositionLoopConfig
-from omni_humanoid_control.velocity_loop_node import VelocityLoopConfig
-from omni_humanoid_ros.params import NodeConfig, ParamSpec
-from omni_humanoid_sim.encoders_node import EncodersConfig
-from omni_humanoid_sim.imu_node import ImuConfig
-from omni_humanoid_sim.plant_config import PlantNodeConfig
-from omni_humanoid_tools.bag.recorder_config import RecorderConfig
+from omni_humanoid_control.config import (
+    AccelerationLoopConfig,
+    ArmControllerConfig,
+    FusionObserverConfig,
+    GoalConfig,
+    LoopConfig,
+    PidBaselineConfig,
+    PositionLoopConfig,
+    VelocityLoopConfig,
+)
+from omni_humanoid_core.param_schema import NodeConfig, ParamSpec
+from omni_humanoid_sim.config import EncodersConfig, ImuConfig, PlantNodeConfig
+from omni_humanoid_tools.config import RecorderConfig
 from omni_humanoid_tools.errors import ScenarioError
 
 COMMENT_WIDTH = 92

@@ -13,8 +13,7 @@ from typing import Any
 
 import yaml
 
-from omni_humanoid_control.loop_config import LoopConfig
-from omni_humanoid_control.pid_baseline_node import PidBaselineConfig
+from omni_humanoid_control.config import LoopConfig, PidBaselineConfig
 from omni_humanoid_core.robot_config import default_robot_config_path
 from omni_humanoid_tools.analysis.run_data import node_parameters
 from omni_humanoid_tools.harness.param_files import ALL_NODES, declared_parameters

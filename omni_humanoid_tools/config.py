@@ -1,11 +1,16 @@
-"""The recorder's parameters (config/recorder.yaml) and their checks: topics and custom data."""
+"""The tools' node parameters: the recorder's (config/recorder.yaml) and their checks.
+
+:class:`RecorderConfig` with the checks of its ``topics`` (:func:`select_topics`) and
+``custom_data`` (:func:`parse_custom_data`). No rclpy here: the harness reads the defaults
+without loading it.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from omni_humanoid_ros.params import LockstepParam, ParameterError, param
+from omni_humanoid_core.param_schema import LockstepParam, ParameterError, param
 from omni_humanoid_ros.topics import ALL_TOPICS, Topic
 from omni_humanoid_tools.bag.mcap_file import COMPRESSIONS, DEFAULT_CHUNK_SIZE
 from omni_humanoid_tools.bag.writer import MIN_SPLIT_SIZE
@@ -13,7 +18,7 @@ from omni_humanoid_tools.bag.writer import MIN_SPLIT_SIZE
 
 @dataclass(frozen=True, kw_only=True)
 class RecorderConfig(LockstepParam):
-    """The recorder's parameters (DESIGN.md: ``output`` and ``topics``, plus bag options)."""
+    """The recorder's parameters: ``output`` and ``topics``, plus the bag's options."""
 
     output: str = param(
         "", "Bag directory to create (required); an existing one is refused", in_file=False)
