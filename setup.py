@@ -7,8 +7,12 @@ from setuptools import find_packages, setup
 PACKAGE = "omni_humanoid"
 
 # Executables: the same names serve `ros2 run omni_humanoid <name>` and the venv's bin/.
-# Each line is added by the change that implements the node.
+# The nodes' are omni_humanoid_tools/node_registry.py's, in its order, then the harness's
+# (test_node_registry.py checks this list against it; setup.py imports nothing of the package).
 CONSOLE_SCRIPTS = [
+    "plant = omni_humanoid_sim.plant_node:main",
+    "encoders = omni_humanoid_sim.encoders_node:main",
+    "imu = omni_humanoid_sim.imu_node:main",
     "fusion_observer = omni_humanoid_control.fusion_observer_node:main",
     "position_loop = omni_humanoid_control.position_loop_node:main",
     "velocity_loop = omni_humanoid_control.velocity_loop_node:main",
@@ -17,9 +21,6 @@ CONSOLE_SCRIPTS = [
     "arm_controller = omni_humanoid_control.arm_controller_node:main",
     "recorder = omni_humanoid_tools.bag.recorder_node:main",
     "omni-humanoid = omni_humanoid_tools.harness.cli:main",
-    "plant = omni_humanoid_sim.plant_node:main",
-    "encoders = omni_humanoid_sim.encoders_node:main",
-    "imu = omni_humanoid_sim.imu_node:main",
 ]
 
 setup(

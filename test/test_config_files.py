@@ -15,10 +15,12 @@ import yaml
 from omni_humanoid_control.config import LoopConfig
 from omni_humanoid_core.param_schema import LockstepParam
 from omni_humanoid_tools.harness import cli
-from omni_humanoid_tools.harness.param_files import PARAM_FILES, rendered_files
+from omni_humanoid_tools.harness.param_files import HEADERS, PARAM_FILES, rendered_files
 from omni_humanoid_tools.harness.stack import LOCKSTEP_NODES
+from omni_humanoid_tools.node_registry import NODES
 
-CONFIG = Path(__file__).resolve().parents[1] / "config"
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "config"
 
 
 @pytest.mark.parametrize("name", sorted(PARAM_FILES))
@@ -52,6 +54,17 @@ def test_every_node_takes_the_lockstep_parameter() -> None:
     would silently drop out of a lockstep run (the arm controller once did)."""
     nodes = {block.node: block.configs for _h, blocks in PARAM_FILES.values()
              for block in blocks if block.node != "/**"}
-    assert set(nodes) == set(LOCKSTEP_NODES)
+    assert set(nodes) == set(LOCKSTEP_NODES) == set(NODES)
     for node, configs in nodes.items():
         assert any(issubclass(c, LockstepParam) for c in configs), node
+        assert NODES[node].lockstep == issubclass(NODES[node].config, LockstepParam)
+
+
+def test_every_node_has_its_block_in_its_file() -> None:
+    blocks = {name: [block.node for block in blocks] for name, (_h, blocks) in PARAM_FILES.items()}
+    assert list(blocks) == list(HEADERS)
+    assert blocks["cascade.yaml"] == ["/**", "position_loop", "velocity_loop",
+                                      "acceleration_loop", "pid_baseline"]
+    assert blocks["sensors.yaml"] == ["encoders", "imu"]
+    for node, info in NODES.items():
+        assert node in blocks[info.param_file], node

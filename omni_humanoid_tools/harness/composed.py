@@ -11,27 +11,15 @@ runs alone with ``ros2 run``. Exit code 2 for an unknown node name.
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
 
-from omni_humanoid_control.acceleration_loop_node import AccelerationLoopNode
-from omni_humanoid_control.arm_controller_node import ArmControllerNode
-from omni_humanoid_control.fusion_observer_node import FusionObserverNode
-from omni_humanoid_control.pid_baseline_node import PidBaselineNode
-from omni_humanoid_control.position_loop_node import PositionLoopNode
-from omni_humanoid_control.velocity_loop_node import VelocityLoopNode
 from omni_humanoid_ros.node_main import run_nodes
-from omni_humanoid_ros.runtime import LeanNode
-from omni_humanoid_sim.encoders_node import EncodersNode
-from omni_humanoid_sim.imu_node import ImuNode
-from omni_humanoid_sim.plant_node import PlantNode
+from omni_humanoid_tools import node_registry
+from omni_humanoid_tools.node_registry import NodeInfo
 
-#: The nodes that can share a process, by executable name.
-NODES: dict[str, Callable[[], LeanNode]] = {
-    "plant": PlantNode, "encoders": EncodersNode, "imu": ImuNode,
-    "fusion_observer": FusionObserverNode, "position_loop": PositionLoopNode,
-    "velocity_loop": VelocityLoopNode, "acceleration_loop": AccelerationLoopNode,
-    "pid_baseline": PidBaselineNode, "arm_controller": ArmControllerNode,
-}
+#: The nodes that can share a process, by executable name (node_registry's composable
+#: ones); a node's module is imported only when it is started.
+NODES: dict[str, NodeInfo] = {
+    name: info for name, info in node_registry.NODES.items() if info.composable}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: unknown node(s) {unknown}; known: {sorted(NODES)}" if unknown
               else "error: name the nodes to run", file=sys.stderr)
         return 2
-    return run_nodes([NODES[n] for n in names], [args[0], *args[split:]])
+    return run_nodes([NODES[n].load_class() for n in names], [args[0], *args[split:]])
 
 
 if __name__ == "__main__":

@@ -1,11 +1,13 @@
 """``config/*.yaml``, written from the nodes' parameter declarations (``omni-humanoid params``).
 
-Every default is written once, in a node's config dataclass (``core.param_schema``);
-the parameter files are generated from those fields, each key with its description and
-range as a comment, so they are usable with ``--ros-args --params-file`` and can never
-disagree with the nodes. ``omni-humanoid params --check`` (and test_config_files.py) says
-whether the committed files are current. :func:`check_node_params` checks a scenario's
-``params`` and ``sweep --params`` against the same declarations.
+Every default is written once, in a node's config dataclass
+(:mod:`omni_humanoid_core.param_schema`); which node's block goes into which file is
+:mod:`omni_humanoid_tools.node_registry`'s. The parameter files are generated from those
+fields, each key with its description and range as a comment, so they are usable with
+``--ros-args --params-file`` and can never disagree with the nodes.
+``omni-humanoid params --check`` (and test_config_files.py) says whether the committed
+files are current. :func:`check_node_params` checks a scenario's ``params`` and
+``sweep --params`` against the same declarations.
 """
 
 from __future__ import annotations
@@ -18,20 +20,10 @@ from typing import Any
 
 import yaml
 
-from omni_humanoid_control.config import (
-    AccelerationLoopConfig,
-    ArmControllerConfig,
-    FusionObserverConfig,
-    GoalConfig,
-    LoopConfig,
-    PidBaselineConfig,
-    PositionLoopConfig,
-    VelocityLoopConfig,
-)
+from omni_humanoid_control.config import GoalConfig, LoopConfig
 from omni_humanoid_core.param_schema import NodeConfig, ParamSpec
-from omni_humanoid_sim.config import EncodersConfig, ImuConfig, PlantNodeConfig
-from omni_humanoid_tools.config import RecorderConfig
 from omni_humanoid_tools.errors import ScenarioError
+from omni_humanoid_tools.node_registry import NODES
 
 COMMENT_WIDTH = 92
 #: The node key of a scenario's ``params`` (or ``sweep --params``) that sets a parameter on
@@ -60,38 +52,43 @@ class Block:
         return specs
 
 
-_SHARED = (LoopConfig, GoalConfig)
-
-#: Every generated file: its header and its blocks.
-PARAM_FILES: dict[str, tuple[str, tuple[Block, ...]]] = {
-    "cascade.yaml": (
+#: Every generated file, in file order, with its header.
+HEADERS: dict[str, str] = {
+    "cascade.yaml":
         "Parameters of the control nodes. The `/**` block is read by position_loop,\n"
         "velocity_loop, acceleration_loop and pid_baseline (the goal parameters by\n"
         "position_loop and pid_baseline), so the cascade and the baseline run with the\n"
         "same rates, limits and goal rules.",
-        (Block("/**", _SHARED),
-         Block("position_loop", (PositionLoopConfig,), _SHARED),
-         Block("velocity_loop", (VelocityLoopConfig,), _SHARED),
-         Block("acceleration_loop", (AccelerationLoopConfig,), _SHARED),
-         Block("pid_baseline", (PidBaselineConfig,), _SHARED)),
-    ),
-    "observer.yaml": ("Parameters of fusion_observer.",
-                      (Block("fusion_observer", (FusionObserverConfig,)),)),
-    "sensors.yaml": (
+    "observer.yaml": "Parameters of fusion_observer.",
+    "sensors.yaml":
         "Default sensor noise: the encoders and imu nodes' defaults, so `ros2 run\n"
         "omni_humanoid imu` alone already gives noisy sensors. Set `noise_free: true` for\n"
         "exact sensors (quantisation remains). All noise is drawn from numpy Generators\n"
         "seeded by `seed` (docs/plant.md).",
-        (Block("encoders", (EncodersConfig,)), Block("imu", (ImuConfig,))),
-    ),
-    "plant.yaml": ("Parameters of the plant (PyBullet physics; docs/plant.md).",
-                   (Block("plant", (PlantNodeConfig,)),)),
-    "arm.yaml": ("Parameters of arm_controller.",
-                 (Block("arm_controller", (ArmControllerConfig,)),)),
-    "recorder.yaml": (
+    "plant.yaml": "Parameters of the plant (PyBullet physics; docs/plant.md).",
+    "arm.yaml": "Parameters of arm_controller.",
+    "recorder.yaml":
         "Parameters of the recorder (docs/recording.md); `output` is given per run.",
-        (Block("recorder", (RecorderConfig,)),)),
 }
+#: The configs of a file's ``/**`` block, which every node of that file reads; each
+#: node's own block leaves their parameters out.
+SHARED: dict[str, tuple[type[NodeConfig], ...]] = {"cascade.yaml": (LoopConfig, GoalConfig)}
+
+
+def _param_files() -> dict[str, tuple[str, tuple[Block, ...]]]:
+    """Each file's header and blocks: its ``/**`` block, then its nodes' (node_registry)."""
+    files = {}
+    for name, header in HEADERS.items():
+        shared = SHARED.get(name, ())
+        blocks = [Block(ALL_NODES, shared)] if shared else []
+        blocks += [Block(node, (info.config,), shared)
+                   for node, info in NODES.items() if info.param_file == name]
+        files[name] = (header, tuple(blocks))
+    return files
+
+
+#: Every generated file: its header and its blocks.
+PARAM_FILES: dict[str, tuple[str, tuple[Block, ...]]] = _param_files()
 
 
 def _value(value: Any) -> str:

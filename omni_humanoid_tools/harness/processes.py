@@ -13,11 +13,11 @@ import signal
 import subprocess
 import sys
 import time
-from importlib import metadata
 from pathlib import Path
 from typing import IO
 
 from omni_humanoid_tools.errors import RunError
+from omni_humanoid_tools.node_registry import NODES
 
 DISTRIBUTION = "omni_humanoid"
 COMPOSED_MODULE = "omni_humanoid_tools.harness.composed"
@@ -26,11 +26,11 @@ STOP_GRACE_S = 5.0
 
 
 def node_module(executable: str) -> str:
-    """The module behind a console script of this package (setup.py is the only list)."""
-    for entry in metadata.distribution(DISTRIBUTION).entry_points:
-        if entry.group == "console_scripts" and entry.name == executable:
-            return entry.value.split(":", 1)[0]
-    raise RunError(f"no executable {executable!r} in the {DISTRIBUTION} package")
+    """The module behind a node's executable (its console script; node_registry)."""
+    info = NODES.get(executable)
+    if info is None:
+        raise RunError(f"no executable {executable!r} in the {DISTRIBUTION} package")
+    return info.module
 
 
 class ProcessGroup:

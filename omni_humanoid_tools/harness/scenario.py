@@ -15,6 +15,7 @@ from typing import Any
 import yaml
 
 from omni_humanoid_tools.errors import ScenarioError
+from omni_humanoid_tools.harness.param_files import check_node_params
 
 CONTROLLERS = ("cascade", "pid")
 #: The plant's default real-time factor for a run (README, "Timing"); 0 = unthrottled.
@@ -118,9 +119,6 @@ def _parse(data: Any) -> Scenario:
     noise = data.get("sensor_noise", "default")
     if noise not in SENSOR_NOISE:
         raise ScenarioError(f"sensor_noise: must be one of {SENSOR_NOISE}, got {noise!r}")
-    # Checked against the nodes' declarations, imported here: they load rclpy, which the
-    # bag tools (analyze, compare, recover) must not need.
-    from omni_humanoid_tools.harness.param_files import check_node_params
     params = data.get("params")
     params = check_node_params({} if params is None else params, "params")
     return Scenario(

@@ -18,11 +18,10 @@ from omni_humanoid_core.robot_config import default_robot_config_path
 from omni_humanoid_tools.analysis.run_data import node_parameters
 from omni_humanoid_tools.harness.param_files import ALL_NODES, declared_parameters
 from omni_humanoid_tools.harness.scenario import Scenario
+from omni_humanoid_tools.node_registry import NODES
 
 #: The nodes that take the ``lockstep`` parameter (every node: its topics' QoS changes).
-LOCKSTEP_NODES = ("plant", "encoders", "imu", "fusion_observer", "position_loop",
-                  "velocity_loop", "acceleration_loop", "pid_baseline", "arm_controller",
-                  "recorder")
+LOCKSTEP_NODES = tuple(name for name, info in NODES.items() if info.lockstep)
 
 
 def config_dir() -> Path:
@@ -31,11 +30,10 @@ def config_dir() -> Path:
 
 
 def node_set(controller: str) -> list[str]:
-    """Executables to start, in start order (the recorder is started separately first)."""
-    common = ["plant", "encoders", "imu", "fusion_observer"]
-    if controller == "pid":
-        return [*common, "pid_baseline", "arm_controller"]
-    return [*common, "position_loop", "velocity_loop", "acceleration_loop", "arm_controller"]
+    """Executables to start, in start order (the recorder is started separately first):
+    the registry's nodes for ``controller`` ("pid"; anything else is the cascade)."""
+    controller = "pid" if controller == "pid" else "cascade"
+    return [name for name, info in NODES.items() if controller in info.controllers]
 
 
 def run_params(params: Mapping[str, Mapping[str, Any]], controller: str
