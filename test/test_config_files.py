@@ -1,8 +1,9 @@
-"""config/*.yaml parameter files are generated from the nodes' declarations and current.
+"""config/*.yaml parameter files and README.md's node table are generated and current.
 
-Every default is written once, in a node's config dataclass; ``omni-humanoid params``
-writes the files from those fields. These tests fail when a file was edited by hand or a
-default changed without regenerating the files.
+Every default is written once, in a node's config dataclass, and every node is listed once,
+in the node registry; ``omni-humanoid params`` writes the files from those fields and the
+README's node table from the registry. These tests fail when a file was edited by hand or
+a default changed without regenerating the files.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import yaml
 from omni_humanoid_control.config import LoopConfig
 from omni_humanoid_core.param_schema import LockstepParam
 from omni_humanoid_tools.harness import cli
+from omni_humanoid_tools.harness.node_table import END, START, render_node_table
 from omni_humanoid_tools.harness.param_files import HEADERS, PARAM_FILES, rendered_files
 from omni_humanoid_tools.harness.stack import LOCKSTEP_NODES
 from omni_humanoid_tools.node_registry import NODES
@@ -68,3 +70,34 @@ def test_every_node_has_its_block_in_its_file() -> None:
     assert blocks["sensors.yaml"] == ["encoders", "imu"]
     for node, info in NODES.items():
         assert node in blocks[info.param_file], node
+
+
+def test_readme_node_table_is_current() -> None:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = text[text.index(START) + len(START):text.index(END)]
+    assert block.strip() == render_node_table(list(cli.SUBCOMMANDS)).strip(), (
+        "README.md's node table is not what `omni-humanoid params` writes: run it")
+    rows = {line.split(" | ")[0].strip("| `"): line for line in block.strip().splitlines()[2:]}
+    assert list(rows) == [*NODES, "omni-humanoid"]
+    assert "| 10 Hz |" in rows["position_loop"] and "| 250 Hz |" in rows["acceleration_loop"]
+    assert rows["velocity_loop"].startswith(
+        "| `velocity_loop` | `/clock`, `/observer/odom`, `/cascade/wheel_rate_ref`, "
+        "`/cascade/reference` | `/cascade/velocity_ref`, `/cascade/accel_ref`, `/diagnostics` |")
+
+
+def test_params_check_reports_a_stale_readme_table(tmp_path: Path) -> None:
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\n{START}\n| old |\n{END}\n\nrest\n", encoding="utf-8")
+    out = tmp_path / "config"
+    assert cli.main(["params", "--out", str(out), "--check"]) == 1  # no files, stale table
+    assert cli.main(["params", "--out", str(out)]) == 0
+    text = readme.read_text(encoding="utf-8")
+    assert text.startswith(f"# title\n\n{START}\n\n| executable |") and text.endswith(
+        f"| the harness: {', '.join(f'`{c}`' for c in cli.SUBCOMMANDS)} |\n\n{END}\n\nrest\n")
+    assert cli.main(["params", "--out", str(out), "--check"]) == 0
+    readme.write_text(text.replace("| 10 Hz |", "| 20 Hz |"), encoding="utf-8")
+    assert cli.main(["params", "--out", str(out), "--check"]) == 1
+    readme.write_text("no block\n", encoding="utf-8")
+    assert cli.main(["params", "--out", str(out), "--check"]) == 1
+    assert cli.main(["params", "--out", str(out)]) == 2
+    assert cli.main(["params", "--out", str(out), "--readme", str(tmp_path / "none.md")]) == 2

@@ -204,21 +204,45 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
 
 
 def _cmd_params(args: argparse.Namespace) -> int:
+    from omni_humanoid_tools.harness.node_table import (
+        readme_is_current,
+        render_node_table,
+        write_node_table,
+    )
     from omni_humanoid_tools.harness.param_files import stale_param_files, write_param_files
 
+    readme = args.readme or args.out.resolve().parent / "README.md"
+    if args.readme is not None and not readme.is_file():
+        print(f"omni-humanoid params: error: no file {readme}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    table = render_node_table(list(SUBCOMMANDS)) if readme.is_file() else None
     if args.check:
         stale = stale_param_files(args.out)
         for name in stale:
             print(f"{args.out / name} is not current: run omni-humanoid params", file=sys.stderr)
-        return EXIT_FAILED if stale else EXIT_OK
+        readme_stale = table is not None and not readme_is_current(readme, table)
+        if readme_stale:
+            print(f"{readme}: the node table is not current: run omni-humanoid params",
+                  file=sys.stderr)
+        return EXIT_FAILED if stale or readme_stale else EXIT_OK
     for path in write_param_files(args.out):
         print(f"wrote {path}")
+    if table is not None:
+        try:
+            write_node_table(readme, table)
+        except ValueError as exc:
+            print(f"omni-humanoid params: error: {readme}: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        print(f"wrote the node table of {readme}")
     return EXIT_OK
 
 
 def _add_params(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("config"),
                         help="folder of the parameter files (default: config)")
+    parser.add_argument("--readme", type=Path, default=None,
+                        help="README whose node table block to write or check (default: "
+                             "README.md beside the --out folder, if there is one)")
     parser.add_argument("--check", action="store_true",
                         help="only check that the files there are current (exit 1 if not)")
 
@@ -329,7 +353,8 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     ),
     "bench": Subcommand("performance benchmarks, as JSON", _add_bench, _cmd_bench),
     "params": Subcommand(
-        "write config/*.yaml from the nodes' parameter declarations", _add_params, _cmd_params
+        "write config/*.yaml from the nodes' parameter declarations, and README.md's node "
+        "table from the node registry", _add_params, _cmd_params
     ),
     "sweep": Subcommand(
         "random routes x noise seeds x controllers, run in lockstep, and their summary",
