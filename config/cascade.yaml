@@ -64,9 +64,9 @@
     # Relative term of eq 46: reached when |e| < reach_fraction tol + eps_rel |goal| (0:
     # off, the absolute floor alone). Range [0, 0.1].
     convergence_eps_rel: 0.0
-    # Eq 46 with its absolute floor, reach_fraction x goal_tolerance_m (PAPER_NOTES 9);
-    # false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, which never holds for a
-    # goal at the origin.
+    # Eq 46 with its absolute floor, reach_fraction x goal_tolerance_m (docs/equations.md,
+    # Def. 4); false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, which never
+    # holds for a goal at the origin.
     convergence_floor: true
     # Announce a goal reached when the estimate is within this fraction of goal_tolerance_m,
     # leaving the rest of the tolerance to the observer's error. Range [0.05, 1].

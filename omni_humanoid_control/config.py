@@ -175,8 +175,8 @@ class GoalConfig(NodeConfig):
         "(0: off, the absolute floor alone).", 0.0, 0.1)
     convergence_floor: bool = param(
         True, "Eq 46 with its absolute floor, reach_fraction x goal_tolerance_m "
-        "(PAPER_NOTES 9); false: eq 46 as printed, |e| / |goal| < convergence_eps_rel, "
-        "which never holds for a goal at the origin.")
+        "(docs/equations.md, Def. 4); false: eq 46 as printed, |e| / |goal| < "
+        "convergence_eps_rel, which never holds for a goal at the origin.")
     reach_fraction: float = param(
         0.4, "Announce a goal reached when the estimate is within this fraction of "
         "goal_tolerance_m, leaving the rest of the tolerance to the observer's error.",
