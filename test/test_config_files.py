@@ -97,7 +97,10 @@ def test_params_check_reports_a_stale_readme_table(tmp_path: Path) -> None:
     assert cli.main(["params", "--out", str(out), "--check"]) == 0
     readme.write_text(text.replace("| 10 Hz |", "| 20 Hz |"), encoding="utf-8")
     assert cli.main(["params", "--out", str(out), "--check"]) == 1
-    readme.write_text("no block\n", encoding="utf-8")
+    readme.write_text(f"{START}\n", encoding="utf-8")  # no end marker
     assert cli.main(["params", "--out", str(out), "--check"]) == 1
     assert cli.main(["params", "--out", str(out)]) == 2
+    readme.write_text("a README without the block\n", encoding="utf-8")  # not checked
+    assert cli.main(["params", "--out", str(out), "--check"]) == 0
+    assert cli.main(["params", "--out", str(out), "--readme", str(readme)]) == 2
     assert cli.main(["params", "--out", str(out), "--readme", str(tmp_path / "none.md")]) == 2

@@ -15,6 +15,7 @@ import rclpy
 
 from omni_humanoid_ros.topics import ALL_TOPICS
 from omni_humanoid_tools.harness import composed, processes
+from omni_humanoid_tools.harness.scenario import CONTROLLERS
 from omni_humanoid_tools.harness.stack import LOCKSTEP_NODES, node_set
 from omni_humanoid_tools.node_registry import NODES, console_scripts
 
@@ -84,6 +85,7 @@ def test_the_stack_and_composition_come_from_the_registry() -> None:
         "plant", "encoders", "imu", "fusion_observer", "position_loop", "velocity_loop",
         "acceleration_loop", "pid_baseline", "arm_controller"]
     assert (*composed.NODES, "recorder") == LOCKSTEP_NODES
+    assert {c for info in NODES.values() for c in info.controllers} == set(CONTROLLERS)
     common = ["plant", "encoders", "imu", "fusion_observer"]
     assert node_set("pid") == [*common, "pid_baseline", "arm_controller"]
     assert node_set("cascade") == [*common, "position_loop", "velocity_loop",

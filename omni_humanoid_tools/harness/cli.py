@@ -205,29 +205,29 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
 
 def _cmd_params(args: argparse.Namespace) -> int:
     from omni_humanoid_tools.harness.node_table import (
+        readme_for,
         readme_is_current,
         render_node_table,
         write_node_table,
     )
     from omni_humanoid_tools.harness.param_files import stale_param_files, write_param_files
 
-    readme = args.readme or args.out.resolve().parent / "README.md"
-    if args.readme is not None and not readme.is_file():
-        print(f"omni-humanoid params: error: no file {readme}", file=sys.stderr)
+    try:
+        readme = readme_for(args.out, args.readme)
+    except ValueError as exc:
+        print(f"omni-humanoid params: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    table = render_node_table(list(SUBCOMMANDS)) if readme.is_file() else None
+    table = render_node_table(list(SUBCOMMANDS))
     if args.check:
-        stale = stale_param_files(args.out)
+        stale = [str(args.out / name) for name in stale_param_files(args.out)]
+        if readme is not None and not readme_is_current(readme, table):
+            stale.append(f"{readme} (its node table)")
         for name in stale:
-            print(f"{args.out / name} is not current: run omni-humanoid params", file=sys.stderr)
-        readme_stale = table is not None and not readme_is_current(readme, table)
-        if readme_stale:
-            print(f"{readme}: the node table is not current: run omni-humanoid params",
-                  file=sys.stderr)
-        return EXIT_FAILED if stale or readme_stale else EXIT_OK
+            print(f"{name} is not current: run omni-humanoid params", file=sys.stderr)
+        return EXIT_FAILED if stale else EXIT_OK
     for path in write_param_files(args.out):
         print(f"wrote {path}")
-    if table is not None:
+    if readme is not None:
         try:
             write_node_table(readme, table)
         except ValueError as exc:
@@ -241,8 +241,8 @@ def _add_params(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("config"),
                         help="folder of the parameter files (default: config)")
     parser.add_argument("--readme", type=Path, default=None,
-                        help="README whose node table block to write or check (default: "
-                             "README.md beside the --out folder, if there is one)")
+                        help="README whose node table block to write or check (default: the "
+                             "README.md beside the --out folder, if it has the block)")
     parser.add_argument("--check", action="store_true",
                         help="only check that the files there are current (exit 1 if not)")
 

@@ -50,6 +50,20 @@ def with_node_table(text: str, table: str) -> str:
     return f"{text[:start]}{START}\n\n{table}\n{text[end:]}"
 
 
+def readme_for(out: Path, readme: Path | None) -> Path | None:
+    """The README whose block ``omni-humanoid params --out out`` writes or checks: ``readme``
+    if given, else the README.md beside ``out`` if it has a block (else none).
+
+    Raises:
+        ValueError: ``readme`` was given and has no block, or is not a file.
+    """
+    path = readme if readme is not None else out.resolve().parent / "README.md"
+    has_block = path.is_file() and START in path.read_text(encoding="utf-8")
+    if readme is not None and not has_block:
+        raise ValueError(f"{readme}: no file with a {START} ... {END} block")
+    return path if has_block else None
+
+
 def readme_is_current(path: Path, table: str) -> bool:
     """Whether the README at ``path`` holds ``table`` in its block (false without one)."""
     text = path.read_text(encoding="utf-8")
@@ -59,8 +73,8 @@ def readme_is_current(path: Path, table: str) -> bool:
         return False
 
 
-def write_node_table(path: Path, table: str) -> bool:
-    """Rewrite the block of the README at ``path``; whether the file changed.
+def write_node_table(path: Path, table: str) -> None:
+    """Rewrite the block of the README at ``path``.
 
     Raises:
         ValueError: the README has no block.
@@ -69,4 +83,3 @@ def write_node_table(path: Path, table: str) -> bool:
     new = with_node_table(text, table)
     if new != text:
         path.write_text(new, encoding="utf-8")
-    return new != text
