@@ -48,7 +48,8 @@ from omni_humanoid_core.kinematics import BaseKinematics, KinematicsMode, rotati
 from omni_humanoid_core.odometry_correction import OdometryCorrection
 from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_core.roller_phase import RollerPhaseForward
-from omni_humanoid_sim.physics import MecanumPlant, PlantSettings
+from omni_humanoid_sim.config import PlantSettings
+from omni_humanoid_sim.physics import MecanumPlant
 
 #: Axis-gain moves: (body twist at cruise, acceleration) per axis, at the default
 #: velocity limits of the controllers (0.4 m/s per axis) and 1 rad/s.

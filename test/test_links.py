@@ -315,9 +315,6 @@ def test_every_reference_in_the_docs_resolves(path: str) -> None:
     assert problems(_texts(path), RESOLVER) == []
 
 
-@pytest.mark.xfail(strict=True, reason="README.md names modules that other branches add "
-                   "(omni_humanoid_tools/node_registry.py, the config.py modules of control, "
-                   "sim and tools): drop this mark once they are merged")
 def test_every_reference_in_the_readme_resolves() -> None:
     assert problems(_texts("README.md"), RESOLVER) == []
 
