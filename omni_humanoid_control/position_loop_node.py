@@ -1,9 +1,10 @@
-"""position_loop: Prop. 5, the slowest loop. Holds the goal queue (goal_interface.py).
+"""position_loop: Prop. 5, the slowest loop. Holds the goal queue (``core.goal_driver``).
 
 With no goal (at start, or after an empty /goal_path cancels the queue) it keeps station
 at the pose it had then; after the last goal it holds that goal. A route replaced while
 the robot moves (pre-emption or cancel) first brakes it to rest: the wheel-rate
-reference is zero, so the velocity loop decelerates at max_acceleration (``core.route``).
+reference is zero, so the velocity loop decelerates at max_acceleration (``core.route``),
+and the first zero goes out at once, stamped with the newest odometry.
 
 With ``reference_trajectory`` (off by default) each segment gets a time-optimal, jerk-limited
 reference (``core.reference``): the loop closes the error to the reference's pose now,
@@ -30,11 +31,9 @@ from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_core.cascade import PositionLoop
 from omni_humanoid_core.checks import FloatArray
-from omni_humanoid_core.reference import (
-    ReferenceGenerator,
-    ReferenceSamples,
-    ReferenceState,
-)
+from omni_humanoid_core.goal_driver import DriveMode, GoalDriver
+from omni_humanoid_core.goals import GoalFollower
+from omni_humanoid_core.reference import ReferenceGenerator, ReferenceSamples
 from omni_humanoid_core.route import RouteTracker, heading_warning
 from omni_humanoid_core.ticks import Tick
 from omni_humanoid_ros import topics
@@ -77,7 +76,7 @@ class PositionLoopConfig(GoalConfig, LoopConfig):
 
 
 class PositionLoopNode(LoopNode[PositionLoopConfig]):
-    """Thin wrapper of :class:`cascade.PositionLoop` and :class:`route.RouteTracker`."""
+    """Thin wrapper of :class:`cascade.PositionLoop` and :class:`goal_driver.GoalDriver`."""
 
     def __init__(self) -> None:
         super().__init__("position_loop", PositionLoopConfig, {"odom": "observer_rate_hz"})
@@ -88,18 +87,22 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
             else (config.horizon_s, config.cross_track_horizon_s or None))
         self.loop = PositionLoop(self.kinematics, self.limits, horizon_s,
                                  config.decel_fraction, cross_track_s, config.form)
-        self.goals = GoalInterface(self, config, on_route_change=self._brake_now,
-                                   pass_waypoints=config.pass_waypoints)
-        self.route = RouteTracker()
-        self.reference = (ReferenceGenerator(config.reference_limits, config.jerk,
-                                             config.replan_error_m)
-                          if config.reference_trajectory else None)
-        # The reference is published on the velocity loop's grid over one period.
-        self._reference_spacing_s = 1.0 / config.velocity_rate_hz
-        # The velocity loop reads it reference_lead_s ahead: the samples cover that too.
-        self._reference_count = (round(config.velocity_rate_hz / config.position_rate_hz) + 1
-                                 + math.ceil(config.reference_lead_s * config.velocity_rate_hz))
-        self._lead_s = config.reference_lead_s
+        # The reference is published on the velocity loop's grid over one period; the
+        # velocity loop reads it reference_lead_s ahead, so the samples cover that too.
+        count = (round(config.velocity_rate_hz / config.position_rate_hz) + 1
+                 + math.ceil(config.reference_lead_s * config.velocity_rate_hz))
+        self.driver = GoalDriver(
+            GoalFollower(config.goal_workspace, config.criterion), self.limits,
+            heading_rad=None if config.hold_initial_heading else config.heading_ref_rad,
+            route=RouteTracker(),
+            reference=(ReferenceGenerator(config.reference_limits, config.jerk,
+                                          config.replan_error_m)
+                       if config.reference_trajectory else None),
+            sample_spacing_s=1.0 / config.velocity_rate_hz, sample_count=count,
+            lead_s=config.reference_lead_s,
+            waypoint_speed_fraction=config.waypoint_speed_fraction,
+            pass_waypoints=config.pass_waypoints)
+        self.goals = GoalInterface(self, self.driver, on_route_change=self._brake_now)
         self.wheel_names = list(self.robot.base.wheel_names)
         self._started = False
         self._last_published_ns = -1
@@ -110,48 +113,27 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
 
     def ready(self) -> bool:
         # Lockstep: the run starts with the first goal (docs/lockstep.md).
-        self._started = self._started or self.goals.target() is not None
+        self._started = self._started or self.driver.follower.target() is not None
         return self._started
 
     def step(self, tick: Tick) -> None:
         pose, velocity = self.value(tick, "odom")
-        heading_ref = self.goals.heading(pose)
-        self.goals.check_reached(pose[:2], self.stamp(tick), reference=self.reference,
-                                 t_s=tick.t_s)
-        drive = self.route.update(self.goals.target(), pose[:2], velocity[:2],
-                                  self.goals.follower.route_id)
-        if drive.braking:
-            self.converged = False
-            if self.reference is not None:
-                self.reference.reset()
-            self._publish(tick, np.zeros(4), np.zeros(4), self._at_rest(pose))
+        drive = self.driver.step(tick.t_s, pose, velocity)
+        self.goals.announce(drive, self.stamp(tick))
+        self.converged = drive.converged
+        if drive.mode is DriveMode.BRAKE:
+            self._publish(tick, np.zeros(4), np.zeros(4), drive.samples)
             self._publish_prediction(tick, pose)
             return
-        goal = np.array([drive.goal_xy[0], drive.goal_xy[1], heading_ref])
-        target, feed_forward, samples = goal, None, None
-        if self.reference is not None:
-            # The pose now, its velocity reference_lead_s ahead.
-            now, feed_forward = self.goals.follow_reference(
-                self.reference, tick.t_s, goal, pose, velocity, heading_ref, self.limits,
-                self.config.waypoint_speed_fraction, self._lead_s)
-            target = now.pose
-            samples = ReferenceSamples(self._reference_spacing_s, tuple(
-                self.reference.sample(tick.t_s + k * self._reference_spacing_s)
-                for k in range(self._reference_count)))
         # Phi_hat = 0: step 1 is published as the increment Phi_{t+1} - Phi_hat_t (eq 33),
         # so the loop needs no raw sensor data (only the observer reads the encoders).
-        out = self.loop.update(target, pose, np.zeros(4), tick.dt_s, drive.segment_start,
-                               feed_forward)
-        self.converged = not self.goals.active
+        out = self.loop.update(drive.target, pose, np.zeros(4), tick.dt_s, drive.segment_start,
+                               drive.feed_forward)
         warning = heading_warning(float(out.error_world[2]))
         if warning is not None:
             self.get_logger().warning(warning, throttle_duration_sec=1.0)
-        self._publish(tick, out.wheel_angle_goal, out.wheel_rate_ref, samples)
+        self._publish(tick, out.wheel_angle_goal, out.wheel_rate_ref, drive.samples)
         self._publish_prediction(tick, out.predicted_pose)
-
-    def _at_rest(self, pose: FloatArray) -> ReferenceSamples:
-        """A reference standing at ``pose`` (braking, stale inputs)."""
-        return ReferenceSamples(self._reference_spacing_s, (ReferenceState.at_rest(pose),))
 
     def _publish_prediction(self, tick: Tick, pose: FloatArray) -> None:
         prediction = PoseStamped()
@@ -169,33 +151,30 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
             return
         # After the newest odometry, or just after a tick that used it (stamps increase).
         stamp, (pose, velocity) = max(newest[0], self._last_published_ns + 1), newest[1]
-        drive = self.route.update(self.goals.target(), pose[:2], velocity[:2],
-                                  self.goals.follower.route_id)
-        if drive.braking:
+        if self.driver.replaced(pose, velocity):
             self.pub.publish(joint_state_bytes(stamp, self.wheel_names,
                                                position=np.zeros(4), velocity=np.zeros(4)))
-            if self.reference is not None:  # the velocity loop takes both of one stamp
-                self.reference.reset()
-                self.reference_pub.publish(reference_bytes(stamp, self._at_rest(pose)))
+            samples = self.driver.at_rest(pose)
+            if samples is not None:  # the velocity loop takes both of one stamp
+                self.reference_pub.publish(reference_bytes(stamp, samples))
             self._last_published_ns = stamp
             self.get_logger().info(
                 f"route replaced at {float(np.hypot(*velocity[:2])):.3f} m/s: braking from "
                 f"{stamp / 1e9:.3f} s")
 
     def on_stale(self, tick: Tick) -> None:
-        if self.reference is not None:
-            self.reference.reset()
+        self.driver.reset()
         odom = tick.inputs["odom"] or self.scheduler.inputs["odom"].newest
         pose = np.zeros(3) if odom is None else odom[1][0]
-        self._publish(tick, np.zeros(4), np.zeros(4), self._at_rest(pose))
+        self._publish(tick, np.zeros(4), np.zeros(4), self.driver.at_rest(pose))
 
     def _publish(self, tick: Tick, angle_step: FloatArray, rate_ref: FloatArray,
-                 samples: ReferenceSamples | None = None) -> None:
+                 samples: ReferenceSamples | None) -> None:
         if tick.t_ns <= self._last_published_ns:
             return  # an immediate brake went out with a newer stamp
         self.pub.publish(joint_state_bytes(tick.t_ns, self.wheel_names, position=angle_step,
                                            velocity=rate_ref))
-        if self.reference is not None and samples is not None:
+        if samples is not None:
             self.reference_pub.publish(reference_bytes(tick.t_ns, samples))
         self._last_published_ns = tick.t_ns
 
