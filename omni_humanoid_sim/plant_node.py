@@ -15,7 +15,8 @@ steps; defaults at the 2 ms step):
 Free-running, sim time follows ``rtf`` times wall time (0: as fast as possible). In
 lockstep (docs/lockstep.md) the plant also waits, before it steps on from a command tick
 ``t``, for the /wheel_cmd stamped ``t``; after ``lockstep_timeout_s`` of wall time without
-it, it reports the wait on /diagnostics and ends with exit code 1.
+it, it reports the wait on /diagnostics and ends with exit code 1
+(:mod:`omni_humanoid_sim.lockstep_gate`).
 
 /wheel_cmd (velocity targets for all four wheels, rad/s) and /arm_cmd (position targets
 for any arm joints, rad) are checked by :mod:`omni_humanoid_sim.commands`; without a valid
@@ -39,6 +40,7 @@ from omni_humanoid_ros.diagnostics import Level, diagnostic_array
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.runtime import LeanNode
 from omni_humanoid_sim.commands import ArmCommandGate, Rejection, WheelCommandGate
+from omni_humanoid_sim.lockstep_gate import GateState, LockstepGate
 from omni_humanoid_sim.pacing import Pacer, StepSchedule
 from omni_humanoid_sim.physics import MecanumPlant
 from omni_humanoid_sim.plant_config import PlantNodeConfig
@@ -51,7 +53,8 @@ MAX_STEPS_PER_WAKE = 25
 
 
 class PlantNode(LeanNode):
-    """Thin ROS wrapper of :class:`MecanumPlant`, the command gates and the step schedule."""
+    """Thin ROS wrapper of :class:`MecanumPlant`, the command gates, the step schedule and
+    the lockstep gate."""
 
     def __init__(self) -> None:
         super().__init__("plant")
@@ -77,8 +80,7 @@ class PlantNode(LeanNode):
         self.wheel_sub = self.subscribe(topics.WHEEL_CMD, self._on_wheel_cmd, polled=True,
                                         raw=True)
         self.subscribe(topics.ARM_CMD, self._on_arm_cmd, polled=True)
-        self.last_command_ns: int | None = None
-        self.waiting: tuple[int, float] | None = None  # lockstep: (stamp ns, wall s since)
+        self.gate = LockstepGate(config.lockstep_timeout_s)
         self._last_diag = (time.monotonic(), 0)
         self.every(config.diagnostics_period, self._publish_diagnostics)
         self._publish_outputs()  # the start state, stamp 0
@@ -100,7 +102,7 @@ class PlantNode(LeanNode):
         if rejection is not None:
             self._warn_rejected("/wheel_cmd", rejection)
         else:
-            self.last_command_ns = msg.stamp_ns
+            self.gate.command(msg.stamp_ns)
 
     def _on_arm_cmd(self, msg: JointState) -> None:
         result = self.arms.submit(list(msg.name), list(msg.position),
@@ -116,11 +118,12 @@ class PlantNode(LeanNode):
 
     # -- stepping ---------------------------------------------------------------------
     def waiting_on(self) -> Iterable[Subscription]:
-        return [self.wheel_sub] if self.waiting is not None else []
+        return [self.wheel_sub] if self.gate.waiting_for_ns is not None else []
 
     def wake_at_s(self) -> float | None:
-        if self.waiting is not None:
-            return self.waiting[1] + self.config.lockstep_timeout_s
+        deadline = self.gate.deadline_s()
+        if deadline is not None:
+            return deadline
         # Wake when the next output is due, not at every physics step: the steps between
         # two outputs run together (their command is the one taken at this wake).
         next_s = self.schedule.next_event_step(self.plant.step_count) * self.plant.time_step_s
@@ -138,29 +141,15 @@ class PlantNode(LeanNode):
 
     def _command_in(self, now_s: float) -> bool:
         """Lockstep: the command of this tick has arrived (else wait, or give up)."""
-        needed = self.schedule.command_stamp_ns(self.plant.step_count)
-        if needed is None or self.last_command_ns == needed:
-            self.waiting = None
-            return True
-        if self.waiting is None or self.waiting[0] != needed:
-            self.waiting = (needed, now_s)
-        waited_s = now_s - self.waiting[1]
-        if waited_s >= self.config.lockstep_timeout_s:
-            if self.last_command_ns is None:  # not started: the chain is still coming up
-                self.get_logger().info("lockstep: waiting for the first /wheel_cmd (the run "
-                                       "starts with the first goal)", throttle_duration_sec=10.0)
-                self.waiting = (needed, now_s)
-            else:
-                self._give_up(needed, waited_s)
-        return False
-
-    def _give_up(self, needed_ns: int, waited_s: float) -> None:
-        last = "none" if self.last_command_ns is None else f"{self.last_command_ns / 1e9:.3f} s"
-        reason = (f"lockstep: no /wheel_cmd stamped {needed_ns / 1e9:.3f} s after "
-                  f"{waited_s:.1f} s (wall); the last one was stamped {last}; ending the run")
-        self.get_logger().error(reason)
-        self._publish_diagnostics(fault=reason)
-        self.exit_code = 1
+        state = self.gate.check(self.schedule.command_stamp_ns(self.plant.step_count), now_s)
+        if state is GateState.STARTING:  # not started: the chain is still coming up
+            self.get_logger().info("lockstep: waiting for the first /wheel_cmd (the run "
+                                   "starts with the first goal)", throttle_duration_sec=10.0)
+        elif state is GateState.STALLED:
+            self.get_logger().error(self.gate.fault)
+            self._publish_diagnostics(fault=self.gate.fault)
+            self.exit_code = 1
+        return state is GateState.OPEN
 
     def _publish_outputs(self) -> None:
         count = self.plant.step_count
@@ -184,7 +173,8 @@ class PlantNode(LeanNode):
         slow = self.config.rtf > 0.0 and achieved < 0.9 * self.config.rtf
         rejected = {f"rejected_wheel_{r.value}": n for r, n in self.wheels.rejected.items()}
         rejected |= {f"rejected_arm_{r.value}": n for r, n in self.arms.rejected.items()}
-        waiting = "" if self.waiting is None else f"/wheel_cmd {self.waiting[0] / 1e9:.3f} s"
+        waited = self.gate.waiting_for_ns
+        waiting = "" if waited is None else f"/wheel_cmd {waited / 1e9:.3f} s"
         values = {
             "real_time_factor": f"{achieved:.3f}",
             "target_real_time_factor": f"{self.config.rtf:.3f}",
