@@ -31,7 +31,7 @@ from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import joint_values
-from omni_humanoid_ros.diagnostics import HealthReporter
+from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report, Silence
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import LockstepParam, RobotConfigParam, param
 from omni_humanoid_ros.runtime import LeanNode
@@ -66,10 +66,10 @@ class ArmControllerNode(LeanNode):
         self._last_tick_ns: int | None = None
         self.pub = self.publisher(topics.ARM_CMD)
         self.subscribe(topics.ARM_TARGET, self._on_target)
-        self.diagnostics = HealthReporter(
-            self, [topics.ARM_TARGET.name, topics.SIM_JOINT_STATES.name],
-            lambda: self.get_clock().now().nanoseconds,
-            lambda: {"moving": str(self.motion.moving).lower()},
+        self.diagnostics = DiagnosticsReporter(
+            self, lambda: Report({"moving": str(self.motion.moving).lower()}),
+            inputs=[Silence.of_topic(topics.ARM_TARGET.name),
+                    Silence.of_topic(topics.SIM_JOINT_STATES.name)],
             expected=lambda: [topics.SIM_JOINT_STATES.name] if self.motion.moving else [])
 
     def _on_target(self, msg: PointStamped) -> None:
@@ -78,7 +78,7 @@ class ArmControllerNode(LeanNode):
         try:
             goal = self.motion.set_target(arm, (p.x, p.y, p.z), self.measured.get(arm))
         except ArmTargetRejectedError as exc:
-            self.diagnostics.rejected(topics.ARM_TARGET.name, "rejected")
+            self.diagnostics.count(topics.ARM_TARGET.name, "rejected")
             self.get_logger().error(f"/arm_target rejected: {exc}")
             return
         if self._joints_sub is None:

@@ -21,8 +21,6 @@ entries are set to :data:`UNKNOWN_VARIANCE`. The math is ``observer.FusionObserv
 from __future__ import annotations
 
 import math
-import time
-from collections import Counter
 from functools import partial
 
 from omni_humanoid_control.observer_config import FusionObserverConfig
@@ -41,18 +39,19 @@ from omni_humanoid_core.yaw_fusion import FusionMode
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import (
     named_values,
-    ns_to_stamp,
     planar_bytes,
     planar_covariance,
     planar_odometry_bytes,
 )
-from omni_humanoid_ros.diagnostics import Level, diagnostic_array
+from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report, Silence
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import ParameterError
 from omni_humanoid_ros.runtime import LeanNode
 
 #: Variance reported for a quantity whose sensor is stale or that is not modelled.
 UNKNOWN_VARIANCE = 1e6
+#: The silence watched on /diagnostics: of both sensors at once.
+SENSOR_SAMPLES = "sensor samples"
 
 
 class FusionObserverNode(LeanNode):
@@ -92,16 +91,16 @@ class FusionObserverNode(LeanNode):
         self.wheel_names = list(robot.base.wheel_names)
         self.merge = SampleMerge((Sensor.IMU.value, Sensor.ENCODERS.value),
                                  lockstep=config.lockstep, grace_s=config.input_grace_s)
-        self.verdicts: Counter[tuple[Sensor, Verdict]] = Counter()
-        self._reported: Counter[tuple[Sensor, Verdict]] = Counter()
-        self._last_sample_wall = time.monotonic()
         self.stale: frozenset[Sensor] = frozenset()
         self.odom_pub = self.publisher(topics.OBSERVER_ODOM)
         self.accel_pub = self.publisher(topics.OBSERVER_ACCEL)
-        self.diag_pub = self.publisher(topics.DIAGNOSTICS)
+        # A verdict counts as encoders_implausible_jump, "1 encoders implausible_jump".
+        self.diagnostics = DiagnosticsReporter(
+            self, self._report, inputs=[Silence(SENSOR_SAMPLES, "sensors_silent_s")],
+            stamp_ns=lambda: self.merge.released_ns or 0, count_key="{source}_{reason}",
+            counted="in the last period: ")
         for sensor, topic in ((Sensor.ENCODERS, topics.ENCODERS), (Sensor.IMU, topics.IMU)):
             self.subscribe(topic, partial(self._push, sensor.value), raw=True)
-        self.every(1.0, self._publish_diagnostics)
         table = "none" if correction is None else f"{correction.directions_rad.size} directions"
         lag_s = self.observer.odometry_lag_s
         self.get_logger().info(f"fusion_observer: {mode.value} fusion, {kinematics_mode.value} "
@@ -115,11 +114,11 @@ class FusionObserverNode(LeanNode):
             msg = (cdr.decode_imu(data) if stream == Sensor.IMU.value
                    else cdr.decode_joint_state(data))
         except ValueError:
-            self.verdicts[Sensor(stream), Verdict.MALFORMED] += 1
+            self.diagnostics.count(stream, Verdict.MALFORMED.value)
             return
-        self._last_sample_wall = time.monotonic()
+        self.diagnostics.received(SENSOR_SAMPLES)
         if not self.merge.push(stream, msg.stamp_ns, msg):
-            self.verdicts[Sensor(stream), Verdict.OUT_OF_ORDER] += 1
+            self.diagnostics.count(stream, Verdict.OUT_OF_ORDER.value)
 
     def wake_at_s(self) -> float | None:
         return self.merge.wall_deadline()
@@ -163,7 +162,7 @@ class FusionObserverNode(LeanNode):
 
     def _count(self, sensor: Sensor, verdict: Verdict) -> None:
         if verdict is not Verdict.ACCEPTED:
-            self.verdicts[sensor, verdict] += 1
+            self.diagnostics.count(sensor.value, verdict.value)
         if verdict is Verdict.REBASELINED:
             self.get_logger().warning("/encoders: counter reset detected; odometry re-baselined")
 
@@ -181,29 +180,14 @@ class FusionObserverNode(LeanNode):
             planar_covariance(pos_var, pos_var, yaw_var, UNKNOWN_VARIANCE),
             planar_covariance(vel_var, vel_var, wz_var, UNKNOWN_VARIANCE)))
 
-    def _publish_diagnostics(self) -> None:
-        silent_s = time.monotonic() - self._last_sample_wall
+    def _report(self) -> Report:
+        """The observer's part of its /diagnostics (a stale sensor is its fault)."""
         stale = sorted(s.value for s in self.stale)
-        values = {"fusion_mode": self.config.fusion_mode, "stale_sensors": ",".join(stale),
-                  "sensors_silent_s": f"{silent_s:.1f}",
-                  "encoder_resets": str(self.observer.encoder_resets),
-                  "gyro_bias_rad_s": f"{self.observer.gyro_bias_rad_s:.6f}"}
-        values.update(sorted((f"{sensor.value}_{verdict.value}", str(n))
-                             for (sensor, verdict), n in self.verdicts.items()))
-        new = self.verdicts - self._reported
-        self._reported = self.verdicts.copy()
-        if stale or silent_s > 1.0:
-            level = Level.ERROR
-            message = (f"stale: {', '.join(stale)}" if stale
-                       else f"no sensor samples for {silent_s:.1f} s (wall)")
-        elif new:
-            level = Level.WARN
-            message = "in the last period: " + ", ".join(
-                f"{n} {sensor.value} {verdict.value}" for (sensor, verdict), n in new.items())
-        else:
-            level, message = Level.OK, "ok"
-        self.diag_pub.publish(diagnostic_array(
-            self.get_name(), level, message, values, ns_to_stamp(self.merge.released_ns or 0)))
+        return Report(values={
+            "fusion_mode": self.config.fusion_mode, "stale_sensors": ",".join(stale),
+            "encoder_resets": str(self.observer.encoder_resets),
+            "gyro_bias_rad_s": f"{self.observer.gyro_bias_rad_s:.6f}",
+        }, fault=f"stale: {', '.join(stale)}" if stale else "")
 
 
 def main(args: list[str] | None = None) -> int:

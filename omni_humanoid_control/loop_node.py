@@ -20,8 +20,6 @@ This base class:
 
 from __future__ import annotations
 
-import time
-from collections import Counter
 from collections.abc import Callable, Iterable
 from typing import Any, Generic, TypeVar
 
@@ -35,10 +33,12 @@ from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_core.ticks import NS_PER_S, Deferred, Tick, TickScheduler
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import ns_to_stamp
-from omni_humanoid_ros.diagnostics import Level, diagnostic_array, number
+from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report, Silence, number
 from omni_humanoid_ros.runtime import LeanNode
 
 C = TypeVar("C", bound=LoopConfig)
+#: The silence watched on /diagnostics: of every input at once ("no input for 2.0 s").
+ANY_INPUT = "input"
 
 class LoopNode(LeanNode, Generic[C]):
     """A control loop on the ticks of its inputs; subclasses implement the step.
@@ -79,11 +79,8 @@ class LoopNode(LeanNode, Generic[C]):
         self._trigger = trigger
         self.fault = ""
         self.converged = False
-        self.rejected: Counter[tuple[str, str]] = Counter()
-        self._reported: Counter[tuple[str, str]] = Counter()
-        self._last_input_wall = time.monotonic()
-        self._diag_pub = self.publisher(topics.DIAGNOSTICS)
-        self.every(1.0, self._publish_diagnostics)
+        self.diagnostics = DiagnosticsReporter(self, self._report,
+                                               inputs=[Silence(ANY_INPUT, "inputs_silent_s")])
         self.get_logger().info(
             f"{name} at {self.rate_hz:g} Hz, {config.mode.value} kinematics, "
             f"limits v={self.limits.max_velocity} a={self.limits.max_acceleration}"
@@ -105,12 +102,12 @@ class LoopNode(LeanNode, Generic[C]):
             try:
                 decoded = decode(data)
             except ValueError as exc:
-                self.rejected[topic.name, "malformed"] += 1
+                self.diagnostics.count(topic.name, "malformed")
                 self.get_logger().warning(f"{topic.name} ignored: {exc}",
                                           throttle_duration_sec=1.0)
                 return None
             if decoded is None:
-                self.rejected[topic.name, "non_finite"] += 1
+                self.diagnostics.count(topic.name, "non_finite")
             return decoded
 
         def callback(data: bytes) -> None:
@@ -139,9 +136,9 @@ class LoopNode(LeanNode, Generic[C]):
         return sub
 
     def _offer(self, topic: topics.Topic, name: str, stamp_ns: int, value: Any) -> None:
-        self._last_input_wall = time.monotonic()
+        self.diagnostics.received(ANY_INPUT)
         if not self.scheduler.offer(name, stamp_ns, value):
-            self.rejected[topic.name, "out_of_order"] += 1
+            self.diagnostics.count(topic.name, "out_of_order")
 
     def waiting_on(self) -> Iterable[Subscription]:
         """The trigger, and the inputs a due tick still waits for (all before the first)."""
@@ -211,31 +208,16 @@ class LoopNode(LeanNode, Generic[C]):
         """The header stamp of the tick's outputs."""
         return ns_to_stamp(tick.t_ns)
 
-    def _publish_diagnostics(self) -> None:
-        silent_s = time.monotonic() - self._last_input_wall
-        waiting = self.scheduler.waiting_for()
-        values = {
+    def _report(self) -> Report:
+        """The loop's part of its /diagnostics (the stale inputs are its fault)."""
+        return Report(values={
             "configured_rate_hz": f"{self.rate_hz:g}",
             "achieved_rate_hz": number(self.monitor.achieved_rate_hz()),
             "jitter_p99_ms": number(self.monitor.jitter_p99_ms()),
             "missed_ticks": str(self.scheduler.missed),
             "schedule_restarts": str(self.scheduler.restarts),
             "clock_jumps_ignored": str(self.scheduler.ignored_times),
-            "waiting_for": ",".join(waiting),
-            "inputs_silent_s": f"{silent_s:.1f}",
+            "waiting_for": ",".join(self.scheduler.waiting_for()),
             "converged": str(self.converged).lower(),
             "fault": self.fault,
-        }
-        values.update(sorted((f"{topic} {reason}", str(n))
-                             for (topic, reason), n in self.rejected.items()))
-        new = self.rejected - self._reported
-        self._reported = self.rejected.copy()
-        fault = self.fault or (f"no input for {silent_s:.1f} s (wall)" if silent_s > 1.0
-                               else "")
-        level = Level.ERROR if fault else Level.WARN if new else Level.OK
-        message = fault or (
-            "rejected since the last report: " + ", ".join(
-                f"{n} {topic} {reason}" for (topic, reason), n in sorted(new.items()))
-            if new else "converged" if self.converged else "running")
-        self._diag_pub.publish(diagnostic_array(self.get_name(), level, message, values,
-                                                self.get_clock().now().to_msg()))
+        }, fault=self.fault, message="converged" if self.converged else "running")

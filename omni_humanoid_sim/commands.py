@@ -140,3 +140,20 @@ class ArmCommandGate:
         if isinstance(checked, Rejection):
             self.rejected[checked] += 1
         return checked
+
+
+def rejection_values(wheels: WheelCommandGate, arms: ArmCommandGate) -> dict[str, str]:
+    """The plant's /diagnostics values of rejected commands: ``rejected_commands`` (all)
+    and one count per gate and reason (``rejected_wheel_stale``, ``rejected_arm_...``).
+
+    Example:
+        >>> wheels = WheelCommandGate(["fl", "fr", "rl", "rr"], 0.2)
+        >>> wheels.submit(["fl"], [1.0], 0.0, 0.0)
+        <Rejection.MISSING_NAME: 'missing_name'>
+        >>> rejection_values(wheels, ArmCommandGate(["elbow"], 0.2))
+        {'rejected_commands': '1', 'rejected_wheel_missing_name': '1'}
+    """
+    counts = {f"rejected_wheel_{r.value}": n for r, n in wheels.rejected.items()}
+    counts |= {f"rejected_arm_{r.value}": n for r, n in arms.rejected.items()}
+    return {"rejected_commands": str(sum(counts.values())),
+            **{key: str(n) for key, n in sorted(counts.items())}}

@@ -22,7 +22,7 @@ from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import joint_state_bytes, named_values
-from omni_humanoid_ros.diagnostics import HealthReporter
+from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report, Silence
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import LockstepParam, RobotConfigParam, param
 from omni_humanoid_ros.runtime import LeanNode
@@ -80,9 +80,11 @@ class EncodersNode(LeanNode):
         self.subscribe(topics.SIM_JOINT_STATES, self._on_joints, raw=True)
         self.published = self.dropouts = 0
         self.last_stamp_ns = 0
-        self.diagnostics = HealthReporter(
-            self, [topics.SIM_JOINT_STATES.name], lambda: self.last_stamp_ns,
-            lambda: {"published": str(self.published), "dropouts": str(self.dropouts)})
+        self.diagnostics = DiagnosticsReporter(
+            self, lambda: Report({"published": str(self.published),
+                                  "dropouts": str(self.dropouts)}),
+            inputs=[Silence.of_topic(topics.SIM_JOINT_STATES.name)],
+            stamp_ns=lambda: self.last_stamp_ns)
         self.create_service(Trigger, "~/reset_counters", self._reset_counters)
         self.get_logger().info(f"encoders: R = {self.config.pulses_per_rev}, "
                                f"{self.config.rate_hz} Hz, {self.config.noise}")
@@ -96,7 +98,7 @@ class EncodersNode(LeanNode):
                 return
             true_angles = named_values(msg.name, msg.position, self.wheel_names)
         except ValueError as exc:
-            self.diagnostics.rejected(name, "malformed")
+            self.diagnostics.count(name, "malformed")
             self.get_logger().warning(f"bad {name}: {exc}", throttle_duration_sec=1.0)
             return
         angles = self.model.measure(true_angles)

@@ -25,7 +25,7 @@ from omni_humanoid_core.robot_config import STANDARD_GRAVITY_M_S2
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import BODY_FRAME
-from omni_humanoid_ros.diagnostics import HealthReporter
+from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report, Silence
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import LockstepParam, param
 from omni_humanoid_ros.runtime import LeanNode
@@ -95,9 +95,10 @@ class ImuNode(LeanNode):
         self.subscribe(topics.GROUND_TRUTH, self._on_truth, raw=True)
         self.published = 0
         self.last_stamp_ns = 0
-        self.diagnostics = HealthReporter(self, [topics.GROUND_TRUTH.name],
-                                          lambda: self.last_stamp_ns,
-                                          lambda: {"published": str(self.published)})
+        self.diagnostics = DiagnosticsReporter(
+            self, lambda: Report({"published": str(self.published)}),
+            inputs=[Silence.of_topic(topics.GROUND_TRUTH.name)],
+            stamp_ns=lambda: self.last_stamp_ns)
         self.get_logger().info(f"imu: {self.config.rate_hz} Hz, {n}")
 
     def _on_truth(self, data: bytes) -> None:
@@ -108,7 +109,7 @@ class ImuNode(LeanNode):
         try:
             truth = cdr.decode_odometry(data)
         except ValueError as exc:
-            self.diagnostics.rejected(name, "malformed")
+            self.diagnostics.count(name, "malformed")
             self.get_logger().warning(f"bad {name}: {exc}", throttle_duration_sec=1.0)
             return
         t = truth.stamp_ns / NS_PER_S

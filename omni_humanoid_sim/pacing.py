@@ -10,6 +10,7 @@ reported in /diagnostics).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 
 def steps_per_sample(rate_hz: float, time_step_s: float) -> int:
@@ -69,6 +70,51 @@ class Pacer:
             return None
         wall0, sim0 = self._anchor
         return wall0 + (sim_s - sim0) / self.rtf
+
+
+@dataclass(frozen=True)
+class Pace:
+    """The pace achieved between two reads of a :class:`PaceMeter`.
+
+    Attributes:
+        steps_per_s: physics steps per second of wall time.
+        real_time_factor: sim time stepped per second of wall time.
+        slow: below 0.9 of the target real-time factor (never with target 0).
+    """
+
+    steps_per_s: float
+    real_time_factor: float
+    slow: bool
+
+
+class PaceMeter:
+    """The achieved pace since the previous read (the plant's /diagnostics).
+
+    Args:
+        time_step_s: the fixed physics step (s).
+        target_rtf: the real-time factor asked for; 0: as fast as possible.
+        wall_s: the wall time (s) of the start, at step 0.
+
+    Example:
+        >>> meter = PaceMeter(0.002, 1.0, wall_s=10.0)
+        >>> meter.read(12.0, 800)
+        Pace(steps_per_s=400.0, real_time_factor=0.8, slow=True)
+    """
+
+    def __init__(self, time_step_s: float, target_rtf: float, *, wall_s: float) -> None:
+        self.time_step_s = time_step_s
+        self.target_rtf = target_rtf
+        self._last = (wall_s, 0)
+
+    def read(self, wall_s: float, step_count: int) -> Pace:
+        """The pace from the previous read (or the start) to ``step_count`` steps at wall
+        time ``wall_s`` (s)."""
+        wall0, steps0 = self._last
+        self._last = (wall_s, step_count)
+        steps_per_s = (step_count - steps0) / max(wall_s - wall0, 1e-9)
+        achieved = steps_per_s * self.time_step_s
+        return Pace(steps_per_s, achieved,
+                    self.target_rtf > 0.0 and achieved < 0.9 * self.target_rtf)
 
 
 class StepSchedule:

@@ -35,13 +35,18 @@ from sensor_msgs.msg import JointState
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
-from omni_humanoid_ros.conversions import ns_to_stamp, stamp_to_s
-from omni_humanoid_ros.diagnostics import Level, diagnostic_array
+from omni_humanoid_ros.conversions import stamp_to_s
+from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.runtime import LeanNode
-from omni_humanoid_sim.commands import ArmCommandGate, Rejection, WheelCommandGate
+from omni_humanoid_sim.commands import (
+    ArmCommandGate,
+    Rejection,
+    WheelCommandGate,
+    rejection_values,
+)
 from omni_humanoid_sim.lockstep_gate import GateState, LockstepGate
-from omni_humanoid_sim.pacing import Pacer, StepSchedule
+from omni_humanoid_sim.pacing import PaceMeter, Pacer, StepSchedule
 from omni_humanoid_sim.physics import MecanumPlant
 from omni_humanoid_sim.plant_config import PlantNodeConfig
 from omni_humanoid_sim.truth_messages import ground_truth_bytes, joint_state_bytes
@@ -76,13 +81,14 @@ class PlantNode(LeanNode):
         self.clock_pub = self.publisher(topics.CLOCK)
         self.joint_pub = self.publisher(topics.SIM_JOINT_STATES)
         self.truth_pub = self.publisher(topics.GROUND_TRUTH)
-        self.diag_pub = self.publisher(topics.DIAGNOSTICS)
         self.wheel_sub = self.subscribe(topics.WHEEL_CMD, self._on_wheel_cmd, polled=True,
                                         raw=True)
         self.subscribe(topics.ARM_CMD, self._on_arm_cmd, polled=True)
         self.gate = LockstepGate(config.lockstep_timeout_s)
-        self._last_diag = (time.monotonic(), 0)
-        self.every(config.diagnostics_period, self._publish_diagnostics)
+        self.pace = PaceMeter(dt, config.rtf, wall_s=time.monotonic())
+        self.diagnostics = DiagnosticsReporter(
+            self, self._report, stamp_ns=lambda: self.schedule.stamp_ns(self.plant.step_count),
+            period_s=config.diagnostics_period, hardware_id="pybullet")
         self._publish_outputs()  # the start state, stamp 0
         self.get_logger().info(
             f"plant: step {dt * 1e3:.3f} ms, rtf {config.rtf}, "
@@ -147,7 +153,7 @@ class PlantNode(LeanNode):
                                    "starts with the first goal)", throttle_duration_sec=10.0)
         elif state is GateState.STALLED:
             self.get_logger().error(self.gate.fault)
-            self._publish_diagnostics(fault=self.gate.fault)
+            self.diagnostics.publish()
             self.exit_code = 1
         return state is GateState.OPEN
 
@@ -164,33 +170,22 @@ class PlantNode(LeanNode):
             if "truth" in outputs:
                 self.truth_pub.publish(ground_truth_bytes(state, stamp))
 
-    def _publish_diagnostics(self, fault: str = "") -> None:
-        wall, steps = time.monotonic(), self.plant.step_count
-        wall0, steps0 = self._last_diag
-        self._last_diag = (wall, steps)
-        steps_per_s = (steps - steps0) / max(wall - wall0, 1e-9)
-        achieved = steps_per_s * self.plant.time_step_s
-        slow = self.config.rtf > 0.0 and achieved < 0.9 * self.config.rtf
-        rejected = {f"rejected_wheel_{r.value}": n for r, n in self.wheels.rejected.items()}
-        rejected |= {f"rejected_arm_{r.value}": n for r, n in self.arms.rejected.items()}
+    def _report(self) -> Report:
+        """The plant's part of its /diagnostics: pacing, lockstep and rejected commands
+        (which do not change the level)."""
+        pace = self.pace.read(time.monotonic(), self.plant.step_count)
         waited = self.gate.waiting_for_ns
-        waiting = "" if waited is None else f"/wheel_cmd {waited / 1e9:.3f} s"
-        values = {
-            "real_time_factor": f"{achieved:.3f}",
+        return Report(values={
+            "real_time_factor": f"{pace.real_time_factor:.3f}",
             "target_real_time_factor": f"{self.config.rtf:.3f}",
-            "steps_per_s": f"{steps_per_s:.1f}",
+            "steps_per_s": f"{pace.steps_per_s:.1f}",
             "sim_time_s": f"{self.plant.time_s:.3f}",
             "lockstep": str(self.config.lockstep).lower(),
-            "lockstep_waiting_for": waiting,
+            "lockstep_waiting_for": "" if waited is None else f"/wheel_cmd {waited / 1e9:.3f} s",
             "wheel_command_timed_out": str(self.wheels.timed_out(self.plant.time_s)).lower(),
-            "rejected_commands": str(sum(rejected.values())),
-            **{key: str(n) for key, n in sorted(rejected.items())},
-        }
-        level = Level.ERROR if fault else (Level.WARN if slow else Level.OK)
-        message = fault or (f"real-time factor {achieved:.2f} below target" if slow else "ok")
-        self.diag_pub.publish(diagnostic_array("plant", level, message, values,
-                                               ns_to_stamp(self.schedule.stamp_ns(steps)),
-                                               hardware_id="pybullet"))
+            **rejection_values(self.wheels, self.arms),
+        }, fault=self.gate.fault, warning=(
+            f"real-time factor {pace.real_time_factor:.2f} below target" if pace.slow else ""))
 
     def destroy_node(self) -> None:
         """Close the physics client, then the node."""

@@ -13,8 +13,9 @@ from omni_humanoid_sim.commands import (
     WheelCommandGate,
     check_joint_values,
     check_stamp,
+    rejection_values,
 )
-from omni_humanoid_sim.pacing import Pacer, StepSchedule, steps_per_sample
+from omni_humanoid_sim.pacing import Pace, PaceMeter, Pacer, StepSchedule, steps_per_sample
 
 WHEELS = ("wheel_fl", "wheel_rl", "wheel_rr", "wheel_fr")
 
@@ -139,3 +140,24 @@ def test_the_plant_wakes_only_for_steps_that_publish_or_wait() -> None:
     # Slower outputs and a faster lockstep command: the command ticks are events too.
     slow = StepSchedule(0.002, {"clock": 50.0, "truth": 100.0}, command_rate_hz=250.0)
     assert [slow.next_event_step(k) for k in (0, 1, 2, 4, 5, 8, 9)] == [2, 2, 4, 5, 6, 10, 10]
+
+
+def test_rejections_are_counted_per_gate_and_reason_for_the_diagnostics() -> None:
+    wheels, arms = WheelCommandGate(WHEELS, 0.2), ArmCommandGate(["left_arm_elbow"], 0.2)
+    assert rejection_values(wheels, arms) == {"rejected_commands": "0"}
+    wheels.submit(list(WHEELS), [math.nan] * 4, 1.0, 1.0)
+    wheels.submit(list(WHEELS), [0.0] * 4, 0.5, 1.0)
+    wheels.submit(list(WHEELS), [0.0] * 4, 0.5, 1.0)
+    arms.submit(["left_arm_elbow"], [math.inf], 1.0, 1.0)
+    assert rejection_values(wheels, arms) == {
+        "rejected_commands": "4", "rejected_arm_non_finite": "1",
+        "rejected_wheel_non_finite": "1", "rejected_wheel_stale": "2"}
+
+
+def test_the_pace_is_measured_between_two_reads() -> None:
+    meter = PaceMeter(0.002, 1.0, wall_s=100.0)
+    assert meter.read(101.0, 475) == Pace(475.0, 475 * 0.002, slow=False)
+    assert meter.read(103.0, 1275) == Pace(400.0, 400 * 0.002, slow=True)  # below 0.9 x 1
+    assert meter.read(103.0, 1275).steps_per_s == 0.0  # no wall time passed: no steps
+    fast = PaceMeter(0.002, 0.0, wall_s=0.0)  # as fast as possible: never slow
+    assert fast.read(1.0, 100) == Pace(100.0, 0.2, slow=False)

@@ -45,14 +45,14 @@ def test_odometry_is_decoded_only_where_a_tick_uses_it(node: VelocityLoopNode) -
         stamp = 4 * MS * k
         on_odom(odometry(stamp, bad.get(stamp, stamp / 1e9)))
     on_odom(b"\x00\x01\x00\x00\x01")  # cut short: its stamp cannot be read either
-    assert node.rejected == {(topics.OBSERVER_ODOM.name, "malformed"): 1}
+    assert node.diagnostics.counts == {(topics.OBSERVER_ODOM.name, "malformed"): 1}
     ticks = node.scheduler.due(0.0)
     assert [t.t_ns for t in ticks] == [20 * MS * j for j in range(6)]
     used = [t.inputs["odom"] for t in ticks]
     assert [u[0] if u else None for u in used] == [0, 20 * MS, 40 * MS, 56 * MS, 80 * MS,
                                                    100 * MS]  # 60 ms refused: 56 ms
     assert used[3] is not None and used[3][1][0][0] == pytest.approx(0.056)
-    assert node.rejected == {(topics.OBSERVER_ODOM.name, "malformed"): 1,
+    assert node.diagnostics.counts == {(topics.OBSERVER_ODOM.name, "malformed"): 1,
                              (topics.OBSERVER_ODOM.name, "non_finite"): 1}
     # A body cut short behind a readable stamp is counted when it is used: here by the
     # newest usable message, which the position loop's immediate brake reads.
@@ -60,8 +60,8 @@ def test_odometry_is_decoded_only_where_a_tick_uses_it(node: VelocityLoopNode) -
     on_odom(odometry(108 * MS, 0.108)[:60])
     newest = node.scheduler.inputs["odom"].newest
     assert newest is not None and newest[0] == 104 * MS
-    assert node.rejected[topics.OBSERVER_ODOM.name, "malformed"] == 2
+    assert node.diagnostics.counts[topics.OBSERVER_ODOM.name, "malformed"] == 2
     # The 10 Hz wheel-rate reference is slower than the loop: checked as it comes.
     on_ref(joint_state_bytes(200 * MS, node.wheel_names, position=[0.0] * 4,
                              velocity=[math.nan] * 4))
-    assert node.rejected[topics.WHEEL_RATE_REF.name, "malformed"] == 1
+    assert node.diagnostics.counts[topics.WHEEL_RATE_REF.name, "malformed"] == 1

@@ -39,12 +39,12 @@ from typing import Any, cast
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
-from omni_humanoid_ros.diagnostics import Level, diagnostic_array
+from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import ParameterError
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.runtime import LeanNode
-from omni_humanoid_ros.topics import CLOCK, DIAGNOSTICS, GOAL_REACHED, Topic, message_class
+from omni_humanoid_ros.topics import CLOCK, GOAL_REACHED, Topic, message_class
 from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
 from omni_humanoid_tools.bag.recorder_config import RecorderConfig, select_topics
 from omni_humanoid_tools.bag.writer import BagWriter
@@ -118,13 +118,12 @@ class RecorderNode(LeanNode):
             offered = profile_for(topic.qos, lockstep=config.lockstep)
             self._bag.add_topic(topic.name, topic.type, qos_profiles_yaml([qos_spec(offered)]))
             self._subscribe(topic, subscription_qos(offered, config.queue_depth))
-        self._diag_pub = self.publisher(DIAGNOSTICS)
         self._matched: dict[str, int] = {}
         self._goals_reached_written = 0
         self.every(config.poll_period_s, self._write_batch)
         self.every(config.flush_period_s, self._bag.flush)
         self.every(MATCH_CHECK_PERIOD_S, self._check_matches)
-        self.every(1.0, self._publish_diagnostics)
+        self.diagnostics = DiagnosticsReporter(self, self._report)
         limits = [f"{config.max_bag_size} bytes"] if config.max_bag_size else []
         limits += [f"{config.max_bag_duration} s"] if config.max_bag_duration else []
         split = f", a new file at {' or '.join(limits)}" if limits else ""
@@ -153,16 +152,15 @@ class RecorderNode(LeanNode):
     def _check_matches(self) -> None:
         """Report at once when a publisher is matched or lost (the harness waits for it)."""
         if self.matched_publishers() != self._matched:
-            self._publish_diagnostics()
+            self.diagnostics.publish()
 
-    def _publish_diagnostics(self) -> None:
+    def _report(self) -> Report:
+        """The recorder's part of its /diagnostics: what it wrote, whom it hears."""
         self._matched = self.matched_publishers()
         values = {"messages_written": str(self._bag.message_count),
                   GOALS_REACHED_KEY: str(self._goals_reached_written)}
         values.update({f"{PUBLISHERS_KEY}{name}": str(n) for name, n in self._matched.items()})
-        self._diag_pub.publish(diagnostic_array(
-            self.get_name(), Level.OK, f"recording to {self._bag.bag_dir}", values,
-            self.get_clock().now().to_msg()))
+        return Report(values, message=f"recording to {self._bag.bag_dir}")
 
     def _write_batch(self) -> None:
         """Write what the last wake took, in receive order, with its log times."""
@@ -184,7 +182,7 @@ class RecorderNode(LeanNode):
             if topic == CLOCK.name:
                 self._clock_ns = _clock_stamp_ns(data) or self._clock_ns
         if self._goals_reached_written != reached_before:
-            self._publish_diagnostics()  # at once: the harness waits for it to stop the run
+            self.diagnostics.publish()  # at once: the harness waits for it to stop the run
 
     def _write(self, topic: str, data: bytes, info: dict[str, Any], log_time_ns: int) -> None:
         if topic == GOAL_REACHED.name:
