@@ -21,7 +21,7 @@ from rclpy.serialization import serialize_message
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.topics import ALL_TOPICS, message_class
 from omni_humanoid_tools.bag.metadata import qos_profiles_yaml
-from omni_humanoid_tools.bag.recorder_node import qos_spec
+from omni_humanoid_tools.bag.recorder_qos import qos_spec
 from omni_humanoid_tools.bag.writer import BagWriter
 
 DT_S = 0.01  # ground truth period

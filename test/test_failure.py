@@ -30,7 +30,7 @@ from omni_humanoid_tools.analysis.failure import (
 )
 from omni_humanoid_tools.bag.metadata import qos_profiles_yaml
 from omni_humanoid_tools.bag.reader import BagReader
-from omni_humanoid_tools.bag.recorder_node import qos_spec
+from omni_humanoid_tools.bag.recorder_qos import qos_spec
 from omni_humanoid_tools.bag.writer import BagWriter
 from omni_humanoid_tools.harness import cli
 

@@ -17,67 +17,41 @@ Times:
       recorded /clock received before it (a /clock message itself gets the clock as it was
       just before it). Messages received before the first /clock get the log time of the
       first message received after it. With ``use_sim_time`` false, the receive time on the
-      system clock, as ``ros2 bag record`` records it.
+      system clock, as ``ros2 bag record`` records it
+      (:class:`omni_humanoid_tools.bag.log_times.LogClock`).
     * publish time = the DDS source timestamp of the message (the publisher's system clock,
       ns), as rosbag2 Jazzy records it; the log time when the middleware gives none.
 
-QoS: the subscription uses each topic kind's reliability and durability
-(:func:`omni_humanoid_ros.qos.profile_for`, lockstep-aware), with history ``KEEP_ALL`` for
-reliable topics and ``KEEP_LAST(queue_depth)`` for best-effort ones, so nothing the poll
-could have taken is lost. The offered profile recorded in the bag is the kind's profile,
-which every publisher of the package uses.
+QoS (:mod:`omni_humanoid_tools.bag.recorder_qos`): the subscription uses each topic kind's
+reliability and durability (:func:`omni_humanoid_ros.qos.profile_for`, lockstep-aware),
+with history ``KEEP_ALL`` for reliable topics and ``KEEP_LAST(queue_depth)`` for
+best-effort ones, so nothing the poll could have taken is lost. The offered profile
+recorded in the bag is the kind's profile, which every publisher of the package uses.
 """
 
 from __future__ import annotations
 
-import struct
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
-from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
+from omni_humanoid_ros.cdr import header_stamp_ns
 from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import ParameterError
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.runtime import LeanNode
 from omni_humanoid_ros.topics import CLOCK, GOAL_REACHED, Topic, message_class
-from omni_humanoid_tools.bag.metadata import QosSpec, qos_profiles_yaml
+from omni_humanoid_tools.bag.log_times import LogClock
+from omni_humanoid_tools.bag.metadata import qos_profiles_yaml
 from omni_humanoid_tools.bag.recorder_config import RecorderConfig, select_topics
+from omni_humanoid_tools.bag.recorder_qos import qos_spec, subscription_qos
 from omni_humanoid_tools.bag.writer import BagWriter
 from omni_humanoid_tools.errors import BagError, BagInputError
-
-
-def qos_spec(profile: QoSProfile) -> QosSpec:
-    """The rosbag2 description of an rclpy profile (``system_default`` liveliness: automatic)."""
-    liveliness = profile.liveliness
-    default_liveliness = liveliness == LivelinessPolicy.SYSTEM_DEFAULT
-    return QosSpec(
-        history=profile.history.name.lower(),
-        depth=profile.depth,
-        reliability=profile.reliability.name.lower(),
-        durability=profile.durability.name.lower(),
-        deadline_ns=profile.deadline.nanoseconds or None,
-        lifespan_ns=profile.lifespan.nanoseconds or None,
-        liveliness="automatic" if default_liveliness else liveliness.name.lower(),
-        liveliness_lease_ns=profile.liveliness_lease_duration.nanoseconds or None,
-        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
-    )
-
-
-def subscription_qos(offered: QoSProfile, queue_depth: int) -> QoSProfile:
-    """The recorder's subscription profile for a topic whose publishers offer ``offered``."""
-    reliable = offered.reliability == ReliabilityPolicy.RELIABLE
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL if reliable else HistoryPolicy.KEEP_LAST,
-        depth=max(queue_depth, offered.depth),
-        reliability=offered.reliability,
-        durability=offered.durability,
-    )
-
 
 #: Key prefix of the recorder's /diagnostics values that count matched publishers per topic.
 PUBLISHERS_KEY = "publishers "
@@ -108,10 +82,9 @@ class RecorderNode(LeanNode):
             self._bag.open()
         except BagInputError as exc:
             raise ParameterError(f"parameter 'output': {exc}") from None
-        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._log_clock = LogClock[tuple[str, bytes, dict[str, Any]]](
+            sim_time=bool(self.get_parameter("use_sim_time").value))
         self._batch: list[tuple[int, str, bytes, dict[str, Any]]] = []
-        self._pending: list[tuple[str, bytes, dict[str, Any]]] = []  # before the first /clock
-        self._clock_ns = 0
         self._closed = False
         self._recorded_subs: dict[str, Subscription] = {}
         for topic in topics:
@@ -168,19 +141,10 @@ class RecorderNode(LeanNode):
         self._batch.clear()
         reached_before = self._goals_reached_written
         for received_ns, topic, data, info in batch:
-            if not self._sim_time:
-                self._write(topic, data, info, received_ns)
-                continue
-            if self._clock_ns == 0:
-                self._pending.append((topic, data, info))
-            else:
-                if self._pending:
-                    for early in self._pending:
-                        self._write(*early, self._clock_ns)
-                    self._pending.clear()
-                self._write(topic, data, info, self._clock_ns)
-            if topic == CLOCK.name:
-                self._clock_ns = _clock_stamp_ns(data) or self._clock_ns
+            clock_ns = header_stamp_ns(data) if topic == CLOCK.name else None
+            for item, log_time_ns in self._log_clock.log(received_ns, (topic, data, info),
+                                                         clock_ns):
+                self._write(*item, log_time_ns)
         if self._goals_reached_written != reached_before:
             self.diagnostics.publish()  # at once: the harness waits for it to stop the run
 
@@ -196,8 +160,8 @@ class RecorderNode(LeanNode):
             return
         self._closed = True
         self._write_batch()
-        for early in self._pending:
-            self._write(*early, 0)
+        for item, log_time_ns in self._log_clock.rest():
+            self._write(*item, log_time_ns)
         meta = self._bag.close()
         trimmed = self._bag.trimmed_bytes
         files = len(meta.files)
@@ -217,12 +181,6 @@ class RecorderNode(LeanNode):
         except BagError as exc:
             print(f"error: {exc}", file=sys.stderr)
         super().destroy_node()
-
-
-def _clock_stamp_ns(data: bytes) -> int:
-    """The time of a CDR rosgraph_msgs/Clock (after the 4-byte encapsulation header), ns."""
-    sec, nanosec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
-    return int(sec) * 1_000_000_000 + int(nanosec)
 
 
 def main(args: list[str] | None = None) -> int:
