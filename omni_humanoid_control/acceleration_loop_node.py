@@ -85,13 +85,13 @@ class AccelerationLoopNode(LoopNode[AccelerationLoopConfig]):
         self.input("odom", topics.OBSERVER_ODOM, decode_pose_velocity)
 
     def step(self, tick: Tick) -> None:
-        pose, velocity_hat = self.value(tick, "odom")
+        pose, velocity_hat = tick.value("odom")
         if self.was_stale:
             # Resume from the observed motion rather than from a stale integrator.
             self.loop.reset(velocity_hat)
             self.was_stale = False
-        accel_ref = self.value(tick, "accel_ref")
-        wheel_cmd, accel_cmd = self.loop.update(accel_ref, self.value(tick, "accel"),
+        accel_ref = tick.value("accel_ref")
+        wheel_cmd, accel_cmd = self.loop.update(accel_ref, tick.value("accel"),
                                                 float(pose[2]), tick.dt_s, velocity_hat)
         self.converged = ACCELERATION_CONVERGED.converged(accel_ref, accel_cmd)
         self._publish(tick, wheel_cmd, accel_cmd)

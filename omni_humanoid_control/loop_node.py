@@ -30,7 +30,7 @@ from omni_humanoid_control.loop_config import LoopConfig
 from omni_humanoid_core.kinematics import BaseKinematics
 from omni_humanoid_core.loop_health import InputFreshness, LoopRateMonitor
 from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
-from omni_humanoid_core.ticks import NS_PER_S, Deferred, Tick, TickScheduler
+from omni_humanoid_core.ticks import Deferred, Tick, TickScheduler
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import ns_to_stamp
 from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report, Silence, number
@@ -170,23 +170,17 @@ class LoopNode(LeanNode, Generic[C]):
 
     def _run(self, tick: Tick) -> None:
         self.monitor.tick(tick.t_s)
-        for name, value in tick.inputs.items():
-            if value is not None:
-                self.freshness.mark(name, value[0] / NS_PER_S)
-        # An input without a message at the tick (a restarted schedule) is stale too.
-        stale = sorted(set(self.freshness.stale(tick.t_s))
-                       | {name for name, value in tick.inputs.items() if value is None})
-        if stale:
-            fault = f"stale inputs: {', '.join(stale)}"
-            if fault != self.fault:
-                self.get_logger().warning(f"{fault}; outputs set to zero")
-            self.fault = fault
-            self.on_stale(tick)
-            return
-        if self.fault:
+        stale = self.freshness.stale_at(tick)
+        fault = f"stale inputs: {', '.join(stale)}" if stale else ""
+        if fault and fault != self.fault:
+            self.get_logger().warning(f"{fault}; outputs set to zero")
+        elif self.fault and not fault:
             self.get_logger().info("inputs fresh again; resuming")
-            self.fault = ""
-        self.step(tick)
+        self.fault = fault
+        if stale:
+            self.on_stale(tick)
+        else:
+            self.step(tick)
 
     def step(self, tick: Tick) -> None:
         """One loop update for ``tick`` (its inputs are fresh)."""
@@ -195,13 +189,6 @@ class LoopNode(LeanNode, Generic[C]):
     def on_stale(self, tick: Tick) -> None:
         """Called instead of :meth:`step` while an input is stale: publish safe outputs."""
         raise NotImplementedError
-
-    @staticmethod
-    def value(tick: Tick, name: str) -> Any:
-        """The value of input ``name`` at ``tick`` (fresh in :meth:`step`)."""
-        entry = tick.inputs[name]
-        assert entry is not None
-        return entry[1]
 
     @staticmethod
     def stamp(tick: Tick) -> Time:

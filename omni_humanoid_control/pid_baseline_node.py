@@ -96,7 +96,7 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
         return self._started
 
     def step(self, tick: Tick) -> None:
-        pose, velocity_hat = self.value(tick, "odom")
+        pose, velocity_hat = tick.value("odom")
         drive = self.driver.step(tick.t_s, pose, velocity_hat)
         self.goals.announce(drive, self.stamp(tick))
         self.converged = drive.converged

@@ -117,7 +117,7 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
         return self._started
 
     def step(self, tick: Tick) -> None:
-        pose, velocity = self.value(tick, "odom")
+        pose, velocity = tick.value("odom")
         drive = self.driver.step(tick.t_s, pose, velocity)
         self.goals.announce(drive, self.stamp(tick))
         self.converged = drive.converged

@@ -73,9 +73,9 @@ class VelocityLoopNode(LoopNode[VelocityLoopConfig]):
         return msg.stamp_ns, named_values(msg.name, msg.velocity, self.wheel_names, "velocity")
 
     def step(self, tick: Tick) -> None:
-        pose, velocity_hat = self.value(tick, "odom")
+        pose, velocity_hat = tick.value("odom")
         dv, a_ff = self._feed_forward(tick)
-        velocity_ref, accel_ref = self.loop.update(self.value(tick, "wheel_rate_ref"),
+        velocity_ref, accel_ref = self.loop.update(tick.value("wheel_rate_ref"),
                                                    velocity_hat, float(pose[2]), dv, a_ff,
                                                    tick.dt_s)
         self.converged = VELOCITY_CONVERGED.converged(velocity_ref, velocity_hat)

@@ -1,7 +1,8 @@
 """Loop timing statistics and input freshness, pure Python (no clock is read here).
 
 Every loop node reports its achieved rate and jitter on /diagnostics, and zeroes its
-output when an input goes stale. Both need only the sim-time stamps the node passes in.
+output when an input goes stale (:meth:`InputFreshness.stale_at` a tick). Both need only
+the sim-time stamps the node passes in.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from omni_humanoid_core.ticks import NS_PER_S, Tick
 
 
 @dataclass
@@ -86,3 +89,13 @@ class InputFreshness:
             n for n in self.names
             if n not in self._last or now_s - self._last[n] > self.timeout_for(n)
         ]
+
+    def stale_at(self, tick: Tick) -> list[str]:
+        """Mark the messages ``tick`` uses, then its stale inputs, sorted: those
+        :meth:`stale` at its time, and those without a message at the tick (a restarted
+        schedule)."""
+        for name, entry in tick.inputs.items():
+            if entry is not None:
+                self.mark(name, entry[0] / NS_PER_S)
+        missing = {name for name, entry in tick.inputs.items() if entry is None}
+        return sorted(set(self.stale(tick.t_s)) | missing)

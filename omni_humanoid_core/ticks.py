@@ -156,6 +156,17 @@ class Tick:
         """The tick's sim time, s."""
         return self.t_ns / NS_PER_S
 
+    def value(self, name: str) -> Any:
+        """The value of input ``name`` at this tick.
+
+        Raises:
+            KeyError: the tick has no message of ``name`` (an unknown or stale input).
+        """
+        entry = self.inputs[name]
+        if entry is None:
+            raise KeyError(f"no {name!r} message at the tick of {self.t_ns} ns")
+        return entry[1]
+
 
 class TickScheduler:
     """The ticks of one loop from the stamps of its inputs (module docstring).

@@ -7,6 +7,9 @@ import math
 import pytest
 
 from omni_humanoid_core.loop_health import InputFreshness, LoopRateMonitor
+from omni_humanoid_core.ticks import Tick
+
+MS = 1_000_000
 
 
 def test_rate_and_jitter_of_a_jittery_loop() -> None:
@@ -46,3 +49,15 @@ def test_slow_producer_gets_three_periods() -> None:
     assert fresh.stale(1.31) == ["ref", "odom"]
     with pytest.raises(KeyError):
         InputFreshness(("a",), 0.2, producer_periods_s={"b": 0.1})
+
+
+def test_stale_at_a_tick_marks_its_messages_and_names_a_missing_one() -> None:
+    fresh = InputFreshness(("odom", "ref"), timeout_s=0.2)
+    first = Tick(1000 * MS, 0.1, {"odom": (990 * MS, "o"), "ref": (1000 * MS, "r")}, True)
+    assert fresh.stale_at(first) == [] and first.value("ref") == "r"
+    # 250 ms later: odom's last message is 260 ms old, ref has none at the tick.
+    late = Tick(1250 * MS, 0.25, {"odom": (990 * MS, "o"), "ref": None}, False)
+    assert fresh.stale_at(late) == ["odom", "ref"]
+    with pytest.raises(KeyError, match="no 'ref' message"):
+        late.value("ref")
+
