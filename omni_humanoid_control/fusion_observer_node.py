@@ -94,7 +94,8 @@ class FusionObserverNode(LeanNode):
         self.stale: frozenset[Sensor] = frozenset()
         self.odom_pub = self.publisher(topics.OBSERVER_ODOM)
         self.accel_pub = self.publisher(topics.OBSERVER_ACCEL)
-        # A verdict counts as encoders_implausible_jump, "1 encoders implausible_jump".
+        # Verdicts are counted as encoders_implausible_jump, and new ones listed as "in the
+        # last period: 1 encoders implausible_jump" (docs/faults.md).
         self.diagnostics = DiagnosticsReporter(
             self, self._report, inputs=[Silence(SENSOR_SAMPLES, "sensors_silent_s")],
             stamp_ns=lambda: self.merge.released_ns or 0, count_key="{source}_{reason}",

@@ -40,6 +40,7 @@ C = TypeVar("C", bound=LoopConfig)
 #: The silence watched on /diagnostics: of every input at once ("no input for 2.0 s").
 ANY_INPUT = "input"
 
+
 class LoopNode(LeanNode, Generic[C]):
     """A control loop on the ticks of its inputs; subclasses implement the step.
 
