@@ -15,7 +15,8 @@ steps; defaults at the 2 ms step):
 Free-running, sim time follows ``rtf`` times wall time (0: as fast as possible). In
 lockstep (docs/lockstep.md) the plant also waits, before it steps on from a command tick
 ``t``, for the /wheel_cmd stamped ``t``; after ``lockstep_timeout_s`` of wall time without
-it, it reports the wait on /diagnostics and ends with exit code 1.
+it, it reports the wait on /diagnostics and ends with exit code 1
+(:mod:`omni_humanoid_sim.lockstep_gate`).
 
 /wheel_cmd (velocity targets for all four wheels, rad/s) and /arm_cmd (position targets
 for any arm joints, rad) are checked by :mod:`omni_humanoid_sim.commands`; without a valid
@@ -34,14 +35,20 @@ from sensor_msgs.msg import JointState
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, topics
-from omni_humanoid_ros.conversions import ns_to_stamp, stamp_to_s
-from omni_humanoid_ros.diagnostics import Level, diagnostic_array
+from omni_humanoid_ros.conversions import stamp_to_s
+from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import declare_config
 from omni_humanoid_ros.runtime import LeanNode
-from omni_humanoid_sim.commands import ArmCommandGate, Rejection, WheelCommandGate
+from omni_humanoid_sim.commands import (
+    ArmCommandGate,
+    Rejection,
+    WheelCommandGate,
+    rejection_values,
+)
 from omni_humanoid_sim.config import PlantNodeConfig
-from omni_humanoid_sim.pacing import Pacer, StepSchedule
+from omni_humanoid_sim.lockstep_gate import GateState, LockstepGate
+from omni_humanoid_sim.pacing import PaceMeter, Pacer, StepSchedule
 from omni_humanoid_sim.physics import MecanumPlant
 from omni_humanoid_sim.truth_messages import ground_truth_bytes, joint_state_bytes
 
@@ -52,7 +59,8 @@ MAX_STEPS_PER_WAKE = 25
 
 
 class PlantNode(LeanNode):
-    """Thin ROS wrapper of :class:`MecanumPlant`, the command gates and the step schedule."""
+    """Thin ROS wrapper of :class:`MecanumPlant`, the command gates, the step schedule and
+    the lockstep gate."""
 
     def __init__(self) -> None:
         super().__init__("plant")
@@ -74,14 +82,14 @@ class PlantNode(LeanNode):
         self.clock_pub = self.publisher(topics.CLOCK)
         self.joint_pub = self.publisher(topics.SIM_JOINT_STATES)
         self.truth_pub = self.publisher(topics.GROUND_TRUTH)
-        self.diag_pub = self.publisher(topics.DIAGNOSTICS)
         self.wheel_sub = self.subscribe(topics.WHEEL_CMD, self._on_wheel_cmd, polled=True,
                                         raw=True)
         self.subscribe(topics.ARM_CMD, self._on_arm_cmd, polled=True)
-        self.last_command_ns: int | None = None
-        self.waiting: tuple[int, float] | None = None  # lockstep: (stamp ns, wall s since)
-        self._last_diag = (time.monotonic(), 0)
-        self.every(config.diagnostics_period, self._publish_diagnostics)
+        self.gate = LockstepGate(config.lockstep_timeout_s)
+        self.pace = PaceMeter(dt, config.rtf, wall_s=time.monotonic())
+        self.diagnostics = DiagnosticsReporter(
+            self, self._report, stamp_ns=lambda: self.schedule.stamp_ns(self.plant.step_count),
+            period_s=config.diagnostics_period, hardware_id="pybullet")
         self._publish_outputs()  # the start state, stamp 0
         self.get_logger().info(
             f"plant: step {dt * 1e3:.3f} ms, rtf {config.rtf}, "
@@ -101,7 +109,7 @@ class PlantNode(LeanNode):
         if rejection is not None:
             self._warn_rejected("/wheel_cmd", rejection)
         else:
-            self.last_command_ns = msg.stamp_ns
+            self.gate.command(msg.stamp_ns)
 
     def _on_arm_cmd(self, msg: JointState) -> None:
         result = self.arms.submit(list(msg.name), list(msg.position),
@@ -117,11 +125,12 @@ class PlantNode(LeanNode):
 
     # -- stepping ---------------------------------------------------------------------
     def waiting_on(self) -> Iterable[Subscription]:
-        return [self.wheel_sub] if self.waiting is not None else []
+        return [self.wheel_sub] if self.gate.waiting_for_ns is not None else []
 
     def wake_at_s(self) -> float | None:
-        if self.waiting is not None:
-            return self.waiting[1] + self.config.lockstep_timeout_s
+        deadline = self.gate.deadline_s()
+        if deadline is not None:
+            return deadline
         # Wake when the next output is due, not at every physics step: the steps between
         # two outputs run together (their command is the one taken at this wake).
         next_s = self.schedule.next_event_step(self.plant.step_count) * self.plant.time_step_s
@@ -139,29 +148,15 @@ class PlantNode(LeanNode):
 
     def _command_in(self, now_s: float) -> bool:
         """Lockstep: the command of this tick has arrived (else wait, or give up)."""
-        needed = self.schedule.command_stamp_ns(self.plant.step_count)
-        if needed is None or self.last_command_ns == needed:
-            self.waiting = None
-            return True
-        if self.waiting is None or self.waiting[0] != needed:
-            self.waiting = (needed, now_s)
-        waited_s = now_s - self.waiting[1]
-        if waited_s >= self.config.lockstep_timeout_s:
-            if self.last_command_ns is None:  # not started: the chain is still coming up
-                self.get_logger().info("lockstep: waiting for the first /wheel_cmd (the run "
-                                       "starts with the first goal)", throttle_duration_sec=10.0)
-                self.waiting = (needed, now_s)
-            else:
-                self._give_up(needed, waited_s)
-        return False
-
-    def _give_up(self, needed_ns: int, waited_s: float) -> None:
-        last = "none" if self.last_command_ns is None else f"{self.last_command_ns / 1e9:.3f} s"
-        reason = (f"lockstep: no /wheel_cmd stamped {needed_ns / 1e9:.3f} s after "
-                  f"{waited_s:.1f} s (wall); the last one was stamped {last}; ending the run")
-        self.get_logger().error(reason)
-        self._publish_diagnostics(fault=reason)
-        self.exit_code = 1
+        state = self.gate.check(self.schedule.command_stamp_ns(self.plant.step_count), now_s)
+        if state is GateState.STARTING:  # not started: the chain is still coming up
+            self.get_logger().info("lockstep: waiting for the first /wheel_cmd (the run "
+                                   "starts with the first goal)", throttle_duration_sec=10.0)
+        elif state is GateState.STALLED:
+            self.get_logger().error(self.gate.fault)
+            self.diagnostics.publish()
+            self.exit_code = 1
+        return state is GateState.OPEN
 
     def _publish_outputs(self) -> None:
         count = self.plant.step_count
@@ -176,32 +171,22 @@ class PlantNode(LeanNode):
             if "truth" in outputs:
                 self.truth_pub.publish(ground_truth_bytes(state, stamp))
 
-    def _publish_diagnostics(self, fault: str = "") -> None:
-        wall, steps = time.monotonic(), self.plant.step_count
-        wall0, steps0 = self._last_diag
-        self._last_diag = (wall, steps)
-        steps_per_s = (steps - steps0) / max(wall - wall0, 1e-9)
-        achieved = steps_per_s * self.plant.time_step_s
-        slow = self.config.rtf > 0.0 and achieved < 0.9 * self.config.rtf
-        rejected = {f"rejected_wheel_{r.value}": n for r, n in self.wheels.rejected.items()}
-        rejected |= {f"rejected_arm_{r.value}": n for r, n in self.arms.rejected.items()}
-        waiting = "" if self.waiting is None else f"/wheel_cmd {self.waiting[0] / 1e9:.3f} s"
-        values = {
-            "real_time_factor": f"{achieved:.3f}",
+    def _report(self) -> Report:
+        """The plant's part of its /diagnostics: pacing, lockstep and rejected commands
+        (which do not change the level)."""
+        pace = self.pace.read(time.monotonic(), self.plant.step_count)
+        waited = self.gate.waiting_for_ns
+        return Report(values={
+            "real_time_factor": f"{pace.real_time_factor:.3f}",
             "target_real_time_factor": f"{self.config.rtf:.3f}",
-            "steps_per_s": f"{steps_per_s:.1f}",
+            "steps_per_s": f"{pace.steps_per_s:.1f}",
             "sim_time_s": f"{self.plant.time_s:.3f}",
             "lockstep": str(self.config.lockstep).lower(),
-            "lockstep_waiting_for": waiting,
+            "lockstep_waiting_for": "" if waited is None else f"/wheel_cmd {waited / 1e9:.3f} s",
             "wheel_command_timed_out": str(self.wheels.timed_out(self.plant.time_s)).lower(),
-            "rejected_commands": str(sum(rejected.values())),
-            **{key: str(n) for key, n in sorted(rejected.items())},
-        }
-        level = Level.ERROR if fault else (Level.WARN if slow else Level.OK)
-        message = fault or (f"real-time factor {achieved:.2f} below target" if slow else "ok")
-        self.diag_pub.publish(diagnostic_array("plant", level, message, values,
-                                               ns_to_stamp(self.schedule.stamp_ns(steps)),
-                                               hardware_id="pybullet"))
+            **rejection_values(self.wheels, self.arms),
+        }, fault=self.gate.fault, warning=(
+            f"real-time factor {pace.real_time_factor:.2f} below target" if pace.slow else ""))
 
     def destroy_node(self) -> None:
         """Close the physics client, then the node."""
