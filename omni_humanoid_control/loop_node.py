@@ -1,3 +1,4 @@
+# Over 200 lines: the subscriptions and input waits all four loops share; their rules are core.
 """What every control-loop node shares: parameters, ticks from stamps, freshness, diagnostics.
 
 The position, velocity and acceleration loops and the PID baseline subclass

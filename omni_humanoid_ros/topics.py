@@ -38,7 +38,7 @@ ENCODERS = Topic("/encoders", "sensor_msgs/msg/JointState", QosKind.SENSOR)
 IMU = Topic("/imu", "sensor_msgs/msg/Imu", QosKind.SENSOR)
 OBSERVER_ODOM = Topic("/observer/odom", "nav_msgs/msg/Odometry", QosKind.COMMAND)
 OBSERVER_ACCEL = Topic("/observer/accel", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
-# Cascade references (README "Cascade topics"), in Table 1's order:
+# Cascade references (docs/design.md "Topics"), in Table 1's order:
 # position_loop -> WHEEL_RATE_REF (steps 1, 1->2) and REFERENCE (the segment's reference
 # over the next period, whose velocity and acceleration are fed forward)
 # -> velocity_loop -> VELOCITY_REF (step 2)

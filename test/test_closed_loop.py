@@ -113,7 +113,7 @@ def wheel_speed_limit() -> float:
     return float(np.max(np.abs((corners * limits) @ kin.inverse_matrix.T)))
 
 
-#: The targets the docs promise for a lockstep route (README "Results", docs/results.md):
+#: The targets the docs promise for a lockstep route (README.md "Results"):
 #: every goal within 5 mm of its point, at most 10 mm off the segment, the heading within
 #: 0.5 degrees; with the time-optimal reference, the route within 1.15x the bound. The
 #: exact numbers of each route are the golden file's (test_lockstep_routes_match_golden).

@@ -68,7 +68,7 @@ def wake_probe(samples: int = 200, *, sleep: Callable[[float], None] = time.slee
     right after a ``PROBE_SLEEP_S`` sleep, over ``samples`` samples each.
 
     On this machine the second has been 18 us on one day and 4 us on another while the
-    first stayed at about 4 us; the stack's cores followed it (README "Timing").
+    first stayed at about 4 us; the stack's cores followed it (docs/performance.md).
     """
     def median_us(pause_s: float) -> float:
         costs = []

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from omni_humanoid_ros.scheduling import SCHED_POLICIES
 from omni_humanoid_tools.errors import BagInputError, RunError, ScenarioError
+from omni_humanoid_tools.harness import golden
 from omni_humanoid_tools.harness.scenario import DEFAULT_RTF, DEFAULT_SCHED_POLICY
 from omni_humanoid_tools.report import command as report_command
 
@@ -329,18 +330,6 @@ def _add_compare(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _cmd_golden(args: argparse.Namespace) -> int:
-    from omni_humanoid_tools.harness.golden import make_golden
-
-    print(f"wrote {make_golden(report_command.ROOT, args.work.resolve())}")
-    return EXIT_OK
-
-
-def _add_golden(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--work", type=Path, default=Path("bags") / "golden",
-                        help="folder for the runs (default: bags/golden)")
-
-
 @dataclass(frozen=True)
 class Subcommand:
     """One subcommand: its help line, how it adds its arguments, and what it runs."""
@@ -375,7 +364,7 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     ),
     "golden": Subcommand(
         "run the golden lockstep routes and rewrite test/golden/lockstep_metrics.json",
-        _add_golden, _cmd_golden,
+        golden.add_arguments, golden.run,
     ),
     "report": Subcommand(
         "docs/results.md and docs/performance.md from the records in docs/runs",

@@ -11,6 +11,7 @@ the whole bag) depends on when the harness stopped the run, by the wall clock.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import subprocess
@@ -22,6 +23,7 @@ from typing import Any
 import yaml
 
 from omni_humanoid_tools.errors import RunError
+from omni_humanoid_tools.report.command import ROOT
 
 #: The file, relative to the repository.
 GOLDEN_FILE = Path("test") / "golden" / "lockstep_metrics.json"
@@ -109,3 +111,15 @@ def make_golden(root: Path, work: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(routes, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     return path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``golden`` subcommand's arguments: ``[--work DIR]``."""
+    parser.add_argument("--work", type=Path, default=Path("bags") / "golden",
+                        help="folder for the runs (default: bags/golden)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``omni-humanoid golden``: run every route and rewrite the golden file; 0 on success."""
+    print(f"wrote {make_golden(ROOT, args.work.resolve())}")
+    return 0

@@ -50,7 +50,7 @@ STALL_TIMEOUT_S = 30.0
 #: and the stack takes every core it is given: at niceness 10, two lockstep runs at once
 #: (`sweep`'s default) starved the recorder for up to 0.14 s (0.7 s with a third beside
 #: them), and 15 of the 60 runs of a sweep lost ground-truth samples (1-41 of them); at
-#: normal priority 6 still did (README, "Robustness: the sweep").
+#: normal priority 6 still did (the sweep notes of the README at commit 04fb943).
 RECORDER_NICENESS = 10
 
 #: The ROS_DOMAIN_IDs a run may take (FastDDS allows at most 232).

@@ -18,11 +18,11 @@ from omni_humanoid_tools.errors import ScenarioError
 from omni_humanoid_tools.harness.param_files import check_node_params
 
 CONTROLLERS = ("cascade", "pid")
-#: The plant's default real-time factor for a run (README, "Timing"); 0 = unthrottled.
+#: The plant's default real-time factor for a run (docs/performance.md); 0 = unthrottled.
 DEFAULT_RTF = 1.0
 #: The Linux scheduling policy of every node process of a run (a key of
 #: ``omni_humanoid_ros.scheduling.SCHED_POLICIES``). SCHED_BATCH: a node woken by a
-#: message does not preempt the running one before its time slice ends (README "Timing").
+#: message does not preempt the running one before its time slice ends (docs/performance.md).
 DEFAULT_SCHED_POLICY = "batch"
 SENSOR_NOISE = ("default", "none")
 _KEYS = {

@@ -79,7 +79,7 @@ class SweepOptions:
         params: ``{node or "/**": {param: value}}``, merged into every scenario's params.
         start_yaw_deg: every route's initial yaw in ``odom`` (deg; the goals stay where
             they are in ``odom``): the odometry was calibrated at 0, and the plant's floor
-            contact depends on the heading in the world (README "Results").
+            contact depends on the heading in the world (README.md "Known limitations").
     """
 
     routes: int
