@@ -20,6 +20,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--store", nargs="+", metavar=("NAME", "PATH"), default=None,
                         help="store the record NAME from an existing run or sweep folder, "
                              "or from bench JSON files, then write the pages")
+    parser.add_argument("--commit", default=None,
+                        help="with --store: the commit whose code made the measurement "
+                             "(default: this checkout's HEAD)")
     parser.add_argument("--list", action="store_true",
                         help="print the plan: each record's name and command")
     parser.add_argument("--check", action="store_true",
@@ -50,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         name, *paths = args.store
         if name not in entries or not paths:
             raise BagInputError(f"--store NAME PATH...: NAME is one of {', '.join(entries)}")
-        print(f"wrote {store(entries[name], [Path(p) for p in paths], ROOT)}")
+        print(f"wrote {store(entries[name], [Path(p) for p in paths], ROOT, args.commit)}")
     if args.make is not None:
         unknown = [n for n in args.make if n not in entries]
         if unknown:

@@ -77,8 +77,9 @@ def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
 
 
 def _source(c: Cells, records: Sequence[Record]) -> list[str]:
-    lines = ["Records: " + ", ".join(f"[{r.name}](runs/{r.name}.json)" for r in records)
-             + "; commands:", ""]
+    lines = ["Records (the commit whose code made each, and the day): " + ", ".join(
+        f"[{r.name}](runs/{r.name}.json) ({c.text(r.commit)}, {c.text(r.date)})"
+        for r in records) + "; commands:", ""]
     lines += [f"    {c.text(r.command)}" for r in records]
     return [*lines, ""]
 

@@ -132,9 +132,12 @@ def _commit(root: Path) -> str:
     return out.stdout.strip() or "unknown"
 
 
-def store(entry: PlanEntry, paths: list[Path], root: Path) -> Path:
-    """Write the record of ``entry`` measured in ``paths`` to ``root/docs/runs``."""
-    record = Record(entry.name, entry.kind, entry.command, _commit(root),
+def store(entry: PlanEntry, paths: list[Path], root: Path, commit: str | None = None) -> Path:
+    """Write the record of ``entry`` measured in ``paths`` to ``root/docs/runs``.
+
+    ``commit`` names the code that made the measurement; by default ``root``'s HEAD.
+    """
+    record = Record(entry.name, entry.kind, entry.command, commit or _commit(root),
                     datetime.now(UTC).strftime("%Y-%m-%d"), record_data(entry.kind, paths))
     out = root / RUNS_DIR / f"{entry.name}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
