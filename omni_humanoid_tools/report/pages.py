@@ -78,7 +78,7 @@ def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
 
 def _source(c: Cells, records: Sequence[Record]) -> list[str]:
     lines = ["Records (the commit whose code made each, and the day): " + ", ".join(
-        f"[{r.name}](runs/{r.name}.json) ({c.text(r.commit)}, {c.text(r.date)})"
+        f"[{c.text(r.name)}](runs/{r.name}.json) ({c.text(r.commit)}, {c.text(r.date)})"
         for r in records) + "; commands:", ""]
     lines += [f"    {c.text(r.command)}" for r in records]
     return [*lines, ""]
