@@ -48,12 +48,6 @@ OUTPUT_NAMES = frozenset({"metrics.json", "metadata.yaml", "params.yaml", "summa
                           "summary.md", "sweep.yaml"})
 #: Folders of a colcon workspace, outside any checkout.
 WORKSPACE_TREES = frozenset({"install", "build", "log"})
-#: What ``omni-humanoid report`` writes from docs/runs/ once the records are stored, and
-#: main already links to: a page (``path``) or a section (``path#anchor``). A reference to
-#: one counts as resolved while it is missing; test_pending_targets_are_still_missing
-#: fails once it exists, to take it out of this set.
-PENDING = frozenset({"docs/results.md#ablation-one-change-at-a-time",
-                     "docs/results.md#ablation-leave-one-out"})
 
 _EXTENSIONS = "py|md|yaml|yml|json|png|urdf|txt|cfg|toml|xml|lock|cff|csv"
 #: A file path in running text, with an optional ``#anchor``.
@@ -158,10 +152,8 @@ def python_texts(path: str, source: str) -> Iterator[Text]:
 class Resolver:
     """Resolves references against a set of repository files."""
 
-    def __init__(self, files: Iterable[str], read: dict[str, str] | None = None,
-                 pending: Iterable[str] = ()) -> None:
-        self.pending = frozenset(pending)
-        self.files = frozenset(files) | {p for p in self.pending if "#" not in p}
+    def __init__(self, files: Iterable[str], read: dict[str, str] | None = None) -> None:
+        self.files = frozenset(files)
         self.folders = frozenset(posixpath.dirname(f) for f in self.files) - {""}
         self.folders |= {posixpath.join(*f.split("/")[:i]) for f in self.folders
                          for i in range(1, f.count("/") + 1)}
@@ -198,8 +190,6 @@ class Resolver:
 
     def check_section(self, target: str, section: str) -> str | None:
         """None if the quoted ``section`` occurs in the markdown file ``target``."""
-        if target in self.pending:
-            return None
         if section.lower() not in self.text_of(target).lower():
             return f"{target} has no section {section!r}"
         return None
@@ -208,8 +198,6 @@ class Resolver:
         """None if ``#anchor`` is a heading of the markdown file ``target``."""
         if not target.endswith(".md"):
             return f"#{anchor} on {target}, which is not a markdown file"
-        if target in self.pending or f"{target}#{anchor}" in self.pending:
-            return None
         if anchor not in self.anchors_of(target):
             return f"{target} has no heading #{anchor}"
         return None
@@ -302,7 +290,7 @@ def python_modules(files: Iterable[str]) -> list[str]:
 
 
 FILES = repo_files()
-RESOLVER = Resolver(FILES, pending=PENDING)
+RESOLVER = Resolver(FILES)
 
 
 def _texts(path: str) -> Iterator[Text]:
@@ -322,13 +310,6 @@ def test_every_reference_in_the_readme_resolves() -> None:
 def test_every_reference_in_the_python_files_resolves() -> None:
     found = [p for path in python_modules(FILES) for p in problems(_texts(path), RESOLVER)]
     assert found == []
-
-
-@pytest.mark.parametrize("target", sorted(PENDING))
-def test_pending_targets_are_still_missing(target: str) -> None:
-    path, _, anchor = target.partition("#")
-    exists = path in FILES and (not anchor or anchor in Resolver(FILES).anchors_of(path))
-    assert not exists, f"{target} exists now: take it out of PENDING"
 
 
 def test_the_checked_files_are_found() -> None:
@@ -352,8 +333,7 @@ _FAKE = {
     "omni_humanoid_core/bag/goals.py": "",
     "omni_humanoid_sim/bag/goals.py": "",
 }
-_FAKE_RESOLVER = Resolver(_FAKE, read=_FAKE,
-                          pending={"docs/later.md", "docs/plant.md#coming-soon"})
+_FAKE_RESOLVER = Resolver(_FAKE, read=_FAKE)
 
 
 def _md(line: str, path: str = "docs/guide.md") -> list[str]:
@@ -368,8 +348,7 @@ def test_checker_accepts_good_references() -> None:
             'config/robot.yaml "not a markdown file", '
             "robot.yaml, [ROS](https://docs.ros.org/en/jazzy/x.md), bags/<run>/metrics.json, "
             "install/omni_humanoid/share/omni_humanoid/config/cascade.yaml, "
-            "`[not a link](nowhere.md)`, a pending [page](later.md#any) and "
-            "[section](plant.md#coming-soon), and a folder [config](../config).")
+            "`[not a link](nowhere.md)` and a folder [config](../config).")
     assert _md(good) == []
 
 
