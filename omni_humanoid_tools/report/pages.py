@@ -285,10 +285,11 @@ def render_readme_results(records: Mapping[str, Record], c: Cells) -> str:
                   f"{c.num(plan['seeds'], 'count')} noise seeds, the cascade's worst goal of a "
                   f"run was {stat('cascade', 'max_final_error_m', 'median', 'mm')} mm at the "
                   f"median and {stat('cascade', 'max_final_error_m', 'worst', 'mm')} mm at "
-                  f"worst, at {stat('cascade', 'time_ratio', 'median', 'ratio')}x the "
-                  "time-optimal bound; the PID's, "
+                  f"worst, with a median route time of "
+                  f"{stat('cascade', 'time_ratio', 'median', 'ratio')}x the time-optimal "
+                  "bound; the PID's, "
                   f"{stat('pid', 'max_final_error_m', 'median', 'mm')} and "
-                  f"{stat('pid', 'max_final_error_m', 'worst', 'mm')} mm at "
+                  f"{stat('pid', 'max_final_error_m', 'worst', 'mm')} mm, with a median of "
                   f"{stat('pid', 'time_ratio', 'median', 'ratio')}x."]
     return "\n".join(lines)
 
