@@ -4,7 +4,7 @@
 recorder:
   ros__parameters:
     # Topics to record, each a name from the package's topic table (default: all).
-    topics: [/clock, /sim/ground_truth, /sim/joint_states, /encoders, /imu, /observer/odom, /observer/accel, /cascade/wheel_rate_ref, /cascade/reference, /cascade/predicted_pose, /cascade/velocity_ref, /cascade/accel_ref, /cascade/accel_cmd, /wheel_cmd, /arm_target, /arm_cmd, /goal_point, /goal_path, /goal_reached, /diagnostics]
+    topics: [/clock, /sim/ground_truth, /sim/joint_states, /encoders, /imu, /observer/odom, /observer/accel, /cascade/wheel_rate_ref, /cascade/reference, /cascade/predicted_pose, /cascade/velocity_ref, /cascade/accel_ref, /cascade/accel_cmd, /wheel_cmd, /arm_target, /arm_cmd, /goal_point, /goal_path, /goal_reached, /diagnostics, /odom, /robot_description, /joint_states]
     # MCAP chunk size in bytes before a chunk is closed. Range [4096, 67108864].
     chunk_size_bytes: 786432
     # Take every waiting message this often (s of wall time); the subscriptions' queues hold
@@ -25,3 +25,7 @@ recorder:
     # many seconds after the current storage file's first starts a new file; 0: no splitting
     # by time. Range [0, 10000000].
     max_bag_duration: 0
+    # Write /tf and /tf_static (tf2_msgs/TFMessage) into the bag, built from each recorded
+    # /observer/odom and /sim/ground_truth by the frames module; /tf_static once, before the
+    # first message.
+    tf: true

@@ -1,13 +1,13 @@
 """arm_controller: Prop. 1 (eq 6) drives each 3-joint arm to a Cartesian target.
 
-Subscribes /arm_target (PointStamped; ``header.frame_id`` names the arm, ``left_arm`` or
-``right_arm``: the shoulder frame, x forward, z up, so the arm's plane is x-z and
-``point.y`` must be 0). On a new target, the Prop. 1 law is iterated from the measured
-joint angles (``arm_motion.solve_arm_target``, through the gear trains of Def. 1) to the
-joint angles that put the hand on the target; the node then publishes /arm_cmd
-(JointState positions) at ``rate_hz`` of sim time (waking for /clock only while an arm
-moves), moving every joint towards them at the arm's joint speed limit, until
-/sim/joint_states shows the arm there. The math is
+Subscribes /arm_target (PointStamped; ``header.frame_id`` names the arm by its URDF base
+link, ``left_arm_base_link`` or ``right_arm_base_link``: the shoulder frame, x forward,
+z up, so the arm's plane is x-z and ``point.y`` must be 0). On a new target, the Prop. 1
+law is iterated from the measured joint angles (``arm_motion.solve_arm_target``, through
+the gear trains of Def. 1) to the joint angles that put the hand on the target; the node
+then publishes /arm_cmd (JointState positions) at ``rate_hz`` of sim time (waking for
+/clock only while an arm moves), moving every joint towards them at the arm's joint speed
+limit, until /sim/joint_states shows the arm there. The math is
 ``arm_motion.ArmMotion``.
 
 A target out of reach, off the arm's plane, non-finite, or for an unknown arm is
@@ -26,6 +26,7 @@ from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
 
 from omni_humanoid_control.config import ArmControllerConfig
+from omni_humanoid_core import frames
 from omni_humanoid_core.arm_motion import ArmMotion, ArmTargetRejectedError
 from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_core.robot_config import load_robot_config
@@ -60,11 +61,12 @@ class ArmControllerNode(LeanNode):
             expected=lambda: [topics.SIM_JOINT_STATES.name] if self.motion.moving else [])
 
     def _on_target(self, msg: PointStamped) -> None:
-        arm, p = msg.header.frame_id, msg.point
+        p = msg.point
         self.diagnostics.received(topics.ARM_TARGET.name)
         try:
+            arm = frames.arm_for_frame(msg.header.frame_id, self.motion.arm.names)
             goal = self.motion.set_target(arm, (p.x, p.y, p.z), self.measured.get(arm))
-        except ArmTargetRejectedError as exc:
+        except (ArmTargetRejectedError, frames.FrameError) as exc:
             self.diagnostics.count(topics.ARM_TARGET.name, "rejected")
             self.get_logger().error(f"/arm_target rejected: {exc}")
             return

@@ -6,6 +6,8 @@ takes the samples in stamp order, the IMU first at equal stamps (``core.sensor_m
 and publishes for every stamp, stamped with it, while the encoders are fresh:
 
 * /observer/accel (AccelStamped in ``odom``): the accelerometer rotated by the fused yaw;
+* /odom: the same estimate, ``odom`` -> ``base_footprint`` (REP-105); /tf of it only where
+  tf2_msgs is importable (:mod:`omni_humanoid_ros.tf`);
 * /observer/odom (nav_msgs/Odometry, ``odom`` -> ``base_link``): fused x, y, yaw, the
   body twist, and covariances.
 
@@ -24,6 +26,7 @@ import math
 from functools import partial
 
 from omni_humanoid_control.config import FusionObserverConfig
+from omni_humanoid_core import frames
 from omni_humanoid_core.kinematics import (
     BaseKinematics,
     KinematicsMode,
@@ -38,7 +41,7 @@ from omni_humanoid_core.sensor_checks import Verdict, imu_fields
 from omni_humanoid_core.sensor_merge import SampleMerge
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_core.yaw_fusion import FusionMode
-from omni_humanoid_ros import cdr, topics
+from omni_humanoid_ros import cdr, tf, topics
 from omni_humanoid_ros.conversions import (
     named_values,
     planar_bytes,
@@ -95,6 +98,9 @@ class FusionObserverNode(LeanNode):
                                  lockstep=config.lockstep, grace_s=config.input_grace_s)
         self.stale: frozenset[Sensor] = frozenset()
         self.odom_pub = self.publisher(topics.OBSERVER_ODOM)
+        self.ros_odom_pub = self.publisher(topics.ODOM)
+        self.tf = tf.TfPublisher(self)
+        self.base_height_m = frames.base_height_m(robot)
         self.accel_pub = self.publisher(topics.OBSERVER_ACCEL)
         # Verdicts are counted as encoders_implausible_jump, and new ones listed as "in the
         # last period: 1 encoders implausible_jump" (docs/faults.md).
@@ -178,10 +184,17 @@ class FusionObserverNode(LeanNode):
         wz_var = UNKNOWN_VARIANCE if not math.isfinite(e.wz_var) else e.wz_var
         # The acceleration first: the acceleration loop wakes for the odometry.
         self.accel_pub.publish(planar_bytes(stamp_ns, (e.ax, e.ay, 0.0)))
-        self.odom_pub.publish(planar_odometry_bytes(
-            stamp_ns, (e.x, e.y, e.yaw), (e.vx_body, e.vy_body, e.wz),
-            planar_covariance(pos_var, pos_var, yaw_var, UNKNOWN_VARIANCE),
-            planar_covariance(vel_var, vel_var, wz_var, UNKNOWN_VARIANCE)))
+        pose_cov = planar_covariance(pos_var, pos_var, yaw_var, UNKNOWN_VARIANCE)
+        twist_cov = planar_covariance(vel_var, vel_var, wz_var, UNKNOWN_VARIANCE)
+        odom = planar_odometry_bytes(stamp_ns, (e.x, e.y, e.yaw), (e.vx_body, e.vy_body, e.wz),
+                                     pose_cov, twist_cov)
+        self.odom_pub.publish(odom)
+        # /odom (REP-105): the same estimate, odom -> base_footprint (the pose is planar).
+        self.ros_odom_pub.publish(planar_odometry_bytes(
+            stamp_ns, (e.x, e.y, e.yaw), (e.vx_body, e.vy_body, e.wz), pose_cov, twist_cov,
+            frames.BASE_FOOTPRINT))
+        if self.tf.enabled:
+            self.tf.publish(tf.estimate_tf_bytes(odom, self.base_height_m))
 
     def _report(self) -> Report:
         """The observer's part of its /diagnostics (a stale sensor is its fault)."""

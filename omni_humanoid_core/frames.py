@@ -83,6 +83,23 @@ def arm_base_link(arm: str) -> str:
     return f"{arm}_base_link"
 
 
+def arm_for_frame(frame_id: str, arm_names: Sequence[str]) -> str:
+    """The arm whose base link is ``frame_id`` (/arm_target's header.frame_id).
+
+    Example:
+        >>> arm_for_frame("right_arm_base_link", ("left_arm", "right_arm"))
+        'right_arm'
+
+    Raises:
+        FrameError: ``frame_id`` is no arm's base link.
+    """
+    for arm in arm_names:
+        if frame_id == arm_base_link(arm):
+            return arm
+    expected = [arm_base_link(a) for a in arm_names]
+    raise FrameError(f"frame_id {frame_id!r} is no arm base; expected one of {expected}")
+
+
 def yaw_quaternion(yaw_rad: float) -> Quat:
     """(x, y, z, w) of a turn by ``yaw_rad`` about z.
 
@@ -259,6 +276,14 @@ def fixed_frames(cfg: RobotConfig) -> list[FixedFrame]:
         frames.append(FixedFrame(TRUNK_LINK, arm_base_link(arm),
                                  (0.0, side * t.shoulder_offset_y_m, t.shoulder_height_m)))
     return frames
+
+
+def base_height_m(cfg: RobotConfig) -> float:
+    """``base_link`` (the chassis centre) above the floor at rest (m), from robot.yaml.
+
+    The URDF generator and the estimate tree (:func:`estimate_transforms`) both use it.
+    """
+    return cfg.base.chassis_bottom_height_m + cfg.base.chassis_size_m[2] / 2.0
 
 
 def static_transforms(stamp_ns: int, frames: Sequence[FixedFrame]) -> list[Transform]:

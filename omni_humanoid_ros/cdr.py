@@ -6,7 +6,8 @@ one about 200 us, against about 25 us and 80 us for the raw bytes. The nodes on 
 chain therefore subscribe with ``raw=True`` and publish bytes, and this module turns
 those bytes into numbers and back with :mod:`struct`, for the few types they use:
 ``sensor_msgs/JointState``, ``nav_msgs/Odometry``, ``sensor_msgs/Imu``,
-``geometry_msgs/AccelStamped`` and ``TwistStamped``, ``rosgraph_msgs/Clock``.
+``geometry_msgs/AccelStamped`` and ``TwistStamped``, ``rosgraph_msgs/Clock``, and
+``tf2_msgs/TFMessage`` (not installed with the pip-only ROS: the bags write it).
 
 The encoding is ROS 2's CDR (XCDR1, the 4-byte encapsulation header, then the fields, each
 primitive aligned to its size from the end of the header; strings and sequences carry a
@@ -269,3 +270,39 @@ def encode_clock(stamp_ns: int) -> bytes:
     w = _Writer()
     w.stamp_ns(stamp_ns)
     return w.bytes()
+
+
+class TransformData(NamedTuple):
+    """geometry_msgs/TransformStamped: translation (x, y, z) m, rotation (x, y, z, w)."""
+
+    stamp_ns: int
+    frame_id: str
+    child_frame_id: str
+    translation: tuple[float, ...]
+    rotation: tuple[float, ...]
+
+
+def encode_tf_message(transforms: Sequence[TransformData]) -> bytes:
+    """Serialize a tf2_msgs/TFMessage (a sequence of TransformStamped)."""
+    w = _Writer()
+    w.u32(len(transforms))
+    for t in transforms:
+        if len(t.translation) != 3 or len(t.rotation) != 4:
+            raise ValueError("a transform has 3 translation and 4 rotation values, got "
+                             f"{len(t.translation)} and {len(t.rotation)}")
+        w.header(t.stamp_ns, t.frame_id)
+        w.string(t.child_frame_id)
+        w.doubles(t.translation)
+        w.doubles(t.rotation)
+    return w.bytes()
+
+
+def decode_tf_message(data: bytes) -> list[TransformData]:
+    """Decode a serialized tf2_msgs/TFMessage."""
+    r = _Reader(data)
+    result = []
+    for _ in range(r.u32()):
+        stamp, frame = r.header()
+        child = r.string()
+        result.append(TransformData(stamp, frame, child, r.doubles(3), r.doubles(4)))
+    return result

@@ -141,13 +141,14 @@ def planar_covariance(x: float, y: float, yaw: float, unknown: float) -> tuple[f
 
 def planar_odometry_bytes(stamp_ns: int, pose: Floats, twist_body: Floats,
                           pose_covariance: Sequence[float],
-                          twist_covariance: Sequence[float]) -> bytes:
-    """A planar Odometry ``odom`` -> ``base_link``: pose (x, y, yaw) in odom, twist
-    (vx, vy, wz) in base_link (REP-105)."""
+                          twist_covariance: Sequence[float],
+                          child_frame_id: str = BODY_FRAME) -> bytes:
+    """A planar Odometry ``odom`` -> ``child_frame_id`` (``base_link``, or for /odom
+    ``base_footprint``): pose (x, y, yaw) in odom, twist (vx, vy, wz) in the child (REP-105)."""
     yaw = float(pose[2])
     vx, vy, wz = (float(v) for v in twist_body)
     return cdr.encode_odometry(cdr.OdometryData(
-        stamp_ns, WORLD_FRAME, BODY_FRAME,
+        stamp_ns, WORLD_FRAME, child_frame_id,
         (float(pose[0]), float(pose[1]), 0.0, 0.0, 0.0, math.sin(yaw / 2.0),
          math.cos(yaw / 2.0)),
         tuple(pose_covariance), (vx, vy, 0.0, 0.0, 0.0, wz), tuple(twist_covariance)))

@@ -37,6 +37,11 @@ SIM_JOINT_STATES = Topic("/sim/joint_states", "sensor_msgs/msg/JointState", QosK
 ENCODERS = Topic("/encoders", "sensor_msgs/msg/JointState", QosKind.SENSOR)
 IMU = Topic("/imu", "sensor_msgs/msg/Imu", QosKind.SENSOR)
 OBSERVER_ODOM = Topic("/observer/odom", "nav_msgs/msg/Odometry", QosKind.COMMAND)
+# The mobile-base interfaces: /odom (the observer's estimate, odom -> base_footprint), the
+# URDF (published once, transient local) and every joint of it (docs/design.md "Topics").
+ODOM = Topic("/odom", "nav_msgs/msg/Odometry", QosKind.COMMAND)
+ROBOT_DESCRIPTION = Topic("/robot_description", "std_msgs/msg/String", QosKind.PATH)
+JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState", QosKind.SENSOR)
 OBSERVER_ACCEL = Topic("/observer/accel", "geometry_msgs/msg/AccelStamped", QosKind.COMMAND)
 # Cascade references (docs/design.md "Topics"), in Table 1's order:
 # position_loop -> WHEEL_RATE_REF (steps 1, 1->2) and REFERENCE (the segment's reference
@@ -59,12 +64,23 @@ GOAL_PATH = Topic("/goal_path", "nav_msgs/msg/Path", QosKind.PATH)
 GOAL_REACHED = Topic("/goal_reached", "geometry_msgs/msg/PointStamped", QosKind.GOAL)
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QosKind.GOAL)
 
-#: The recorder's default list: every topic above.
+# /tf and /tf_static: tf2_msgs is not installed with the pip-only ROS, so no node subscribes
+# to them; the recorder writes them from /observer/odom and /sim/ground_truth
+# (omni_humanoid_ros/tf.py), and nodes publish them only where tf2_msgs is importable.
+TF = Topic("/tf", "tf2_msgs/msg/TFMessage", QosKind.COMMAND)
+TF_STATIC = Topic("/tf_static", "tf2_msgs/msg/TFMessage", QosKind.PATH)
+#: The topics the recorder derives instead of subscribing to them (not in ALL_TOPICS).
+DERIVED_TOPICS: tuple[Topic, ...] = (TF, TF_STATIC)
+
+#: The recorder's default list: every topic above but the derived ones.
 ALL_TOPICS: tuple[Topic, ...] = (
     CLOCK, GROUND_TRUTH, SIM_JOINT_STATES, ENCODERS, IMU, OBSERVER_ODOM, OBSERVER_ACCEL,
     WHEEL_RATE_REF, REFERENCE, PREDICTED_POSE, VELOCITY_REF, ACCEL_REF, ACCEL_CMD, WHEEL_CMD,
-    ARM_TARGET, ARM_CMD, GOAL_POINT, GOAL_PATH, GOAL_REACHED, DIAGNOSTICS,
+    ARM_TARGET, ARM_CMD, GOAL_POINT, GOAL_PATH, GOAL_REACHED, DIAGNOSTICS, ODOM,
+    ROBOT_DESCRIPTION, JOINT_STATES,
 )
+#: Every topic of the table: what a bag of the package may hold.
+KNOWN_TOPICS: tuple[Topic, ...] = (*ALL_TOPICS, *DERIVED_TOPICS)
 
 #: The topic whose header stamps time each loop (for achieved rate and jitter).
 LOOP_OUTPUT_TOPICS: dict[str, str] = {

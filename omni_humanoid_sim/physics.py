@@ -92,7 +92,7 @@ class MecanumPlant:
         c.changeDynamics(floor, -1, lateralFriction=s.ground_friction)
         with tempfile.TemporaryDirectory() as tmp:
             urdf = Path(tmp) / f"{robot_model.ROBOT_NAME}.urdf"
-            urdf.write_text(robot_model.build_urdf(self.cfg))
+            urdf.write_text(robot_model.build_urdf(self.cfg, frame_links=False))
             # Inertia from the file (not from the collision shapes); no self collision.
             self._body = c.loadURDF(str(urdf), flags=pb.URDF_USE_INERTIA_FROM_FILE)
         joints = {c.getJointInfo(self._body, i)[1].decode(): i
@@ -113,6 +113,8 @@ class MecanumPlant:
         self._trunk = joints[self.cfg.trunk.yaw_joint]
         self._reported = [joints[n] for n in self.joint_names]
         rollers = [i for n, i in joints.items() if n not in self.joint_names]
+        #: Every joint of the model (none is fixed), in URDF order: /joint_states.
+        self.all_joint_names: tuple[str, ...] = tuple(sorted(joints, key=joints.__getitem__))
         # No artificial air drag on any link: losses come from contacts and the motors.
         for link in range(-1, c.getNumJoints(self._body)):
             c.changeDynamics(self._body, link, linearDamping=0.0, angularDamping=0.0)
@@ -244,6 +246,12 @@ class MecanumPlant:
             joint_velocities_rad_s=np.array([j[1] for j in joints]),
             joint_efforts_nm=np.array([j[3] for j in joints]),
         )
+
+    def all_joint_states(self) -> tuple[FloatArray, FloatArray]:
+        """(positions rad, velocities rad/s) of :attr:`all_joint_names`, rollers included."""
+        c = self._client
+        joints = c.getJointStates(self._body, range(len(self.all_joint_names)))
+        return np.array([j[0] for j in joints]), np.array([j[1] for j in joints])
 
     # -- lifetime ---------------------------------------------------------------------
     def close(self) -> None:

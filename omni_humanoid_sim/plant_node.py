@@ -9,6 +9,11 @@ steps; defaults at the 2 ms step):
   effort (applied motor torque); 250 Hz;
 * /sim/ground_truth (Odometry, ``odom`` -> ``base_link``): chassis pose, twist in
   base_link (REP-105), zero covariances; 250 Hz, so the IMU model can run at 250 Hz;
+* /joint_states (JointState): every joint of the URDF, the rollers included, position and
+  velocity; ``display_rate_hz`` (50 Hz);
+* /robot_description (std_msgs/String, transient local): the URDF text, once at the start;
+* /tf (truth tree) and /tf_static (``world -> odom``, the fixed frames) only where tf2_msgs
+  is importable (:mod:`omni_humanoid_ros.tf`);
 * /diagnostics (status ``plant``): achieved real-time factor, steps/s, rejected commands,
   the lockstep wait; every ``diagnostics_period`` s of wall time.
 
@@ -31,10 +36,12 @@ from collections.abc import Iterable
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
+from omni_humanoid_core import frames
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_core.ticks import NS_PER_S
-from omni_humanoid_ros import cdr, topics
+from omni_humanoid_ros import cdr, tf, topics
 from omni_humanoid_ros.conversions import stamp_to_s
 from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report
 from omni_humanoid_ros.node_main import run_node
@@ -50,7 +57,12 @@ from omni_humanoid_sim.config import PlantNodeConfig
 from omni_humanoid_sim.lockstep_gate import GateState, LockstepGate
 from omni_humanoid_sim.pacing import PaceMeter, Pacer, StepSchedule
 from omni_humanoid_sim.physics import MecanumPlant
-from omni_humanoid_sim.truth_messages import ground_truth_bytes, joint_state_bytes
+from omni_humanoid_sim.robot_model import build_urdf
+from omni_humanoid_sim.truth_messages import (
+    all_joint_states_bytes,
+    ground_truth_bytes,
+    joint_state_bytes,
+)
 
 #: Minimum wall time between two warnings about rejected commands (s).
 WARN_THROTTLE_S = 1.0
@@ -77,11 +89,16 @@ class PlantNode(LeanNode):
         self.pacer = Pacer(dt, config.rtf, max_steps_per_call=MAX_STEPS_PER_WAKE)
         self.schedule = StepSchedule(
             dt, {"clock": config.clock_rate_hz, "joints": config.joint_state_rate_hz,
-                 "truth": config.ground_truth_rate_hz},
+                 "truth": config.ground_truth_rate_hz, "display": config.display_rate_hz},
             command_rate_hz=config.lockstep_command_rate_hz if config.lockstep else None)
         self.clock_pub = self.publisher(topics.CLOCK)
         self.joint_pub = self.publisher(topics.SIM_JOINT_STATES)
         self.truth_pub = self.publisher(topics.GROUND_TRUTH)
+        self.display_pub = self.publisher(topics.JOINT_STATES)
+        self.publisher(topics.ROBOT_DESCRIPTION).publish(String(data=build_urdf(robot)))
+        self.tf = tf.TfPublisher(self, static=True)
+        self.tf.publish_static(tf.static_tf_bytes(0, robot, config.settings.initial_pose))
+        self.base_height_m = frames.base_height_m(robot)
         self.wheel_sub = self.subscribe(topics.WHEEL_CMD, self._on_wheel_cmd, polled=True,
                                         raw=True)
         self.subscribe(topics.ARM_CMD, self._on_arm_cmd, polled=True)
@@ -169,7 +186,12 @@ class PlantNode(LeanNode):
             if "joints" in outputs:
                 self.joint_pub.publish(joint_state_bytes(state, stamp))
             if "truth" in outputs:
-                self.truth_pub.publish(ground_truth_bytes(state, stamp))
+                truth = ground_truth_bytes(state, stamp)
+                self.truth_pub.publish(truth)
+                if self.tf.enabled:
+                    self.tf.publish(tf.truth_tf_bytes(truth, self.base_height_m))
+        if "display" in outputs:
+            self.display_pub.publish(all_joint_states_bytes(self.plant, stamp))
 
     def _report(self) -> Report:
         """The plant's part of its /diagnostics: pacing, lockstep and rejected commands

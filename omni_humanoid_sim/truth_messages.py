@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from omni_humanoid_ros import cdr
 from omni_humanoid_ros.conversions import BODY_FRAME, WORLD_FRAME
-from omni_humanoid_sim.physics import PlantState
+from omni_humanoid_sim.physics import MecanumPlant, PlantState
 
 _ZERO_COVARIANCE = (0.0,) * 36
 
@@ -18,6 +18,14 @@ def joint_state_bytes(state: PlantState, stamp_ns: int) -> bytes:
     return cdr.encode_joint_state(cdr.JointStateData(
         stamp_ns, state.joint_names, tuple(state.joint_positions_rad.tolist()),
         tuple(state.joint_velocities_rad_s.tolist()), tuple(state.joint_efforts_nm.tolist())))
+
+
+def all_joint_states_bytes(plant: MecanumPlant, stamp_ns: int) -> bytes:
+    """/joint_states: every non-fixed joint of the URDF (rollers included), position and
+    velocity, for a display's robot_state_publisher."""
+    positions, velocities = plant.all_joint_states()
+    return cdr.encode_joint_state(cdr.JointStateData(
+        stamp_ns, plant.all_joint_names, tuple(positions.tolist()), tuple(velocities.tolist())))
 
 
 def ground_truth_bytes(state: PlantState, stamp_ns: int) -> bytes:

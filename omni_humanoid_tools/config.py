@@ -45,6 +45,10 @@ class RecorderConfig(LockstepParam):
         0, "Split the bag (ros2 bag record --max-bag-duration): a message logged more than "
         "this many seconds after the current storage file's first starts a new file; 0: no "
         "splitting by time", 0, 10**7)
+    tf: bool = param(
+        True, "Write /tf and /tf_static (tf2_msgs/TFMessage) into the bag, built from each "
+        "recorded /observer/odom and /sim/ground_truth by the frames module; /tf_static "
+        "once, before the first message")
     custom_data: str = param(
         "", "Free metadata as comma-separated key=value pairs, e.g. 'operator=ana,seed=0'",
         in_file=False)

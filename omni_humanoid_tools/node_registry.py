@@ -102,7 +102,8 @@ NODES: dict[str, NodeInfo] = {n.executable: n for n in (
     NodeInfo("plant", "omni_humanoid_sim.plant_node", "PlantNode",
           config=PlantNodeConfig, param_file="plant.yaml", lockstep=True, composable=True,
           controllers=EVERY_RUN, subscribes=(t.WHEEL_CMD, t.ARM_CMD),
-          publishes=(t.CLOCK, t.SIM_JOINT_STATES, t.GROUND_TRUTH, t.DIAGNOSTICS),
+          publishes=(t.CLOCK, t.SIM_JOINT_STATES, t.GROUND_TRUTH, t.JOINT_STATES,
+                     t.ROBOT_DESCRIPTION, t.DIAGNOSTICS),
           rate="physics step {time_step:g} s; `/clock` {clock_rate_hz:g} Hz, "
                "`/sim/joint_states` {joint_state_rate_hz:g} Hz, `/sim/ground_truth` "
                "{ground_truth_rate_hz:g} Hz",
@@ -126,7 +127,7 @@ NODES: dict[str, NodeInfo] = {n.executable: n for n in (
     NodeInfo("fusion_observer", "omni_humanoid_control.fusion_observer_node", "FusionObserverNode",
           config=FusionObserverConfig, param_file="observer.yaml", lockstep=True,
           composable=True, controllers=EVERY_RUN, subscribes=(t.ENCODERS, t.IMU),
-          publishes=(t.OBSERVER_ODOM, t.OBSERVER_ACCEL, t.DIAGNOSTICS),
+          publishes=(t.OBSERVER_ODOM, t.OBSERVER_ACCEL, t.ODOM, t.DIAGNOSTICS),
           rate="each sensor stamp (the sensors' rate)",
           role="eqs 18-27: encoder odometry (with the calibrated direction table), gyro "
                "integration, yaw fusion (Prop. 4; by default made recursive, "
@@ -172,7 +173,8 @@ NODES: dict[str, NodeInfo] = {n.executable: n for n in (
           config=RecorderConfig, param_file="recorder.yaml", lockstep=True, composable=False,
           controllers=(), subscribes=t.ALL_TOPICS, publishes=(t.DIAGNOSTICS,),
           rate="takes and writes what arrived every {poll_period_s:g} s of wall time",
-          role="rosbag2-compatible MCAP bag of the topics it subscribes"),
+          role="rosbag2-compatible MCAP bag of the topics it subscribes, with `/tf` and "
+               "`/tf_static` built from `/observer/odom` and `/sim/ground_truth` (`tf`)"),
 )}
 
 

@@ -46,6 +46,9 @@ def make_message(topic: Topic, index: int) -> Any:
         msg.clock.sec = index
         msg.clock.nanosec = 1000 * index + 7
         return msg
+    if kind == "String":
+        msg.data = f"<robot index='{index}'/>"
+        return msg
     _stamp(msg, index)
     value = 0.25 * index + 0.125
     if kind == "Odometry":
@@ -122,6 +125,8 @@ def index_of(decoded: Any) -> int:
     """The index a message was made with (its header or clock seconds)."""
     if hasattr(decoded, "clock"):
         return int(decoded.clock.sec)
+    if isinstance(getattr(decoded, "data", None), str):
+        return int(decoded.data.split("'")[1])
     return int(decoded.header.stamp.sec)
 
 

@@ -349,7 +349,8 @@ def test_arm_target_within_reach_is_reached(stack: tuple[ProcessGroup, Probe]) -
     _, probe = stack
     arm = load_robot_config().arms
     target = np.array([0.35, 0.20])  # x forward, z up, from the left shoulder
-    probe.arm_pub.publish(probe.point(float(target[0]), 0.0, "left_arm", float(target[1])))
+    probe.arm_pub.publish(probe.point(float(target[0]), 0.0, "left_arm_base_link",
+                                     float(target[1])))
     names = arm.joint_names("left_arm")
 
     def hand_error() -> float:

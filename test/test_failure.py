@@ -20,7 +20,7 @@ from synthetic_bags import write_synthetic_bag
 
 from omni_humanoid_core.goals import Workspace
 from omni_humanoid_ros.qos import profile_for
-from omni_humanoid_ros.topics import ALL_TOPICS, message_class
+from omni_humanoid_ros.topics import KNOWN_TOPICS, message_class
 from omni_humanoid_tools.analysis.comparison import MARKDOWN_COLUMNS, ComparisonTable, compare
 from omni_humanoid_tools.analysis.failure import (
     NEVER_MOVED_MPS,
@@ -45,7 +45,7 @@ def rewrite_bag(src: Path, dst: Path, *, drop: Callable[[str, int], bool] = lamb
                 truth: Callable[[Any], None] | None = None) -> Path:
     """Copy a bag, leaving out the k-th message of a topic where ``drop(topic, k)`` and
     changing each /sim/ground_truth message in place with ``truth``."""
-    table = {topic.name: topic for topic in ALL_TOPICS}
+    table = {topic.name: topic for topic in KNOWN_TOPICS}
     with BagReader(src) as bag:
         topics, custom = bag.topics(), bag.metadata().custom_data
         records = list(bag.raw_messages())

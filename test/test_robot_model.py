@@ -35,7 +35,9 @@ def test_urdf_names_and_counts() -> None:
     root = ET.fromstring(robot_model.build_urdf(CFG))
     joints = {j.get("name"): j for j in root.iter("joint")}
     n = CFG.base.rollers_per_wheel
-    assert len(joints) == 4 * (1 + n) + 1 + 6
+    fixed = {"imu_link_joint", "left_arm_base_link_joint", "right_arm_base_link_joint"}
+    assert len(joints) == 4 * (1 + n) + 1 + 6 + len(fixed)
+    assert {name for name, j in joints.items() if j.get("type") == "fixed"} == fixed
     for wheel in CFG.base.wheel_names:
         assert joints[wheel].get("type") == "continuous"
         for j in range(n):
@@ -138,3 +140,25 @@ def test_odometry_direction_table_is_validated(rows: object, match: str, key: st
     data["base"][f"{key}_deg"] = [[90.0, 1.01, -0.5]]
     (row,) = getattr(parse_robot_config(data).base, key)
     assert row == pytest.approx((math.pi / 2, 1.01, math.radians(-0.5)))
+
+
+def test_frame_links_leave_the_kinematics_unchanged() -> None:
+    """The plant's model has no frame-only link, and each shoulder sits where the shipped
+    URDF puts it through its arm base link (trunk -> base link -> shoulder joint)."""
+    plain = ET.fromstring(robot_model.build_urdf(CFG, frame_links=False))
+    shipped = ET.fromstring(robot_model.build_urdf(CFG))
+    assert all(j.get("type") != "fixed" for j in plain.iter("joint"))
+    assert {link.get("name") for link in shipped.iter("link")} - {
+        link.get("name") for link in plain.iter("link")} == {
+        "imu_link", "left_arm_base_link", "right_arm_base_link"}
+
+    def origin(root: ET.Element, name: str) -> list[float]:
+        joint = next(j for j in root.iter("joint") if j.get("name") == name)
+        return [float(v) for v in joint.find("origin").get("xyz").split()]
+
+    for arm in CFG.arms.names:
+        shoulder = CFG.arms.joint_names(arm)[0]
+        via_base = np.add(origin(shipped, f"{arm}_base_link_joint"), origin(shipped, shoulder))
+        assert_allclose(via_base, origin(plain, shoulder), atol=0.0)
+        parent = next(j for j in shipped.iter("joint") if j.get("name") == shoulder)
+        assert parent.find("parent").get("link") == f"{arm}_base_link"

@@ -968,6 +968,14 @@
     <axis xyz="0 0 1"/>
     <dynamics damping="0" friction="0"/>
   </joint>
+  <link name="imu_link">
+  </link>
+  <joint name="imu_link_joint" type="fixed">
+    <parent link="base_link"/>
+    <child link="imu_link"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+  </joint>
   <link name="trunk_link">
     <inertial>
       <origin xyz="0 0 0.225" rpy="0 0 0"/>
@@ -990,6 +998,22 @@
     <axis xyz="0 0 1"/>
     <limit lower="-3.14159265" upper="3.14159265" effort="50" velocity="1"/>
   </joint>
+  <link name="left_arm_base_link">
+  </link>
+  <joint name="left_arm_base_link_joint" type="fixed">
+    <parent link="trunk_link"/>
+    <child link="left_arm_base_link"/>
+    <origin xyz="0 0.14 0.4" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+  </joint>
+  <link name="right_arm_base_link">
+  </link>
+  <joint name="right_arm_base_link_joint" type="fixed">
+    <parent link="trunk_link"/>
+    <child link="right_arm_base_link"/>
+    <origin xyz="0 -0.14 0.4" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+  </joint>
   <link name="left_arm_shoulder_link">
     <inertial>
       <origin xyz="0.125 0 0" rpy="0 0 0"/>
@@ -1006,9 +1030,9 @@
     </collision>
   </link>
   <joint name="left_arm_shoulder" type="revolute">
-    <parent link="trunk_link"/>
+    <parent link="left_arm_base_link"/>
     <child link="left_arm_shoulder_link"/>
-    <origin xyz="0 0.14 0.4" rpy="0 0 0"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
     <limit lower="-3.1" upper="3.1" effort="20" velocity="2"/>
   </joint>
@@ -1072,9 +1096,9 @@
     </collision>
   </link>
   <joint name="right_arm_shoulder" type="revolute">
-    <parent link="trunk_link"/>
+    <parent link="right_arm_base_link"/>
     <child link="right_arm_shoulder_link"/>
-    <origin xyz="0 -0.14 0.4" rpy="0 0 0"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
     <limit lower="-3.1" upper="3.1" effort="20" velocity="2"/>
   </joint>

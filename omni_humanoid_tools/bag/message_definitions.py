@@ -85,9 +85,23 @@ def find_interface_file(type_name: str, extension: str = ".msg") -> Path:
     raise MessageDefinitionError(f"no {extension} file for {type_name!r} (searched {searched})")
 
 
+#: ``.msg`` texts written here for types whose package the pip-only install lacks,
+#: verbatim from their ROS 2 Jazzy package (an installed file takes precedence).
+BUNDLED_DEFINITIONS: dict[str, str] = {
+    # tf2_msgs/msg/TFMessage.msg (ros2/geometry2, jazzy)
+    "tf2_msgs/msg/TFMessage": "geometry_msgs/TransformStamped[] transforms\n",
+}
+
+
 @cache
 def _msg_text(type_name: str) -> str:
-    return find_interface_file(type_name).read_text(encoding="utf-8")
+    try:
+        return find_interface_file(type_name).read_text(encoding="utf-8")
+    except MessageDefinitionError:
+        bundled = BUNDLED_DEFINITIONS.get(normalize_type(type_name))
+        if bundled is None:
+            raise
+        return bundled
 
 
 def _dependencies(text: str, package: str) -> list[str]:

@@ -22,6 +22,13 @@ Times:
     * publish time = the DDS source timestamp of the message (the publisher's system clock,
       ns), as rosbag2 Jazzy records it; the log time when the middleware gives none.
 
+TF (``tf``, on by default): /tf and /tf_static (``tf2_msgs/msg/TFMessage``, whose package
+the pip-only install lacks, so nothing is subscribed) are built from each recorded
+/observer/odom (the estimate tree) and /sim/ground_truth (the truth tree) by
+:mod:`omni_humanoid_ros.tf`, the code path a full ROS install publishes on DDS, and written
+with the same log and publish times; /tf_static (``world -> odom`` and the URDF's fixed
+frames) once, before the first message, stamped with its log time.
+
 QoS (:mod:`omni_humanoid_tools.bag.recorder_qos`): the subscription uses each topic kind's
 reliability and durability (:func:`omni_humanoid_ros.qos.profile_for`, lockstep-aware),
 with history ``KEEP_ALL`` for reliable topics and ``KEEP_LAST(queue_depth)`` for
@@ -39,14 +46,26 @@ from typing import Any, cast
 from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
+from omni_humanoid_core import frames
 from omni_humanoid_core.param_schema import ParameterError
+from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_ros import tf
 from omni_humanoid_ros.cdr import header_stamp_ns
 from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import declare_config
 from omni_humanoid_ros.qos import profile_for
 from omni_humanoid_ros.runtime import LeanNode
-from omni_humanoid_ros.topics import CLOCK, GOAL_REACHED, Topic, message_class
+from omni_humanoid_ros.topics import (
+    CLOCK,
+    GOAL_REACHED,
+    GROUND_TRUTH,
+    OBSERVER_ODOM,
+    TF,
+    TF_STATIC,
+    Topic,
+    message_class,
+)
 from omni_humanoid_tools.bag.log_times import LogClock
 from omni_humanoid_tools.bag.metadata import qos_profiles_yaml
 from omni_humanoid_tools.bag.recorder_qos import qos_spec, subscription_qos
@@ -92,6 +111,15 @@ class RecorderNode(LeanNode):
             offered = profile_for(topic.qos, lockstep=config.lockstep)
             self._bag.add_topic(topic.name, topic.type, qos_profiles_yaml([qos_spec(offered)]))
             self._subscribe(topic, subscription_qos(offered, config.queue_depth))
+        self._tf_config = load_robot_config() if config.tf else None
+        self._tf_static_written = False
+        self.tf_errors = 0
+        if self._tf_config is not None:
+            self._base_height_m = frames.base_height_m(self._tf_config)
+            for topic in (TF, TF_STATIC):
+                offered = profile_for(topic.qos, lockstep=config.lockstep)
+                self._bag.add_topic(topic.name, topic.type,
+                                    qos_profiles_yaml([qos_spec(offered)]))
         self._matched: dict[str, int] = {}
         self._goals_reached_written = 0
         self.every(config.poll_period_s, self._write_batch)
@@ -132,6 +160,7 @@ class RecorderNode(LeanNode):
         """The recorder's part of its /diagnostics: what it wrote, whom it hears."""
         self._matched = self.matched_publishers()
         values = {"messages_written": str(self._bag.message_count),
+                  "tf_errors": str(self.tf_errors),
                   GOALS_REACHED_KEY: str(self._goals_reached_written)}
         values.update({f"{PUBLISHERS_KEY}{name}": str(n) for name, n in self._matched.items()})
         return Report(values, message=f"recording to {self._bag.bag_dir}")
@@ -152,8 +181,23 @@ class RecorderNode(LeanNode):
     def _write(self, topic: str, data: bytes, info: dict[str, Any], log_time_ns: int) -> None:
         if topic == GOAL_REACHED.name:
             self._goals_reached_written += 1
-        self._bag.write(topic, data, log_time_ns, info.get("source_timestamp") or log_time_ns,
-                        info.get("publication_sequence_number") or 0)
+        publish_ns = info.get("source_timestamp") or log_time_ns
+        sequence = info.get("publication_sequence_number") or 0
+        if self._tf_config is not None and not self._tf_static_written:
+            self._tf_static_written = True
+            self._bag.write(TF_STATIC.name, tf.static_tf_bytes(log_time_ns, self._tf_config),
+                            log_time_ns, log_time_ns, 0)
+        self._bag.write(topic, data, log_time_ns, publish_ns, sequence)
+        if self._tf_config is not None and topic in (OBSERVER_ODOM.name, GROUND_TRUTH.name):
+            build = tf.estimate_tf_bytes if topic == OBSERVER_ODOM.name else tf.truth_tf_bytes
+            try:
+                transforms = build(data, self._base_height_m)
+            except ValueError as exc:
+                self.tf_errors += 1
+                self.get_logger().warning(f"{topic}: no /tf for this message: {exc}",
+                                          throttle_duration_sec=5.0)
+                return
+            self._bag.write(TF.name, transforms, log_time_ns, publish_ns, sequence)
 
     def close_bag(self) -> None:
         """Stop recording: take what is waiting, write it, then finish the bag; idempotent."""
