@@ -17,11 +17,13 @@ import signal
 import subprocess
 import sys
 import time
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import frame_checks
 import numpy as np
 import pytest
 import rclpy
@@ -40,6 +42,7 @@ from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import stamp_to_s
 from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_sim.robot_model import SHIPPED_URDF
 from omni_humanoid_tools.harness import golden
 from omni_humanoid_tools.harness.processes import ProcessGroup
 from omni_humanoid_tools.harness.scenario import load_scenario
@@ -210,6 +213,37 @@ def test_the_reference_shortens_the_route(runs: dict[str, dict[str, Any]]) -> No
     ({"tolerence": 0.01}, "unknown key 'tolerence'"),
     ({"params": {"position_loop": {"horizon": 1.0}}}, "params: position_loop has no parameter"),
 ])
+def test_lockstep_bag_has_tf_agreeing_with_the_odometry(runs: dict[str, dict[str, Any]]
+                                                        ) -> None:
+    """/tf and /tf_static decode with rosbags' Jazzy typestore; each /tf composes to the
+    /observer/odom or /sim/ground_truth pose it was built from, to 1e-9 (frame_checks)."""
+    matched = frame_checks.check_tf(runs["cascade"]["dir"])
+    assert matched["/observer/odom"] > 1000 and matched["/sim/ground_truth"] > 1000
+
+
+def test_lockstep_bag_frame_ids_are_urdf_links_or_documented(runs: dict[str, dict[str, Any]]
+                                                             ) -> None:
+    seen = frame_checks.check_frame_ids(runs["cascade"]["dir"])
+    assert seen["/odom"] == {"odom", "base_footprint"}
+    assert seen["/tf"] == {"odom", "base_footprint", "base_link", "world",
+                           "ground_truth/base_footprint", "ground_truth/base_link"}
+
+
+def test_lockstep_bag_has_robot_description_and_every_joint(runs: dict[str, dict[str, Any]]
+                                                            ) -> None:
+    """/robot_description is the shipped URDF, once; /joint_states names every non-fixed
+    joint of it (the 40 rollers included) at display_rate_hz."""
+    bag = runs["cascade"]["dir"]
+    descriptions = [m.data for _, m in frame_checks.messages(bag, {"/robot_description"})]
+    assert descriptions == [SHIPPED_URDF.read_text()]
+    moving = {j.get("name") for j in ET.fromstring(descriptions[0]).iter("joint")
+              if j.get("type") != "fixed"}
+    states = [m for _, m in frame_checks.messages(bag, {"/joint_states"})]
+    assert len(moving) == 51 and all(set(m.name) == moving for m in states)
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in states]
+    assert np.diff(stamps) == pytest.approx(0.02, abs=1e-9)  # 50 Hz of sim time
+
+
 def test_bad_scenario_exits_2_naming_the_file_and_the_key(
         tmp_path: Path, changes: dict[str, Any], key: str) -> None:
     path = write_scenario(tmp_path, "bad", **changes)
