@@ -30,6 +30,10 @@ from omni_humanoid_ros.topics import (
     DIAGNOSTICS,
     GOAL_POINT,
     GROUND_TRUTH,
+    KNOWN_TOPICS,
+    OBSERVER_ODOM,
+    TF,
+    TF_STATIC,
     WHEEL_CMD,
 )
 from omni_humanoid_tools.bag.metadata import read_metadata
@@ -41,6 +45,7 @@ pytestmark = pytest.mark.integration
 
 SUPPORT = Path(__file__).with_name("recorder_support.py")
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+KNOWN = {t.name: t for t in KNOWN_TOPICS}
 RELIABLE = {t.name for t in ALL_TOPICS if profile_for(t.qos).reliability.name == "RELIABLE"}
 SHUTDOWN_LIMIT_S = 5.0
 _domains = itertools.count()
@@ -228,6 +233,12 @@ def test_records_every_type_and_finishes_on_sigint(
     mcap_path = bag_dir / "roundtrip_0.mcap"
     for bag_path in (bag_dir, mcap_path):  # a bag directory and the bare .mcap file
         for decoded in _decoded_by_topic(bag_path):
+            # /tf and /tf_static are the recorder's own: one /tf per odometry message, both
+            # decoded from the bundled TFMessage definition (mcap_ros2) and by rosbags.
+            tf_static, tf = decoded.pop(TF_STATIC.name), decoded.pop(TF.name)
+            assert len(tf_static) == 1 and len(tf_static[0].transforms) == 4
+            odometry = len(decoded[OBSERVER_ODOM.name]) + len(decoded[GROUND_TRUTH.name])
+            assert len(tf) == odometry and all(len(m.transforms) == 2 for m in tf)
             assert set(decoded) == set(topics)  # every type read back
             for name, all_messages in decoded.items():
                 messages = [m for m in all_messages if not from_the_recorder(name, m)]
@@ -252,7 +263,7 @@ def test_records_every_type_and_finishes_on_sigint(
         assert entry.message_count == summary.statistics.channel_message_counts[channel_id]
         assert channel.metadata["offered_qos_profiles"] == entry.offered_qos_profiles
         assert yaml.safe_load(entry.offered_qos_profiles)[0]["reliability"] == (
-            profile_for(topics[channel.topic].qos).reliability.name.lower())
+            profile_for(KNOWN[channel.topic].qos).reliability.name.lower())
     assert meta.topic(GOAL_POINT.name).message_count == 2000  # type: ignore[union-attr]
 
 

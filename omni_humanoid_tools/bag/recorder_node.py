@@ -22,9 +22,9 @@ Times:
     * publish time = the DDS source timestamp of the message (the publisher's system clock,
       ns), as rosbag2 Jazzy records it; the log time when the middleware gives none.
 
-TF (``tf``, on by default): /tf and /tf_static (``tf2_msgs/msg/TFMessage``, whose package
-the pip-only install lacks, so nothing is subscribed) are built from each recorded
-/observer/odom (the estimate tree) and /sim/ground_truth (the truth tree) by
+TF (``tf``, on by default, when /observer/odom or /sim/ground_truth is recorded): /tf and
+/tf_static (``tf2_msgs/msg/TFMessage``, whose package the pip-only install lacks, so
+nothing is subscribed) are built from each recorded /observer/odom (the estimate tree) and /sim/ground_truth (the truth tree) by
 :mod:`omni_humanoid_ros.tf`, the code path a full ROS install publishes on DDS, and written
 with the same log and publish times; /tf_static (``world -> odom`` and the URDF's fixed
 frames) once, before the first message, stamped with its log time.
@@ -111,7 +111,9 @@ class RecorderNode(LeanNode):
             offered = profile_for(topic.qos, lockstep=config.lockstep)
             self._bag.add_topic(topic.name, topic.type, qos_profiles_yaml([qos_spec(offered)]))
             self._subscribe(topic, subscription_qos(offered, config.queue_depth))
-        self._tf_config = load_robot_config() if config.tf else None
+        # TF only when it has a source: /observer/odom or /sim/ground_truth is recorded.
+        with_tf = config.tf and any(t in (OBSERVER_ODOM, GROUND_TRUTH) for t in topics)
+        self._tf_config = load_robot_config() if with_tf else None
         self._tf_static_written = False
         self.tf_errors = 0
         if self._tf_config is not None:
