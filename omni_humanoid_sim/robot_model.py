@@ -92,7 +92,7 @@ def sphere_inertia(mass_kg: float, radius_m: float) -> float:
 
 def chassis_centre_height_m(cfg: RobotConfig) -> float:
     """Height of ``base_link`` (the chassis centre) above the floor at rest (m)."""
-    return cfg.base.chassis_bottom_height_m + cfg.base.chassis_size_m[2] / 2.0
+    return frames.base_height_m(cfg)
 
 
 def roller_centre_radius_m(base: BaseGeometry) -> float:

@@ -133,3 +133,22 @@ def test_rpy_quaternion_matches_urdf_order() -> None:
     assert q == pytest.approx(expect, abs=1e-15)
     assert frames.rotate(frames.yaw_quaternion(math.pi / 2.0), (1.0, 0.0, 0.0)) == \
         pytest.approx((0.0, 1.0, 0.0), abs=1e-15)
+
+
+def test_arm_for_frame_takes_the_arm_base_links_only() -> None:
+    arms = load_robot_config().arms.names
+    assert frames.arm_for_frame("left_arm_base_link", arms) == "left_arm"
+    assert frames.arm_for_frame("right_arm_base_link", arms) == "right_arm"
+    for old in ("left_arm", "base_link", ""):
+        with pytest.raises(frames.FrameError, match="no arm base"):
+            frames.arm_for_frame(old, arms)
+
+
+def test_base_height_is_the_chassis_centre() -> None:
+    cfg = load_robot_config()
+    assert frames.base_height_m(cfg) == pytest.approx(
+        cfg.base.chassis_bottom_height_m + cfg.base.chassis_size_m[2] / 2.0)
+    assert frames.base_height_m(cfg) == pytest.approx(0.11)
+    assert set(frames.DOCUMENTED_FRAMES) == {
+        "world", "odom", "base_footprint", "ground_truth/base_footprint",
+        "ground_truth/base_link"}

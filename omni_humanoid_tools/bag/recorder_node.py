@@ -24,10 +24,11 @@ Times:
 
 TF (``tf``, on by default, when /observer/odom or /sim/ground_truth is recorded): /tf and
 /tf_static (``tf2_msgs/msg/TFMessage``, whose package the pip-only install lacks, so
-nothing is subscribed) are built from each recorded /observer/odom (the estimate tree) and /sim/ground_truth (the truth tree) by
-:mod:`omni_humanoid_ros.tf`, the code path a full ROS install publishes on DDS, and written
-with the same log and publish times; /tf_static (``world -> odom`` and the URDF's fixed
-frames) once, before the first message, stamped with its log time.
+nothing is subscribed) are built from each recorded /observer/odom (the estimate tree)
+and /sim/ground_truth (the truth tree) by :mod:`omni_humanoid_ros.tf`, the code path a
+full ROS install publishes on DDS, and written with the same log and publish times;
+/tf_static (``world -> odom`` and the URDF's fixed frames) once, before the first
+message, stamped with its log time.
 
 QoS (:mod:`omni_humanoid_tools.bag.recorder_qos`): the subscription uses each topic kind's
 reliability and durability (:func:`omni_humanoid_ros.qos.profile_for`, lockstep-aware),
