@@ -207,12 +207,6 @@ def test_the_reference_shortens_the_route(runs: dict[str, dict[str, Any]]) -> No
 # --- the harness itself (before the live stack, which would load the machine) ----------
 
 
-@pytest.mark.parametrize(("changes", "key"), [
-    ({"tolerance": -1.0}, "tolerance: must be positive"),
-    ({"goals": [[1.0, 0.0], [2.0]]}, "goals[1]: expected [x, y]"),
-    ({"tolerence": 0.01}, "unknown key 'tolerence'"),
-    ({"params": {"position_loop": {"horizon": 1.0}}}, "params: position_loop has no parameter"),
-])
 def test_lockstep_bag_has_tf_agreeing_with_the_odometry(runs: dict[str, dict[str, Any]]
                                                         ) -> None:
     """/tf and /tf_static decode with rosbags' Jazzy typestore; each /tf composes to the
@@ -244,6 +238,12 @@ def test_lockstep_bag_has_robot_description_and_every_joint(runs: dict[str, dict
     assert np.diff(stamps) == pytest.approx(0.02, abs=1e-9)  # 50 Hz of sim time
 
 
+@pytest.mark.parametrize(("changes", "key"), [
+    ({"tolerance": -1.0}, "tolerance: must be positive"),
+    ({"goals": [[1.0, 0.0], [2.0]]}, "goals[1]: expected [x, y]"),
+    ({"tolerence": 0.01}, "unknown key 'tolerence'"),
+    ({"params": {"position_loop": {"horizon": 1.0}}}, "params: position_loop has no parameter"),
+])
 def test_bad_scenario_exits_2_naming_the_file_and_the_key(
         tmp_path: Path, changes: dict[str, Any], key: str) -> None:
     path = write_scenario(tmp_path, "bad", **changes)
