@@ -77,6 +77,15 @@
     hold_initial_heading: true
     # Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m).
     workspace: [-10.0, 10.0, -10.0, 10.0]
+    # A /goal_pose (a goal with a heading) is reached only once the estimated yaw is also
+    # within this of its heading (rad; 0.035 is 2 deg). Range [0.001, 0.5].
+    heading_tolerance_rad: 0.035
+    # A /cmd_vel or /cmd_vel_stamped command holds this long (s of sim time); after it the
+    # velocity reference ramps to rest at max_acceleration. Range [0.05, 5].
+    cmd_vel_timeout_s: 0.5
+    # A velocity command component beyond its max_velocity by up to this share is clamped to
+    # the limit; beyond that the command is rejected. Range [0, 1].
+    cmd_vel_margin: 0.1
 position_loop:
   ros__parameters:
     # tau_position: feedback 1 asks to close the pose error over this time. Range [0.05,

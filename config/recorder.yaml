@@ -4,7 +4,7 @@
 recorder:
   ros__parameters:
     # Topics to record, each a name from the package's topic table (default: all).
-    topics: [/clock, /sim/ground_truth, /sim/joint_states, /encoders, /imu, /observer/odom, /observer/accel, /cascade/wheel_rate_ref, /cascade/reference, /cascade/predicted_pose, /cascade/velocity_ref, /cascade/accel_ref, /cascade/accel_cmd, /wheel_cmd, /arm_target, /arm_cmd, /goal_point, /goal_path, /goal_reached, /diagnostics]
+    topics: [/clock, /sim/ground_truth, /sim/joint_states, /encoders, /imu, /observer/odom, /observer/accel, /cascade/wheel_rate_ref, /cascade/reference, /cascade/predicted_pose, /cascade/velocity_ref, /cascade/accel_ref, /cascade/accel_cmd, /wheel_cmd, /arm_target, /arm_cmd, /goal_point, /goal_path, /goal_pose, /cmd_vel, /cmd_vel_stamped, /goal_reached, /diagnostics]
     # MCAP chunk size in bytes before a chunk is closed. Range [4096, 67108864].
     chunk_size_bytes: 786432
     # Take every waiting message this often (s of wall time); the subscriptions' queues hold

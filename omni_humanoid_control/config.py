@@ -191,6 +191,15 @@ class GoalConfig(NodeConfig):
     workspace: tuple[float, ...] = param(
         (-10.0, 10.0, -10.0, 10.0),
         "Accepted goal bounds in odom: [x_min, x_max, y_min, y_max] (m).")
+    heading_tolerance_rad: float = param(
+        0.035, "A /goal_pose (a goal with a heading) is reached only once the estimated yaw "
+        "is also within this of its heading (rad; 0.035 is 2 deg).", 0.001, 0.5)
+    cmd_vel_timeout_s: float = param(
+        0.5, "A /cmd_vel or /cmd_vel_stamped command holds this long (s of sim time); after "
+        "it the velocity reference ramps to rest at max_acceleration.", 0.05, 5.0)
+    cmd_vel_margin: float = param(
+        0.1, "A velocity command component beyond its max_velocity by up to this share is "
+        "clamped to the limit; beyond that the command is rejected.", 0.0, 1.0)
 
     def __post_init__(self) -> None:
         _ = self.goal_workspace  # validates the bounds at start-up

@@ -2,9 +2,11 @@
 
 It replaces the three cascade loops: it holds the same goals (``core.goal_driver``,
 without the cascade's station keeping and braking: without a goal it stops) on the same
-topics (/goal_point, /goal_path, /goal_reached), reads /observer/odom, and publishes
-/wheel_cmd with the same per-axis limits and inverse kinematics. The math is
-``pid.PidPositionController``.
+topics (/goal_point, /goal_path, /goal_pose, /goal_reached), reads /observer/odom, and
+publishes /wheel_cmd with the same per-axis limits and inverse kinematics. The math is
+``pid.PidPositionController``. /cmd_vel and /cmd_vel_stamped take over as in the cascade
+(``cmd_vel_interface.CmdVelOverride``): the ramped body twist, through the inverse
+kinematics, is the wheel command itself.
 
 With ``reference_trajectory`` (off by default, as for the cascade) it tracks the same
 time-optimal reference (``core.reference``): the PID acts on the error to the reference's
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from omni_humanoid_control.cmd_vel_interface import CmdVelOverride
 from omni_humanoid_control.config import PidBaselineConfig
 from omni_humanoid_control.goal_interface import GoalInterface
 from omni_humanoid_control.loop_node import LoopNode
@@ -52,8 +55,12 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
                        if config.reference_trajectory else None),
             sample_spacing_s=1.0 / config.rate_hz, lead_s=config.reference_lead_s,
             waypoint_speed_fraction=config.waypoint_speed_fraction,
-            pass_waypoints=config.pass_waypoints)
-        self.goals = GoalInterface(self, self.driver)
+            pass_waypoints=config.pass_waypoints,
+            heading_tolerance_rad=config.heading_tolerance_rad)
+        self.cmd_vel = CmdVelOverride(self, self.driver, config, config, self.diagnostics,
+                                      self._body_velocity)
+        self.goals = GoalInterface(self, self.driver, diagnostics=self.diagnostics,
+                                   busy=lambda: self.cmd_vel.busy)
         self.reference_pub = self.publisher(topics.REFERENCE)
         self.wheel_names = list(self.robot.base.wheel_names)
         self._started = False
@@ -62,11 +69,19 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
 
     def ready(self) -> bool:
         # Lockstep: the run starts with the first goal (docs/lockstep.md).
-        self._started = self._started or self.driver.follower.target() is not None
+        self._started = (self._started or self.driver.follower.target() is not None
+                         or self.cmd_vel.busy)
         return self._started
 
     def step(self, tick: Tick) -> None:
         pose, velocity_hat = tick.value("odom")
+        commanded = self.cmd_vel.step(tick, float(pose[2]))
+        if commanded is not None:  # the ramped twist is the wheel command itself
+            self.pid.reset()
+            self.converged = False
+            self._publish_reference(tick, self.driver.at_rest(pose))
+            self._publish(tick, self.kinematics.inverse(commanded))
+            return
         drive = self.driver.step(tick.t_s, pose, velocity_hat)
         self.goals.announce(drive, self.stamp(tick))
         self.converged = drive.converged
@@ -78,9 +93,18 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
         body = rotate_world_to_body(velocity, float(pose[2]))
         self._publish(tick, self.kinematics.inverse(body))
 
+    def _body_velocity(self) -> FloatArray | None:
+        """The newest estimated velocity in ``base_link``, if any odometry came."""
+        newest = self.scheduler.inputs["odom"].newest
+        if newest is None:
+            return None
+        pose, velocity = newest[1]
+        return rotate_world_to_body(velocity, float(pose[2]))
+
     def on_stale(self, tick: Tick) -> None:
         self.driver.reset()
         odom = tick.inputs["odom"]
+        self.cmd_vel.release(None if odom is None else float(odom[1][0][2]))
         self._stop(tick, None if odom is None else self.driver.at_rest(odom[1][0]))
 
     def _stop(self, tick: Tick, samples: ReferenceSamples | None) -> None:

@@ -16,6 +16,10 @@ wheel-rate reference dPhi_{t+1}/dt of feedback 1) and /cascade/reference (the re
 over the next period, on the velocity loop's grid) for the velocity loop,
 /cascade/predicted_pose (step 6, eq 34: the pose one period ahead) and /goal_reached.
 The math is ``position_loop.PositionLoop``.
+
+/cmd_vel and /cmd_vel_stamped (``cmd_vel_interface.CmdVelOverride``) enter below the
+goals: while they drive, the body twist, ramped under the limits, is the wheel-rate
+reference itself (the reference published stands still: nothing is fed forward).
 """
 
 from __future__ import annotations
@@ -25,12 +29,14 @@ import math
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 
+from omni_humanoid_control.cmd_vel_interface import CmdVelOverride
 from omni_humanoid_control.config import PositionLoopConfig
 from omni_humanoid_control.goal_interface import GoalInterface
 from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_core.goal_driver import DriveMode, GoalDriver
 from omni_humanoid_core.goals import GoalFollower
+from omni_humanoid_core.kinematics import rotate_world_to_body
 from omni_humanoid_core.position_loop import PositionLoop
 from omni_humanoid_core.reference import ReferenceGenerator, ReferenceSamples
 from omni_humanoid_core.route import RouteTracker, heading_warning
@@ -71,8 +77,13 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
             sample_spacing_s=1.0 / config.velocity_rate_hz, sample_count=count,
             lead_s=config.reference_lead_s,
             waypoint_speed_fraction=config.waypoint_speed_fraction,
-            pass_waypoints=config.pass_waypoints)
-        self.goals = GoalInterface(self, self.driver, on_route_change=self._brake_now)
+            pass_waypoints=config.pass_waypoints,
+            heading_tolerance_rad=config.heading_tolerance_rad)
+        self.cmd_vel = CmdVelOverride(self, self.driver, config, config, self.diagnostics,
+                                      self._body_velocity)
+        self.goals = GoalInterface(self, self.driver, on_route_change=self._brake_now,
+                                   diagnostics=self.diagnostics,
+                                   busy=lambda: self.cmd_vel.busy)
         self.wheel_names = list(self.robot.base.wheel_names)
         self._started = False
         self._last_published_ns = -1
@@ -83,11 +94,19 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
 
     def ready(self) -> bool:
         # Lockstep: the run starts with the first goal (docs/lockstep.md).
-        self._started = self._started or self.driver.follower.target() is not None
+        self._started = (self._started or self.driver.follower.target() is not None
+                         or self.cmd_vel.busy)
         return self._started
 
     def step(self, tick: Tick) -> None:
         pose, velocity = tick.value("odom")
+        commanded = self.cmd_vel.step(tick, float(pose[2]))
+        if commanded is not None:
+            rate_ref = self.kinematics.inverse(commanded)
+            self.converged = False
+            self._publish(tick, rate_ref * tick.dt_s, rate_ref, self.driver.at_rest(pose))
+            self._publish_prediction(tick, pose)
+            return
         drive = self.driver.step(tick.t_s, pose, velocity)
         self.goals.announce(drive, self.stamp(tick))
         self.converged = drive.converged
@@ -132,10 +151,19 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
                 f"route replaced at {float(np.hypot(*velocity[:2])):.3f} m/s: braking from "
                 f"{stamp / 1e9:.3f} s")
 
+    def _body_velocity(self) -> FloatArray | None:
+        """The newest estimated velocity in ``base_link``, if any odometry came."""
+        newest = self.scheduler.inputs["odom"].newest
+        if newest is None:
+            return None
+        pose, velocity = newest[1]
+        return rotate_world_to_body(velocity, float(pose[2]))
+
     def on_stale(self, tick: Tick) -> None:
         self.driver.reset()
         odom = tick.inputs["odom"] or self.scheduler.inputs["odom"].newest
         pose = np.zeros(3) if odom is None else odom[1][0]
+        self.cmd_vel.release(None if odom is None else float(pose[2]))
         self._publish(tick, np.zeros(4), np.zeros(4), self.driver.at_rest(pose))
 
     def _publish(self, tick: Tick, angle_step: FloatArray, rate_ref: FloatArray,

@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike
 
 from omni_humanoid_core.checks import FloatArray, check_positive, finite_vector
 from omni_humanoid_core.goals import Goal, GoalFollower
+from omni_humanoid_core.kinematics import wrap_angle
 from omni_humanoid_core.limits import AxisLimits
 from omni_humanoid_core.reference import (
     ReferenceGenerator,
@@ -98,6 +99,8 @@ class GoalDriver:
         waypoint_speed_fraction: share of the speed the limits allow along the bisector
             that a waypoint is passed with (``pass_waypoints``).
         pass_waypoints: a path's points but the last are passed without stopping.
+        heading_tolerance_rad: a goal with a heading (/goal_pose) is reached only once
+            the estimated yaw is also within this of it (rad).
 
     Raises:
         ValueError: for a non-positive ``sample_spacing_s``, a ``sample_count`` below 1,
@@ -122,8 +125,10 @@ class GoalDriver:
                  heading_rad: float | None = None, route: RouteTracker | None = None,
                  reference: ReferenceGenerator | None = None, sample_spacing_s: float = 0.02,
                  sample_count: int = 1, lead_s: float = 0.0,
-                 waypoint_speed_fraction: float = 0.5, pass_waypoints: bool = False) -> None:
+                 waypoint_speed_fraction: float = 0.5, pass_waypoints: bool = False,
+                 heading_tolerance_rad: float = 0.035) -> None:
         check_positive(sample_spacing_s, "sample_spacing_s")
+        check_positive(heading_tolerance_rad, "heading_tolerance_rad")
         if sample_count < 1:
             raise ValueError(f"sample_count must be at least 1, got {sample_count}")
         if not lead_s >= 0.0:
@@ -143,6 +148,7 @@ class GoalDriver:
         self.lead_s = lead_s
         self.waypoint_speed_fraction = waypoint_speed_fraction
         self.pass_waypoints = pass_waypoints
+        self.heading_tolerance_rad = heading_tolerance_rad
 
     # -- the goal topics ------------------------------------------------------------------
     def append(self, x: float, y: float, frame_id: str) -> Goal:
@@ -153,6 +159,29 @@ class GoalDriver:
         """Replace the route (/goal_path; empty: cancel); GoalRejectedError, with the queue
         unchanged, if one point is bad. The caller brakes at once with :meth:`replaced`."""
         return self.follower.replace(points, pass_waypoints=self.pass_waypoints)
+
+    def replace_with_pose(self, x: float, y: float,
+                          quaternion: tuple[float, float, float, float], frame_id: str) -> Goal:
+        """Replace the route by one goal with a heading (/goal_pose); GoalRejectedError,
+        with the queue unchanged, if it is bad. Its heading is held from now on (also
+        after a later cancel). The caller brakes at once with :meth:`replaced`."""
+        goal = self.follower.replace_with_pose(x, y, quaternion, frame_id)
+        self.heading_rad = goal.yaw
+        return goal
+
+    def cancel(self) -> None:
+        """Drop every goal and the hold (a velocity command takes over): the next tick
+        keeps station wherever the robot then is (``route.RouteTracker``)."""
+        self.follower.replace(())
+        self.reset()
+
+    def hand_back(self, yaw: float) -> None:
+        """The velocity commands ended at rest with the base at ``yaw`` (rad): keep station
+        here at this heading (not where they took over) until the next goal."""
+        if not math.isfinite(yaw):
+            raise ValueError(f"yaw must be finite, got {yaw}")
+        self.heading_rad = float(yaw)
+        self.cancel()
 
     @property
     def queued(self) -> int:
@@ -172,9 +201,9 @@ class GoalDriver:
         heading_taken = self.heading_rad is None
         if self.heading_rad is None:
             self.heading_rad = float(pose_v[2])
-        heading = self.heading_rad
-        reached = self._check_reached(pose_v[:2], t_s)
+        reached = self._check_reached(pose_v, t_s)
         target = self.follower.target()
+        heading = self.heading_rad if target is None or target.yaw is None else target.yaw
         segment_start = None
         if self.route is not None:
             drive = self.route.update(target, pose_v[:2], velocity_v[:2],
@@ -191,7 +220,8 @@ class GoalDriver:
         if self.reference is not None:
             now = self.reference.update(
                 t_s, goal, pose_v, velocity_v, heading=heading,
-                target_velocity=self._passing_velocity(pose_v[:2], heading))
+                target_velocity=self._passing_velocity(pose_v[:2], heading),
+                plan_yaw=target is not None and target.yaw is not None)
             goal = now.pose
             feed_forward = self.reference.sample(t_s + self.lead_s).velocity
             samples = ReferenceSamples(self.sample_spacing_s, tuple(
@@ -234,12 +264,17 @@ class GoalDriver:
         return GoalStep(mode, pose.copy(), None, None, self.at_rest(pose), reached,
                         self.heading_rad, heading_taken, converged=mode is DriveMode.STOP)
 
-    def _check_reached(self, position_xy: FloatArray, t_s: float) -> Goal | None:
-        """Pop the current goal if reached at ``position_xy`` (m); with a reference only
-        once it has arrived by ``t_s`` (s), and a waypoint to pass once it has passed it."""
+    def _check_reached(self, pose: FloatArray, t_s: float) -> Goal | None:
+        """Pop the current goal if reached at ``pose`` (m, m, rad); with a reference only
+        once it has arrived by ``t_s`` (s), a waypoint to pass once it has passed it, and
+        a goal with a heading only within ``heading_tolerance_rad`` of it."""
         if self.reference is not None and not self.reference.arrived(t_s):
             return None
-        return self.follower.check_reached(position_xy, passed=self.reference is not None)
+        goal = self.follower.queue.current
+        if goal is not None and goal.yaw is not None and abs(
+                wrap_angle(float(pose[2]) - goal.yaw)) > self.heading_tolerance_rad:
+            return None
+        return self.follower.check_reached(pose[:2], passed=self.reference is not None)
 
     def _passing_velocity(self, position_xy: FloatArray, heading: float) -> FloatArray | None:
         """The velocity (3,) to pass the current goal with, if it is a waypoint to pass

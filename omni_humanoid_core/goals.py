@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Generic, Protocol, TypeVar
 
 from numpy.typing import ArrayLike
@@ -25,10 +25,44 @@ from omni_humanoid_core.convergence import ConvergenceCriterion
 WORLD_FRAME = "odom"
 #: Two goal points closer than this are the same goal (m).
 SAME_GOAL_M = 1e-6
+#: A /goal_pose quaternion whose norm differs from 1 by more than this is rejected.
+QUATERNION_NORM_TOLERANCE = 0.01
 
 
 class GoalRejectedError(ValueError):
-    """A goal that cannot be accepted; the message is the reason."""
+    """A goal that cannot be accepted; the message is the reason.
+
+    Attributes:
+        reason: the diagnostics key (``non_finite``, ``wrong_frame``, ``outside_workspace``,
+            ``not_normalised``).
+    """
+
+    def __init__(self, message: str, reason: str = "rejected") -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+def yaw_of_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """The heading (rad, in (-pi, pi]) of a unit quaternion (x, y, z, w) about ``odom``'s z.
+
+    Raises:
+        GoalRejectedError: a component is not finite (``non_finite``), or the norm
+            differs from 1 by more than :data:`QUATERNION_NORM_TOLERANCE`
+            (``not_normalised``).
+
+    Example:
+        >>> round(yaw_of_quaternion(0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5)), 6)
+        1.570796
+    """
+    q = (x, y, z, w)
+    if not all(math.isfinite(v) for v in q):
+        raise GoalRejectedError(f"orientation {q} has a non-finite component", "non_finite")
+    norm = math.sqrt(sum(v * v for v in q))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise GoalRejectedError(
+            f"orientation {q} has norm {norm:.4f}, not 1 within "
+            f"{QUATERNION_NORM_TOLERANCE}", "not_normalised")
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 @dataclass(frozen=True)
@@ -55,11 +89,14 @@ class Workspace:
 @dataclass(frozen=True)
 class Goal:
     """One goal point in odom, metres; ``passing``: a waypoint of a /goal_path to pass
-    without stopping (``pass_waypoints``), else the robot stops there."""
+    without stopping (``pass_waypoints``), else the robot stops there; ``yaw``: the
+    heading (rad) a /goal_pose asks for, None for the points of /goal_point and
+    /goal_path (the held heading)."""
 
     x: float
     y: float
     passing: bool = False
+    yaw: float | None = field(default=None, repr=False)
 
 
 class Located(Protocol):
@@ -157,15 +194,16 @@ class GoalQueue:
     def validate(self, x: float, y: float, frame_id: str) -> Goal:
         """Check one point; raises GoalRejectedError with the reason."""
         if not (math.isfinite(x) and math.isfinite(y)):
-            raise GoalRejectedError(f"goal ({x}, {y}) has a non-finite coordinate")
+            raise GoalRejectedError(f"goal ({x}, {y}) has a non-finite coordinate",
+                                    "non_finite")
         if frame_id != WORLD_FRAME:
             raise GoalRejectedError(
-                f"goal frame is {frame_id!r}; only {WORLD_FRAME!r} is accepted")
+                f"goal frame is {frame_id!r}; only {WORLD_FRAME!r} is accepted", "wrong_frame")
         if not self._workspace.contains(x, y):
             w = self._workspace
             raise GoalRejectedError(
                 f"goal ({x:.3f}, {y:.3f}) is outside the workspace "
-                f"x [{w.x_min}, {w.x_max}], y [{w.y_min}, {w.y_max}]")
+                f"x [{w.x_min}, {w.x_max}], y [{w.y_min}, {w.y_max}]", "outside_workspace")
         return Goal(float(x), float(y))
 
     def append(self, x: float, y: float, frame_id: str) -> Goal:
@@ -187,6 +225,10 @@ class GoalQueue:
                           for k, g in enumerate(goals))
         self._goals.replace(goals)
         return goals
+
+    def replace_with(self, goals: Iterable[Goal]) -> None:
+        """Replace the queue by goals already validated (a /goal_pose)."""
+        self._goals.replace(goals)
 
     def pop_reached(self) -> Goal:
         """Remove and return the current goal once it is reached."""
@@ -243,3 +285,14 @@ class GoalFollower:
         if not goals:
             self.hold = None
         return goals
+
+    def replace_with_pose(self, x: float, y: float, quaternion: tuple[float, float, float,
+                                                                        float],
+                          frame_id: str) -> Goal:
+        """A /goal_pose: the queue replaced by one goal with a heading (the quaternion's
+        yaw, :func:`yaw_of_quaternion`); GoalRejectedError, queue unchanged, if bad."""
+        goal = self.queue.validate(x, y, frame_id)
+        goal = Goal(goal.x, goal.y, yaw=yaw_of_quaternion(*quaternion))
+        self.queue.replace_with((goal,))
+        self.route_id += 1
+        return goal

@@ -196,6 +196,7 @@ class ReferenceGenerator:
         self._plan: SegmentPlan | None = None
         self._plan_start_s = 0.0
         self._target_velocity: ArrayLike | None = None
+        self._plan_yaw = False
 
     def reset(self) -> None:
         """Forget the plan (braking, a fault): the next update plans from the estimate."""
@@ -203,23 +204,30 @@ class ReferenceGenerator:
 
     def update(self, t_s: float, goal: ArrayLike, pose_hat: ArrayLike,
                velocity_hat: ArrayLike, *, heading: float,
-               target_velocity: ArrayLike | None = None) -> ReferenceState:
+               target_velocity: ArrayLike | None = None,
+               plan_yaw: bool = False) -> ReferenceState:
         """The reference at time ``t_s`` (s) for ``goal`` (3,), given the estimated pose
         and velocity (3,) in ``odom`` and the held ``heading`` (rad); ``target_velocity``
-        (3,): pass the goal with it (a waypoint) instead of stopping."""
+        (3,): pass the goal with it (a waypoint) instead of stopping. ``plan_yaw``: a goal
+        with a heading of its own (/goal_pose): a plan from the estimate starts at the
+        estimated yaw, so the turn to the goal's yaw is planned with x and y (else it
+        starts at the goal's yaw: the held heading's error is the feedback's)."""
+        self._plan_yaw = plan_yaw
         self._target_velocity = target_velocity
         goal_v = finite_vector(goal, 3, "goal")
         pose = finite_vector(pose_hat, 3, "pose_hat")
         velocity = finite_vector(velocity_hat, 3, "velocity_hat")
         plan = self._plan
         if plan is None:
-            self._start(t_s, _from_estimate(pose, velocity, goal_v), goal_v, heading)
+            start = _from_estimate(pose, velocity, goal_v, self._plan_yaw)
+            self._start(t_s, start, goal_v, heading)
         elif not np.array_equal(plan.goal[:2], goal_v[:2]) or plan.heading != heading:
             self._start(t_s, self.sample(t_s), goal_v, heading)
         reference = self.sample(t_s)
         if float(np.hypot(*(reference.pose[:2] - pose[:2]))) > self.replan_error_m:
             self.replans += 1
-            self._start(t_s, _from_estimate(pose, velocity, goal_v), goal_v, heading)
+            start = _from_estimate(pose, velocity, goal_v, self._plan_yaw)
+            self._start(t_s, start, goal_v, heading)
             reference = self.sample(t_s)
         return reference
 
@@ -277,8 +285,10 @@ def waypoint_velocity(previous_xy: ArrayLike, waypoint_xy: ArrayLike, next_xy: A
     return np.array([direction[0] * speed, direction[1] * speed, 0.0])
 
 
-def _from_estimate(pose: FloatArray, velocity: FloatArray, goal: FloatArray) -> ReferenceState:
-    """A plan's start at the estimated position and the goal's yaw, with the part of
+def _from_estimate(pose: FloatArray, velocity: FloatArray, goal: FloatArray,
+                   keep_yaw: bool = False) -> ReferenceState:
+    """A plan's start at the estimated position and the goal's yaw (the estimated yaw
+    with ``keep_yaw``: a goal with a heading, whose turn is planned), with the part of
     ``velocity`` along the displacement to ``goal``, at zero acceleration.
 
     The yaw starts at the goal's (the held heading): the estimate's yaw off it is an
@@ -286,7 +296,10 @@ def _from_estimate(pose: FloatArray, velocity: FloatArray, goal: FloatArray) -> 
     plan started at one early compass sample's noise (0.37 deg on sweep seed 2), and the
     robot swung 0.69 deg while the filter settled."""
     start = pose.copy()
-    start[2] = goal[2]
+    if keep_yaw:
+        start[2] = goal[2] - wrap_angle(float(goal[2] - pose[2]))  # the short way round
+    else:
+        start[2] = goal[2]
     displacement = goal - start
     length = float(np.linalg.norm(displacement))
     along = velocity if length < 1e-9 else (

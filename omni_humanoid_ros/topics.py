@@ -56,6 +56,9 @@ ARM_TARGET = Topic("/arm_target", "geometry_msgs/msg/PointStamped", QosKind.GOAL
 ARM_CMD = Topic("/arm_cmd", "sensor_msgs/msg/JointState", QosKind.COMMAND)
 GOAL_POINT = Topic("/goal_point", "geometry_msgs/msg/PointStamped", QosKind.GOAL)
 GOAL_PATH = Topic("/goal_path", "nav_msgs/msg/Path", QosKind.PATH)
+GOAL_POSE = Topic("/goal_pose", "geometry_msgs/msg/PoseStamped", QosKind.GOAL)
+CMD_VEL = Topic("/cmd_vel", "geometry_msgs/msg/Twist", QosKind.COMMAND)
+CMD_VEL_STAMPED = Topic("/cmd_vel_stamped", "geometry_msgs/msg/TwistStamped", QosKind.COMMAND)
 GOAL_REACHED = Topic("/goal_reached", "geometry_msgs/msg/PointStamped", QosKind.GOAL)
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QosKind.GOAL)
 
@@ -63,7 +66,8 @@ DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QosKi
 ALL_TOPICS: tuple[Topic, ...] = (
     CLOCK, GROUND_TRUTH, SIM_JOINT_STATES, ENCODERS, IMU, OBSERVER_ODOM, OBSERVER_ACCEL,
     WHEEL_RATE_REF, REFERENCE, PREDICTED_POSE, VELOCITY_REF, ACCEL_REF, ACCEL_CMD, WHEEL_CMD,
-    ARM_TARGET, ARM_CMD, GOAL_POINT, GOAL_PATH, GOAL_REACHED, DIAGNOSTICS,
+    ARM_TARGET, ARM_CMD, GOAL_POINT, GOAL_PATH, GOAL_POSE, CMD_VEL, CMD_VEL_STAMPED,
+    GOAL_REACHED, DIAGNOSTICS,
 )
 
 #: The topic whose header stamps time each loop (for achieved rate and jitter).

@@ -95,7 +95,7 @@ class NodeInfo:
 
 
 _LOOP_TOPICS = (t.CLOCK, t.OBSERVER_ODOM)
-_GOAL_TOPICS = (t.GOAL_POINT, t.GOAL_PATH)
+_GOAL_TOPICS = (t.GOAL_POINT, t.GOAL_PATH, t.GOAL_POSE, t.CMD_VEL, t.CMD_VEL_STAMPED)
 
 #: Every node, by executable, in start order.
 NODES: dict[str, NodeInfo] = {n.executable: n for n in (

@@ -46,6 +46,10 @@ def make_message(topic: Topic, index: int) -> Any:
         msg.clock.sec = index
         msg.clock.nanosec = 1000 * index + 7
         return msg
+    if kind == "Twist":  # no header (/cmd_vel)
+        msg.linear.x = 0.25 * index + 0.125
+        msg.angular.z = -0.5
+        return msg
     _stamp(msg, index)
     value = 0.25 * index + 0.125
     if kind == "Odometry":
