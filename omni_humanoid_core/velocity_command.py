@@ -31,6 +31,8 @@ from omni_humanoid_core.limits import AxisLimits
 
 #: The body frame a twist is given in; an empty frame (Twist has none) means the same.
 BODY_FRAME = "base_link"
+#: The ramp is on its target within this (m/s or rad/s): it takes the target exactly.
+LANDED = 1e-9
 
 
 class VelocityCommandRejectedError(ValueError):
@@ -196,14 +198,18 @@ class VelocityCommandFollower:
         a_max = np.asarray(self.limits.max_acceleration, dtype=np.float64)
         # The largest acceleration from which a jerk-limited ramp down, one step of
         # j dt per tick, still ends at the target: e = a^2 / (2 j) + a dt / 2.
+        # Solved as 2 e / (sqrt(dt^2 / 4 + 2 e / j) + dt / 2): the difference form rounds a
+        # tiny remaining error to a zero acceleration, and the ramp never lands.
         j = self.max_jerk
-        braking = j * (np.sqrt(0.25 * dt * dt + 2.0 * np.abs(error) / j) - 0.5 * dt)
+        braking = 2.0 * np.abs(error) / (np.sqrt(0.25 * dt * dt + 2.0 * np.abs(error) / j)
+                                         + 0.5 * dt)
         wanted = np.sign(error) * np.minimum(np.minimum(a_max, braking), np.abs(error) / dt)
         change = np.clip(wanted - self._acceleration, -self.max_jerk * dt,
                          self.max_jerk * dt)
         self._acceleration = np.clip(self._acceleration + change, -a_max, a_max)
         velocity = self._velocity + self._acceleration * dt
-        landed = np.sign(target - velocity) != np.sign(error)
+        landed = (np.sign(target - velocity) != np.sign(error)) | (
+            np.abs(target - velocity) < LANDED)
         velocity[landed] = target[landed]
         self._acceleration[landed] = 0.0
         self._velocity = velocity

@@ -143,3 +143,22 @@ def test_a_stream_that_takes_over_ramps_from_the_current_velocity() -> None:
     assert 0.2 < v[0][0] < 0.3 and v[0][1] > 0.0  # decelerating from 0.3, not from 0
     follower.command(0.2, [0.0, 0.1, 0.0], current_body=[0.0, 0.0, 0.0])  # ignored now
     assert 0.0 < follower.step(0.3, 0.1).velocity[0] < v[-1][0]  # ramping on, not reset
+
+
+def test_a_ramp_from_a_tiny_velocity_lands_and_finishes() -> None:
+    """A take-over from an estimate's noise-level velocity (1e-5 m/s) must still come
+    to rest exactly: the ramp once stalled at 3e-21 m/s, engaged for ever."""
+    follower = VelocityCommandFollower(LIMITS, JERK, 0.5)
+    follower.command(0.0, [0.2, 0.0, 0.0], current_body=[1e-4, -3e-5, 2e-3])
+    t = 0.0
+    for _ in range(20):
+        t += 0.1
+        follower.command(t, [0.2, 0.0, 0.0])
+        follower.step(t, 0.1)
+    for _ in range(12):  # 0.5 s timeout, 0.35 s of ramp
+        t += 0.1
+        out = follower.step(t, 0.1)
+        if out.finished:
+            break
+    assert out.finished and not follower.engaged
+    assert out.velocity.tolist() == [0.0, 0.0, 0.0]
