@@ -37,32 +37,32 @@ A_MAX = CONFIG.max_acceleration[0]
 TICK_S = 1.0 / CONFIG.position_rate_hz
 #: The ramp's jerk phase at each end (a / j).
 JERK_S = CONFIG.max_acceleration[0] / CONFIG.max_jerk[0]
-#: The velocity loop follows its reference's ramp with a lag, then closes the rest
-#: exponentially over its horizon: three horizons to below 5 mm/s.
-LAG_S = 3 * VelocityLoopConfig().horizon_s
+#: The velocity loop follows its reference's ramp with a lag of about its horizon, then
+#: closes the rest exponentially over it: three horizons to below 5 mm/s.
 STREAM_HZ = 20.0
 
 
-def domain() -> str:
+def domain(offset: int = 0) -> str:
     """A ROS_DOMAIN_ID of this module (140-169)."""
-    return str(140 + (os.getpid() * 7) % 30)
+    return str(140 + (os.getpid() * 7 + offset) % 30)
 
 
 class Stack:
     """The cascade stack, a probe (``fault_support.Watch``) and publishers of its own."""
 
-    def __init__(self, tmp: Path) -> None:
+    def __init__(self, tmp: Path, controller: str = "cascade") -> None:
         scenario_path = tmp / "cmd_vel.yaml"
         scenario_path.write_text(yaml.safe_dump({
             "name": "cmd_vel", "goals": [[0.1, 0.0]], "tolerance": 0.01, "timeout": 60.0,
-            "seed": 3, "sensor_noise": "none"}))
+            "seed": 3, "sensor_noise": "none", "controller": controller}))
         scenario = load_scenario(scenario_path)
-        self.dom = domain()
+        self.controller_node = "pid_baseline" if controller == "pid" else "position_loop"
+        self.dom = domain(1 if controller == "pid" else 0)
         env = dict(os.environ, ROS_DOMAIN_ID=self.dom, PYTHONUNBUFFERED="1",
                    ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         self.group = ProcessGroup(env, tmp)
         overrides = node_overrides(scenario, tmp / "unused_bag", 1.0)
-        for name in node_set("cascade"):
+        for name in node_set(controller):
             if name != "recorder":
                 self.group.start(name, params_files_for(name, overrides.get(name, {}), tmp))
         self.watch = Watch(int(self.dom))
@@ -113,8 +113,8 @@ class Stack:
 
     # -- measuring --------------------------------------------------------------------
     def counts(self) -> dict[str, int]:
-        """position_loop's rejection counts (``<topic> <reason>``) from /diagnostics."""
-        values = self.watch.diagnostic("position_loop")[2]
+        """The controller's rejection counts (``<topic> <reason>``) from /diagnostics."""
+        values = self.watch.diagnostic(self.controller_node)[2]
         return {k: int(v) for k, v in values.items() if k.startswith("/") and v.isdigit()}
 
     def settle(self, within_m: float = 0.0005, window_s: float = 0.5) -> None:
@@ -131,9 +131,8 @@ class Stack:
         return max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
 
 
-@pytest.fixture(scope="module")
-def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
-    s = Stack(tmp_path_factory.mktemp("cmd_vel"))
+def started(s: Stack) -> Iterator[Stack]:
+    """``s`` once it runs, its inputs matched and the robot at rest; closed after."""
     try:
         w = s.watch
         w.wait_until(lambda: w.sim_time() > 2.0 and len(w.probe.odom) > 0
@@ -143,6 +142,11 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
         yield s
     finally:
         s.close()
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
+    yield from started(Stack(tmp_path_factory.mktemp("cmd_vel")))
 
 
 def test_bad_velocity_commands_move_nothing_and_are_counted(stack: Stack) -> None:
@@ -165,8 +169,9 @@ def test_bad_velocity_commands_move_nothing_and_are_counted(stack: Stack) -> Non
     assert after["/cmd_vel non_finite"] - before.get("/cmd_vel non_finite", 0) >= 6
 
 
-def test_forward_stream_moves_the_body_at_the_commanded_speed_and_stops_in_time(
-        stack: Stack) -> None:
+def forward_and_stop(stack: Stack, lag_s: float) -> None:
+    """0.2 m/s forward for 2 s on /cmd_vel_stamped, then silence: the true speed, the time
+    to rest and the run-on (``lag_s``: how long the controller's own loops lag the ramp)."""
     w = stack.watch
     start = w.position()
     t_start = w.sim_time()
@@ -187,16 +192,21 @@ def test_forward_stream_moves_the_body_at_the_commanded_speed_and_stops_in_time(
     stop_s = (moving[-1] if moving else t_last) - t_last
     coast = float(np.linalg.norm(after[-1].xy - after[0].xy))
     print(f"at rest {stop_s:.3f} s after the last command, {1000 * coast:.1f} mm on")
-    assert stop_s <= TIMEOUT_S + TICK_S + 0.2 / A_MAX + JERK_S + LAG_S
+    assert stop_s <= TIMEOUT_S + TICK_S + 0.2 / A_MAX + JERK_S + 3 * lag_s
     # Distance after the last command: at 0.2 m/s for the timeout and one period, the
     # ramp's braking distance (v^2 / 2a plus its jerk phases, v a / 2j), and the velocity
     # loop's lag behind the ramp (its horizon at 0.2 m/s).
     braking = 0.2**2 / (2 * A_MAX) + 0.2 * JERK_S / 2
-    lag = 0.2 * VelocityLoopConfig().horizon_s
+    lag = 0.2 * lag_s
     print(f"run-on limit {1000 * (0.2 * (TIMEOUT_S + TICK_S) + braking + lag):.1f} mm")
     assert coast <= 0.2 * (TIMEOUT_S + TICK_S) + braking + lag
     assert coast > 0.2 * TIMEOUT_S * 0.8  # it did coast the timeout at speed
     assert float(np.linalg.norm(after[-1].xy - start)) > 0.4
+
+
+def test_forward_stream_moves_the_body_at_the_commanded_speed_and_stops_in_time(
+        stack: Stack) -> None:
+    forward_and_stop(stack, VelocityLoopConfig().horizon_s)
 
 
 def test_after_the_stream_the_robot_keeps_station_where_it_stopped(stack: Stack) -> None:
