@@ -61,6 +61,9 @@ ARM_TARGET = Topic("/arm_target", "geometry_msgs/msg/PointStamped", QosKind.GOAL
 ARM_CMD = Topic("/arm_cmd", "sensor_msgs/msg/JointState", QosKind.COMMAND)
 GOAL_POINT = Topic("/goal_point", "geometry_msgs/msg/PointStamped", QosKind.GOAL)
 GOAL_PATH = Topic("/goal_path", "nav_msgs/msg/Path", QosKind.PATH)
+GOAL_POSE = Topic("/goal_pose", "geometry_msgs/msg/PoseStamped", QosKind.GOAL)
+CMD_VEL = Topic("/cmd_vel", "geometry_msgs/msg/Twist", QosKind.COMMAND)
+CMD_VEL_STAMPED = Topic("/cmd_vel_stamped", "geometry_msgs/msg/TwistStamped", QosKind.COMMAND)
 GOAL_REACHED = Topic("/goal_reached", "geometry_msgs/msg/PointStamped", QosKind.GOAL)
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QosKind.GOAL)
 
@@ -76,8 +79,8 @@ DERIVED_TOPICS: tuple[Topic, ...] = (TF, TF_STATIC)
 ALL_TOPICS: tuple[Topic, ...] = (
     CLOCK, GROUND_TRUTH, SIM_JOINT_STATES, ENCODERS, IMU, OBSERVER_ODOM, OBSERVER_ACCEL,
     WHEEL_RATE_REF, REFERENCE, PREDICTED_POSE, VELOCITY_REF, ACCEL_REF, ACCEL_CMD, WHEEL_CMD,
-    ARM_TARGET, ARM_CMD, GOAL_POINT, GOAL_PATH, GOAL_REACHED, DIAGNOSTICS, ODOM,
-    ROBOT_DESCRIPTION, JOINT_STATES,
+    ARM_TARGET, ARM_CMD, GOAL_POINT, GOAL_PATH, GOAL_POSE, CMD_VEL, CMD_VEL_STAMPED,
+    GOAL_REACHED, DIAGNOSTICS, ODOM, ROBOT_DESCRIPTION, JOINT_STATES,
 )
 #: Every topic of the table: what a bag of the package may hold.
 KNOWN_TOPICS: tuple[Topic, ...] = (*ALL_TOPICS, *DERIVED_TOPICS)

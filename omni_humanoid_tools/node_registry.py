@@ -95,7 +95,7 @@ class NodeInfo:
 
 
 _LOOP_TOPICS = (t.CLOCK, t.OBSERVER_ODOM)
-_GOAL_TOPICS = (t.GOAL_POINT, t.GOAL_PATH)
+_GOAL_TOPICS = (t.GOAL_POINT, t.GOAL_PATH, t.GOAL_POSE, t.CMD_VEL, t.CMD_VEL_STAMPED)
 
 #: Every node, by executable, in start order.
 NODES: dict[str, NodeInfo] = {n.executable: n for n in (
@@ -107,47 +107,39 @@ NODES: dict[str, NodeInfo] = {n.executable: n for n in (
           rate="physics step {time_step:g} s; `/clock` {clock_rate_hz:g} Hz, "
                "`/sim/joint_states` {joint_state_rate_hz:g} Hz, `/sim/ground_truth` "
                "{ground_truth_rate_hz:g} Hz",
-          role="PyBullet in DIRECT mode, real mecanum rollers (10 per wheel on free joints), "
-               "trunk and two 3-joint arms; owns the sim time; wheel and arm commands with "
-               "validation and a {command_timeout:g} s command timeout; in lockstep it waits "
-               "for each tick's command"),
+          role="PyBullet, real rollers, two 3-joint arms; owns sim time; checks commands "
+               "({command_timeout:g} s timeout); in lockstep waits for each tick's command"),
     NodeInfo("encoders", "omni_humanoid_sim.encoders_node", "EncodersNode",
           config=EncodersConfig, param_file="sensors.yaml", lockstep=True, composable=True,
           controllers=EVERY_RUN, subscribes=(t.SIM_JOINT_STATES,),
           publishes=(t.ENCODERS, t.DIAGNOSTICS), rate="{rate_hz:g} Hz",
-          role="wheel encoders (eq 18): {pulses_per_rev}-pulse counts, seeded missed pulses "
-               "and dropouts, `noise_free:=true` for exact counts; `~/reset_counters` "
-               "zeroes them"),
+          role="eq 18: {pulses_per_rev}-pulse counts, seeded missed pulses; "
+               "`~/reset_counters`"),
     NodeInfo("imu", "omni_humanoid_sim.imu_node", "ImuNode",
           config=ImuConfig, param_file="sensors.yaml", lockstep=True, composable=True,
           controllers=EVERY_RUN, subscribes=(t.GROUND_TRUTH,),
           publishes=(t.IMU, t.DIAGNOSTICS), rate="{rate_hz:g} Hz",
-          role="gyro with bias and noise, accelerometer, absolute yaw (the paper's "
-               "\"inclinometer\"); seeded noise, `noise_free:=true` for exact sensors"),
+          role="gyro, accelerometer, absolute yaw (the paper's inclinometer), seeded noise"),
     NodeInfo("fusion_observer", "omni_humanoid_control.fusion_observer_node", "FusionObserverNode",
           config=FusionObserverConfig, param_file="observer.yaml", lockstep=True,
           composable=True, controllers=EVERY_RUN, subscribes=(t.ENCODERS, t.IMU),
           publishes=(t.OBSERVER_ODOM, t.OBSERVER_ACCEL, t.ODOM, t.DIAGNOSTICS),
           rate="each sensor stamp (the sensors' rate)",
-          role="eqs 18-27: encoder odometry (with the calibrated direction table), gyro "
-               "integration, yaw fusion (Prop. 4; by default made recursive, "
-               "`fusion_mode: {fusion_mode}`)"),
+          role="eqs 18-27: odometry, gyro, yaw fusion (Prop. 4, `{fusion_mode}` mode)"),
     NodeInfo("position_loop", "omni_humanoid_control.position_loop_node", "PositionLoopNode",
           config=PositionLoopConfig, param_file="cascade.yaml", lockstep=True,
           composable=True, controllers=("cascade",), subscribes=(*_LOOP_TOPICS, *_GOAL_TOPICS),
           publishes=(t.WHEEL_RATE_REF, t.REFERENCE, t.PREDICTED_POSE, t.GOAL_REACHED,
                      t.DIAGNOSTICS),
           rate="{position_rate_hz:g} Hz",
-          role="Prop. 5, the outer of the paper's three nested loops (Table 1); holds the goal "
-               "queue; `/cascade/reference` with `reference_trajectory` only"),
+          role="Prop. 5, the outer loop (Table 1); the goal queue and velocity commands"),
     NodeInfo("velocity_loop", "omni_humanoid_control.velocity_loop_node", "VelocityLoopNode",
           config=VelocityLoopConfig, param_file="cascade.yaml", lockstep=True,
           composable=True, controllers=("cascade",),
           subscribes=(*_LOOP_TOPICS, t.WHEEL_RATE_REF, t.REFERENCE),
           publishes=(t.VELOCITY_REF, t.ACCEL_REF, t.DIAGNOSTICS),
           rate="{velocity_rate_hz:g} Hz",
-          role="Prop. 6, the middle loop; `/cascade/reference` (fed forward) with "
-               "`reference_trajectory` only"),
+          role="Prop. 6, the middle loop"),
     NodeInfo("acceleration_loop", "omni_humanoid_control.acceleration_loop_node",
           "AccelerationLoopNode",
           config=AccelerationLoopConfig, param_file="cascade.yaml", lockstep=True,
@@ -155,26 +147,23 @@ NODES: dict[str, NodeInfo] = {n.executable: n for n in (
           subscribes=(*_LOOP_TOPICS, t.OBSERVER_ACCEL, t.ACCEL_REF),
           publishes=(t.ACCEL_CMD, t.WHEEL_CMD, t.DIAGNOSTICS),
           rate="{acceleration_rate_hz:g} Hz",
-          role="Prop. 7, the inner loop: the wheel commands, woken by each `/observer/odom`"),
+          role="Prop. 7, the inner loop: the wheel commands"),
     NodeInfo("pid_baseline", "omni_humanoid_control.pid_baseline_node", "PidBaselineNode",
           config=PidBaselineConfig, param_file="cascade.yaml", lockstep=True,
           composable=True, controllers=("pid",), subscribes=(*_LOOP_TOPICS, *_GOAL_TOPICS),
           publishes=(t.WHEEL_CMD, t.REFERENCE, t.GOAL_REACHED, t.DIAGNOSTICS),
           rate="{rate_hz:g} Hz",
-          role="a conventional PID position controller on the same topics, limits and plant, "
-               "instead of the three loops"),
+          role="a PID in place of the three loops, same topics and limits"),
     NodeInfo("arm_controller", "omni_humanoid_control.arm_controller_node", "ArmControllerNode",
           config=ArmControllerConfig, param_file="arm.yaml", lockstep=True, composable=True,
           controllers=EVERY_RUN, subscribes=(t.CLOCK, t.ARM_TARGET, t.SIM_JOINT_STATES),
           publishes=(t.ARM_CMD, t.DIAGNOSTICS), rate="{rate_hz:g} Hz while an arm moves",
-          role="Prop. 1 drives each arm to a Cartesian target; `/sim/joint_states` only while "
-               "an arm moves"),
+          role="Prop. 1: each arm to a Cartesian target"),
     NodeInfo("recorder", "omni_humanoid_tools.bag.recorder_node", "RecorderNode",
           config=RecorderConfig, param_file="recorder.yaml", lockstep=True, composable=False,
           controllers=(), subscribes=t.ALL_TOPICS, publishes=(t.DIAGNOSTICS,),
           rate="takes and writes what arrived every {poll_period_s:g} s of wall time",
-          role="rosbag2-compatible MCAP bag of the topics it subscribes, with `/tf` and "
-               "`/tf_static` built from `/observer/odom` and `/sim/ground_truth` (`tf`)"),
+          role="an MCAP bag of its topics, with `/tf` and `/tf_static` derived"),
 )}
 
 
