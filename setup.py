@@ -20,6 +20,7 @@ CONSOLE_SCRIPTS = [
     "pid_baseline = omni_humanoid_control.pid_baseline_node:main",
     "arm_controller = omni_humanoid_control.arm_controller_node:main",
     "recorder = omni_humanoid_tools.bag.recorder_node:main",
+    "foxglove_bridge = omni_humanoid_tools.foxglove_bridge_node:main",
     "omni-humanoid = omni_humanoid_tools.harness.cli:main",
 ]
 

@@ -1,4 +1,5 @@
-"""The tools' node parameters: the recorder's (config/recorder.yaml) and their checks.
+"""The tools' node parameters: the recorder's (config/recorder.yaml), the Foxglove bridge's
+(config/foxglove_bridge.yaml) and their checks.
 
 :class:`RecorderConfig` with the checks of its ``topics`` (:func:`select_topics`) and
 ``custom_data`` (:func:`parse_custom_data`). No rclpy here: the harness reads the defaults
@@ -10,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from omni_humanoid_core.param_schema import LockstepParam, ParameterError, param
+from omni_humanoid_core.param_schema import LockstepParam, NodeConfig, ParameterError, param
 from omni_humanoid_ros.topics import ALL_TOPICS, Topic
 from omni_humanoid_tools.bag.mcap_file import COMPRESSIONS, DEFAULT_CHUNK_SIZE
 from omni_humanoid_tools.bag.writer import MIN_SPLIT_SIZE
@@ -78,6 +79,30 @@ class RecorderConfig(LockstepParam):
             if value:
                 data[key] = value
         return data
+
+
+@dataclass(frozen=True, kw_only=True)
+class FoxgloveBridgeConfig(NodeConfig):
+    """The foxglove_bridge's parameters (docs/design.md "Live view")."""
+
+    host: str = param(
+        "127.0.0.1", "Interface the websocket server binds (an IP address); foxglove-sdk has "
+        "no authentication, so anything but a loopback address exposes every topic, the TF "
+        "and the URDF to whoever reaches it (docs/security.md)")
+    port: int = param(8765, "TCP port of the websocket server (0: any free port)", 0, 65535)
+    poll_period_s: float = param(
+        0.02, "Take and forward every waiting message this often (s of wall time)",
+        0.001, 1.0)
+    queue_depth: int = param(
+        10, "Subscription history depth (best effort, keep last: the bridge may drop, the "
+        "control chain never waits for it) (messages)", 1, 10_000)
+    latched_period_s: float = param(
+        1.0, "Send /tf_static and the newest /robot_description and /goal_path again this "
+        "often, for clients that connect late (s of wall time)", 0.1, 60.0)
+
+    def __post_init__(self) -> None:
+        if not self.host.strip():
+            raise ParameterError("parameter 'host' must be an IP address, got ''")
 
 
 def parse_custom_data(text: str) -> dict[str, str]:

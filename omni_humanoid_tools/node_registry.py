@@ -27,7 +27,7 @@ from omni_humanoid_core.param_schema import NodeConfig
 from omni_humanoid_ros import topics as t
 from omni_humanoid_ros.topics import Topic
 from omni_humanoid_sim.config import EncodersConfig, ImuConfig, PlantNodeConfig
-from omni_humanoid_tools.config import RecorderConfig
+from omni_humanoid_tools.config import FoxgloveBridgeConfig, RecorderConfig
 
 if TYPE_CHECKING:
     from omni_humanoid_ros.runtime import LeanNode
@@ -175,6 +175,14 @@ NODES: dict[str, NodeInfo] = {n.executable: n for n in (
           rate="takes and writes what arrived every {poll_period_s:g} s of wall time",
           role="rosbag2-compatible MCAP bag of the topics it subscribes, with `/tf` and "
                "`/tf_static` built from `/observer/odom` and `/sim/ground_truth` (`tf`)"),
+    NodeInfo("foxglove_bridge", "omni_humanoid_tools.foxglove_bridge_node",
+          "FoxgloveBridgeNode", config=FoxgloveBridgeConfig, param_file="foxglove_bridge.yaml",
+          lockstep=False, composable=False, controllers=(), subscribes=t.ALL_TOPICS,
+          publishes=(t.DIAGNOSTICS,),
+          rate="forwards what arrived every {poll_period_s:g} s of wall time",
+          role="the live view: a Foxglove websocket server on {host}:{port} (every topic as "
+               "CDR, `/tf` of both trees, the URDF as an asset); best effort, never in the "
+               "lockstep gate; `run --foxglove` starts it"),
 )}
 
 

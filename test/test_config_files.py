@@ -15,6 +15,7 @@ import yaml
 
 from omni_humanoid_control.config import LoopConfig
 from omni_humanoid_core.param_schema import LockstepParam
+from omni_humanoid_ros.topics import QosKind
 from omni_humanoid_tools.harness import cli
 from omni_humanoid_tools.harness.node_table import END, START, render_node_table
 from omni_humanoid_tools.harness.param_files import HEADERS, PARAM_FILES, rendered_files
@@ -53,13 +54,21 @@ def test_params_check_reports_a_stale_file(tmp_path: Path) -> None:
 def test_every_node_takes_the_lockstep_parameter() -> None:
     """In lockstep the sensor, command and clock topics change QoS (transient local), and
     a volatile publisher never matches such a subscription: a node without the parameter
-    would silently drop out of a lockstep run (the arm controller once did)."""
+    would silently drop out of a lockstep run (the arm controller once did). The one
+    exception, the foxglove_bridge, is a viewer outside the chain: it publishes only topics
+    whose QoS lockstep leaves alone, and its volatile best-effort subscriptions match the
+    lockstep publishers (a reader may ask for less than a writer offers)."""
     nodes = {block.node: block.configs for _h, blocks in PARAM_FILES.values()
              for block in blocks if block.node != "/**"}
-    assert set(nodes) == set(LOCKSTEP_NODES) == set(NODES)
+    assert set(nodes) == set(NODES)
+    assert set(NODES) - set(LOCKSTEP_NODES) == {"foxglove_bridge"}
     for node, configs in nodes.items():
-        assert any(issubclass(c, LockstepParam) for c in configs), node
         assert NODES[node].lockstep == issubclass(NODES[node].config, LockstepParam)
+        if node in LOCKSTEP_NODES:
+            assert any(issubclass(c, LockstepParam) for c in configs), node
+        else:
+            assert NODES[node].controllers == ()
+            assert {t.qos for t in NODES[node].publishes} <= {QosKind.GOAL, QosKind.PATH}
 
 
 def test_every_node_has_its_block_in_its_file() -> None:

@@ -40,7 +40,8 @@ def setup_console_scripts() -> list[str]:
 def test_setup_py_console_scripts_are_the_registrys() -> None:
     scripts = setup_console_scripts()
     assert scripts == console_scripts()
-    assert len(scripts) == 11
+    assert len(scripts) == 12
+    assert "foxglove_bridge = omni_humanoid_tools.foxglove_bridge_node:main" in scripts
     assert scripts[0] == "plant = omni_humanoid_sim.plant_node:main"
     assert "recorder = omni_humanoid_tools.bag.recorder_node:main" in scripts
     assert scripts[-1] == "omni-humanoid = omni_humanoid_tools.harness.cli:main"

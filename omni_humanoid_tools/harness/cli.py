@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from omni_humanoid_ros.scheduling import SCHED_POLICIES
+from omni_humanoid_tools.config import FoxgloveBridgeConfig
 from omni_humanoid_tools.errors import BagInputError, RunError, ScenarioError
 from omni_humanoid_tools.harness import golden
 from omni_humanoid_tools.harness.scenario import DEFAULT_RTF, DEFAULT_SCHED_POLICY
@@ -29,6 +30,8 @@ from omni_humanoid_tools.report import command as report_command
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
+#: ``run --foxglove``'s port when none is given: the bridge's default.
+FOXGLOVE_PORT = FoxgloveBridgeConfig().port
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
@@ -70,13 +73,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"omni-humanoid run: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        print(f"omni-humanoid run: error: --foxglove port must be in [0, 65535], "
+              f"got {args.foxglove}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if not (args.rtf == 0.0 or 0.01 <= args.rtf <= 100.0):
         print(f"omni-humanoid run: error: --rtf must be 0 or in [0.01, 100], got {args.rtf}",
               file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
         result = run_scenario(scenario, args.out, rtf=args.rtf, lockstep=args.lockstep,
-                              compose=args.compose, sched_policy=args.sched_policy)
+                              compose=args.compose, sched_policy=args.sched_policy,
+                              foxglove_port=args.foxglove)
     except RunError as exc:
         print(f"omni-humanoid run: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -100,6 +108,11 @@ def _add_run(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compose", action="store_true",
                         help="run every node but the recorder in one process (cheaper; not "
                              "the default)")
+    parser.add_argument("--foxglove", type=int, nargs="?", const=FOXGLOVE_PORT, default=None,
+                        metavar="PORT",
+                        help="also start the foxglove_bridge: the live view on "
+                             f"ws://127.0.0.1:PORT (default {FOXGLOVE_PORT}; README \"View it "
+                             "live\")")
     _add_sched_policy(parser)
 
 

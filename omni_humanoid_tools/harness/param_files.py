@@ -69,6 +69,9 @@ HEADERS: dict[str, str] = {
     "arm.yaml": "Parameters of arm_controller.",
     "recorder.yaml":
         "Parameters of the recorder (docs/recording.md); `output` is given per run.",
+    "foxglove_bridge.yaml":
+        "Parameters of foxglove_bridge, the live view (README \"View it live\"); it binds\n"
+        "127.0.0.1 unless `host` says otherwise (docs/security.md).",
 }
 #: The configs of a file's ``/**`` block, which every node of that file reads; each
 #: node's own block leaves their parameters out.

@@ -6,7 +6,9 @@ discovery, waits for the graph, sends the goals on /goal_point (in lockstep as o
 SIGKILL after 5 s more) and
 analyses the bag. Each run leaves ``OUT/<name>_<controller>_<UTC stamp>/``: the rosbag2
 bag (metadata.yaml and the .mcap), params.yaml (every node's parameters as the run set
-them), metrics.json, figures/ and logs/ (one file per node).
+them), metrics.json, figures/ and logs/ (one file per node). With ``--foxglove [PORT]``
+the foxglove_bridge runs beside the stack (README "View it live"), outside the lockstep
+gate and at a lower CPU priority, so the run's metrics do not change.
 """
 
 from __future__ import annotations
@@ -52,6 +54,9 @@ STALL_TIMEOUT_S = 30.0
 #: them), and 15 of the 60 runs of a sweep lost ground-truth samples (1-41 of them); at
 #: normal priority 6 still did (the sweep notes of the README at commit 04fb943).
 RECORDER_NICENESS = 10
+#: The foxglove_bridge's name and CPU priority: a viewer, it may lag but never the loops.
+BRIDGE = "foxglove_bridge"
+BRIDGE_NICENESS = 10
 
 #: The ROS_DOMAIN_IDs a run may take (FastDDS allows at most 232).
 DOMAIN_IDS = range(1, 201)
@@ -247,6 +252,7 @@ def run_scenario(
     sched_policy: str = DEFAULT_SCHED_POLICY,
     progress: Progress = print,
     analyze: bool = True,
+    foxglove_port: int | None = None,
 ) -> RunResult:
     """Run one scenario end to end; see the module docstring.
 
@@ -255,6 +261,8 @@ def run_scenario(
     the machine allows. ``compose``: every node but the recorder in one process (not the
     default; ``harness/composed.py``). ``sched_policy``: a key of
     ``scheduling.SCHED_POLICIES``, the Linux scheduling policy of every node process.
+    ``foxglove_port``: also start the foxglove_bridge, serving on 127.0.0.1 at that port
+    (the parameter file's ``host``; 0: any free port, logged in its log file).
 
     Raises:
         ValueError: ``sched_policy`` is not one of them.
@@ -278,7 +286,9 @@ def run_scenario(
     overrides = node_overrides(scenario, bag_dir, rtf, lockstep=lockstep)
     group = ProcessGroup(env, log_dir)
     nodes = node_set(scenario.controller)
-    mode = (("lockstep, " if lockstep else "") + ("composed, " if compose else "")
+    mode = (("lockstep, " if lockstep else "")
+            + (f"foxglove port {foxglove_port}, " if foxglove_port is not None else "")
+            + ("composed, " if compose else "")
             + f"rtf {rtf:g}, {SCHED_POLICIES[sched_policy]}")
     progress(f"run {scenario.name} ({scenario.controller}, {mode}) on ROS_DOMAIN_ID={domain}:"
              f" {len(scenario.goals)} goals, output {bag_dir}")
@@ -291,6 +301,9 @@ def run_scenario(
     try:
         group.start("recorder", params_files_for("recorder", overrides["recorder"], work),
                     niceness=0 if lockstep else RECORDER_NICENESS)
+        if foxglove_port is not None:
+            group.start(BRIDGE, params_files_for(BRIDGE, {"port": foxglove_port}, work),
+                        niceness=BRIDGE_NICENESS)
         if compose:
             group.start("composed", params_files_for_nodes(nodes, overrides, work),
                         composed=nodes)
@@ -314,7 +327,7 @@ def run_scenario(
         for sig, handler in previous_handlers.items():
             signal.signal(sig, handler)
         monitor.close()
-        outcome = group.stop(nodes)
+        outcome = group.stop(nodes + ([BRIDGE] if foxglove_port is not None else []))
         outcome.update(group.stop(["recorder"]))
         group.close_logs()
         progress("stopped: " + ", ".join(f"{n} ({o})" for n, o in outcome.items()))
