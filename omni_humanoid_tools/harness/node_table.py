@@ -19,9 +19,10 @@ START = "<!-- node-table:start -->"
 END = "<!-- node-table:end -->"
 
 
-def _topics(topics: Sequence[Topic]) -> str:
+def _topics(topics: Sequence[Topic], configurable: bool = False) -> str:
     if tuple(topics) == ALL_TOPICS:
-        return f"its `topics` (default: all {len(ALL_TOPICS)} of `omni_humanoid_ros/topics.py`)"
+        every = f"all {len(ALL_TOPICS)} of `omni_humanoid_ros/topics.py`"
+        return f"its `topics` (default: {every})" if configurable else every
     return ", ".join(f"`{topic.name}`" for topic in topics)
 
 
@@ -31,7 +32,8 @@ def render_node_table(commands: Sequence[str]) -> str:
             "| --- | --- | --- | --- | --- |"]
     for name, info in NODES.items():
         defaults = info.defaults()
-        rows.append(f"| `{name}` | {_topics(info.subscribes)} | {_topics(info.publishes)} | "
+        subscribes = _topics(info.subscribes, "topics" in defaults)
+        rows.append(f"| `{name}` | {subscribes} | {_topics(info.publishes)} | "
                     f"{info.rate.format(**defaults)} | {info.role.format(**defaults)} |")
     rows.append(f"| `{CLI_EXECUTABLE}` | | | | the harness: "
                 f"{', '.join(f'`{c}`' for c in commands)} |")
