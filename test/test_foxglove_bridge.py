@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -25,6 +26,7 @@ from rclpy.serialization import deserialize_message
 
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_tools.harness import golden
+from omni_humanoid_tools.harness.run import fresh_domain_id
 from omni_humanoid_tools.live_view import URDF_URI
 
 pytestmark = pytest.mark.integration
@@ -150,3 +152,19 @@ def test_lockstep_metrics_with_the_bridge_are_golden(live_run: dict[str, Any]) -
     assert not found, "moved from the golden file:\n" + "\n".join(found[:40])
     log = (live_run["dir"] / "logs" / "foxglove_bridge.log").read_text()
     assert "foxglove bridge on ws://127.0.0.1:" in log
+
+
+def test_a_taken_port_is_one_line_and_exit_2() -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        proc = subprocess.run(
+            [sys.executable, "-m", "omni_humanoid_tools.foxglove_bridge_node", "--ros-args",
+             "-p", f"port:={port}"], env=env, capture_output=True, text=True, timeout=60,
+            check=False)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1].startswith(
+        f"error: parameters 'host'/'port': cannot serve on 127.0.0.1:{port}: ")
