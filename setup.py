@@ -20,6 +20,7 @@ CONSOLE_SCRIPTS = [
     "pid_baseline = omni_humanoid_control.pid_baseline_node:main",
     "arm_controller = omni_humanoid_control.arm_controller_node:main",
     "recorder = omni_humanoid_tools.bag.recorder_node:main",
+    "foxglove_bridge = omni_humanoid_tools.foxglove_bridge_node:main",
     "omni-humanoid = omni_humanoid_tools.harness.cli:main",
 ]
 
@@ -32,7 +33,9 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
         (f"share/{PACKAGE}/urdf", glob("urdf/*.urdf")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

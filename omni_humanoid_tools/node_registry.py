@@ -27,7 +27,7 @@ from omni_humanoid_core.param_schema import NodeConfig
 from omni_humanoid_ros import topics as t
 from omni_humanoid_ros.topics import Topic
 from omni_humanoid_sim.config import EncodersConfig, ImuConfig, PlantNodeConfig
-from omni_humanoid_tools.config import RecorderConfig
+from omni_humanoid_tools.config import FoxgloveBridgeConfig, RecorderConfig
 
 if TYPE_CHECKING:
     from omni_humanoid_ros.runtime import LeanNode
@@ -164,6 +164,13 @@ NODES: dict[str, NodeInfo] = {n.executable: n for n in (
           controllers=(), subscribes=t.ALL_TOPICS, publishes=(t.DIAGNOSTICS,),
           rate="takes and writes what arrived every {poll_period_s:g} s of wall time",
           role="an MCAP bag of its topics, with `/tf` and `/tf_static` derived"),
+    NodeInfo("foxglove_bridge", "omni_humanoid_tools.foxglove_bridge_node",
+          "FoxgloveBridgeNode", config=FoxgloveBridgeConfig, param_file="foxglove_bridge.yaml",
+          lockstep=False, composable=False, controllers=(), subscribes=t.ALL_TOPICS,
+          publishes=(t.DIAGNOSTICS,),
+          rate="forwards every {poll_period_s:g} s of wall time",
+          role="the live view on {host}:{port}: Foxglove websocket, every topic, `/tf`, the "
+               "URDF; best effort, outside the lockstep gate"),
 )}
 
 
