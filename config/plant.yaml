@@ -17,7 +17,7 @@ plant:
     joint_state_rate_hz: 250.0
     # /joint_states rate in sim time (Hz): every joint of the URDF, the 40 rollers included,
     # for a display. Range [1, 10000].
-    display_rate_hz: 50.0
+    display_rate_hz: 10.0
     # /sim/ground_truth rate in sim time (Hz). Range [1, 10000].
     ground_truth_rate_hz: 250.0
     # Sim time (s) without a valid /wheel_cmd before the wheels stop; also the accepted

@@ -74,7 +74,7 @@ class PlantNodeConfig(LockstepParam, RobotConfigParam):
     joint_state_rate_hz: float = param(
         250.0, "/sim/joint_states rate in sim time (Hz).", 1.0, 10000.0)
     display_rate_hz: float = param(
-        50.0, "/joint_states rate in sim time (Hz): every joint of the URDF, the 40 rollers "
+        10.0, "/joint_states rate in sim time (Hz): every joint of the URDF, the 40 rollers "
         "included, for a display.", 1.0, 10000.0)
     ground_truth_rate_hz: float = param(
         250.0, "/sim/ground_truth rate in sim time (Hz).", 1.0, 10000.0)

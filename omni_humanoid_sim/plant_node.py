@@ -10,7 +10,7 @@ steps; defaults at the 2 ms step):
 * /sim/ground_truth (Odometry, ``odom`` -> ``base_link``): chassis pose, twist in
   base_link (REP-105), zero covariances; 250 Hz, so the IMU model can run at 250 Hz;
 * /joint_states (JointState): every joint of the URDF, the rollers included, position and
-  velocity; ``display_rate_hz`` (50 Hz);
+  velocity; ``display_rate_hz`` (10 Hz);
 * /robot_description (std_msgs/String, transient local): the URDF text, once at the start;
 * /tf (truth tree) and /tf_static (``world -> odom``, the fixed frames) only where tf2_msgs
   is importable (:mod:`omni_humanoid_ros.tf`);

@@ -131,6 +131,8 @@ def index_of(decoded: Any) -> int:
         return int(decoded.clock.sec)
     if isinstance(getattr(decoded, "data", None), str):
         return int(decoded.data.split("'")[1])
+    if not hasattr(decoded, "header"):  # a Twist: make_message's linear.x
+        return round((decoded.linear.x - 0.125) / 0.25)
     return int(decoded.header.stamp.sec)
 
 

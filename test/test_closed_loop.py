@@ -42,6 +42,7 @@ from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import stamp_to_s
 from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_sim.config import PlantNodeConfig
 from omni_humanoid_sim.robot_model import SHIPPED_URDF
 from omni_humanoid_tools.harness import golden
 from omni_humanoid_tools.harness.processes import ProcessGroup
@@ -235,7 +236,8 @@ def test_lockstep_bag_has_robot_description_and_every_joint(runs: dict[str, dict
     states = [m for _, m in frame_checks.messages(bag, {"/joint_states"})]
     assert len(moving) == 51 and all(set(m.name) == moving for m in states)
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in states]
-    assert np.diff(stamps) == pytest.approx(0.02, abs=1e-9)  # 50 Hz of sim time
+    period = 1.0 / PlantNodeConfig().display_rate_hz
+    assert np.diff(stamps) == pytest.approx(period, abs=1e-9)
 
 
 @pytest.mark.parametrize(("changes", "key"), [
