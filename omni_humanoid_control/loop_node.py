@@ -28,7 +28,8 @@ from builtin_interfaces.msg import Time
 from rclpy.subscription import Subscription
 
 from omni_humanoid_control.config import LoopConfig
-from omni_humanoid_core.kinematics import BaseKinematics
+from omni_humanoid_core.checks import FloatArray
+from omni_humanoid_core.kinematics import BaseKinematics, rotate_world_to_body
 from omni_humanoid_core.loop_health import InputFreshness, LoopRateMonitor
 from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
 from omni_humanoid_core.ticks import Deferred, Tick, TickScheduler
@@ -211,3 +212,12 @@ class LoopNode(LeanNode, Generic[C]):
             "converged": str(self.converged).lower(),
             "fault": self.fault,
         }, fault=self.fault, message="converged" if self.converged else "running")
+
+    def body_velocity(self) -> FloatArray | None:
+        """The newest estimated velocity in ``base_link``, if odometry came (an ``odom``
+        input of the loop's scheduler)."""
+        newest = self.scheduler.inputs["odom"].newest
+        if newest is None:
+            return None
+        pose, velocity = newest[1]
+        return rotate_world_to_body(velocity, float(pose[2]))

@@ -58,7 +58,7 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
             pass_waypoints=config.pass_waypoints,
             heading_tolerance_rad=config.heading_tolerance_rad)
         self.cmd_vel = CmdVelOverride(self, self.driver, config, config, self.diagnostics,
-                                      self._body_velocity)
+                                      self.body_velocity)
         self.goals = GoalInterface(self, self.driver, diagnostics=self.diagnostics,
                                    busy=lambda: self.cmd_vel.busy)
         self.reference_pub = self.publisher(topics.REFERENCE)
@@ -92,14 +92,6 @@ class PidBaselineNode(LoopNode[PidBaselineConfig]):
         velocity = self.pid.update(drive.target, pose, tick.dt_s, drive.feed_forward)
         body = rotate_world_to_body(velocity, float(pose[2]))
         self._publish(tick, self.kinematics.inverse(body))
-
-    def _body_velocity(self) -> FloatArray | None:
-        """The newest estimated velocity in ``base_link``, if any odometry came."""
-        newest = self.scheduler.inputs["odom"].newest
-        if newest is None:
-            return None
-        pose, velocity = newest[1]
-        return rotate_world_to_body(velocity, float(pose[2]))
 
     def on_stale(self, tick: Tick) -> None:
         self.driver.reset()

@@ -36,7 +36,6 @@ from omni_humanoid_control.loop_node import LoopNode
 from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_core.goal_driver import DriveMode, GoalDriver
 from omni_humanoid_core.goals import GoalFollower
-from omni_humanoid_core.kinematics import rotate_world_to_body
 from omni_humanoid_core.position_loop import PositionLoop
 from omni_humanoid_core.reference import ReferenceGenerator, ReferenceSamples
 from omni_humanoid_core.route import RouteTracker, heading_warning
@@ -80,7 +79,7 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
             pass_waypoints=config.pass_waypoints,
             heading_tolerance_rad=config.heading_tolerance_rad)
         self.cmd_vel = CmdVelOverride(self, self.driver, config, config, self.diagnostics,
-                                      self._body_velocity)
+                                      self.body_velocity)
         self.goals = GoalInterface(self, self.driver, on_route_change=self._brake_now,
                                    diagnostics=self.diagnostics,
                                    busy=lambda: self.cmd_vel.busy)
@@ -150,14 +149,6 @@ class PositionLoopNode(LoopNode[PositionLoopConfig]):
             self.get_logger().info(
                 f"route replaced at {float(np.hypot(*velocity[:2])):.3f} m/s: braking from "
                 f"{stamp / 1e9:.3f} s")
-
-    def _body_velocity(self) -> FloatArray | None:
-        """The newest estimated velocity in ``base_link``, if any odometry came."""
-        newest = self.scheduler.inputs["odom"].newest
-        if newest is None:
-            return None
-        pose, velocity = newest[1]
-        return rotate_world_to_body(velocity, float(pose[2]))
 
     def on_stale(self, tick: Tick) -> None:
         self.driver.reset()
