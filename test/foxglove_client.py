@@ -46,7 +46,8 @@ async def connect(url: str, timeout_s: float) -> Any:
 
 async def collect(url: str, topics: list[str], done: Any, *, timeout_s: float,
                   asset_uris: tuple[str, ...] = ()) -> Session:
-    """Subscribe to ``topics`` and collect until ``done(session)`` or ``timeout_s``."""
+    """Subscribe to ``topics`` and collect until ``done(session)``, ``timeout_s``, or the
+    server closes the connection (the run ended)."""
     session = Session()
     loop = asyncio.get_running_loop()
     deadline = loop.time() + timeout_s
@@ -58,7 +59,7 @@ async def collect(url: str, topics: list[str], done: Any, *, timeout_s: float,
         while loop.time() < deadline and not done(session):
             try:
                 frame = await asyncio.wait_for(ws.recv(), max(0.05, deadline - loop.time()))
-            except TimeoutError:
+            except (TimeoutError, websockets.ConnectionClosed):
                 break
             if isinstance(frame, str):
                 data = json.loads(frame)

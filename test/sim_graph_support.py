@@ -1,6 +1,6 @@
 """Test support: start sim nodes as processes on an isolated ROS domain, and a probe node.
 
-Every process gets its own ROS_DOMAIN_ID (1-99, from the pid) and localhost-only
+Every process gets its own ROS_DOMAIN_ID (:func:`domain_id`) and localhost-only
 discovery; the probe runs in its own rclpy Context on the same domain, with sim time.
 """
 
@@ -29,14 +29,18 @@ from sensor_msgs.msg import Imu, JointState
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.conversions import ns_to_stamp, stamp_to_s
 from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_tools.harness.run import fresh_domain_id
 
 #: Subscription queue depth of the probe's recorders.
 RECORD_DEPTH = 1000
 
 
-def domain_id(offset: int = 0) -> int:
-    """A ROS_DOMAIN_ID in 1-99 derived from the pid."""
-    return 1 + (os.getpid() + offset) % 99
+def domain_id() -> int:
+    """A ROS_DOMAIN_ID no other run or test stack on this machine has: the harness's own
+    allocator (``run.fresh_domain_id``), held by this test process until it exits. (Ids
+    derived from the pid overlapped between modules and between two suites run at once:
+    a second graph on the domain answered a golden route's goals.)"""
+    return fresh_domain_id()
 
 
 class NodeProcesses:

@@ -34,7 +34,7 @@ from nav_msgs.msg import Path as PathMsg
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from sim_graph_support import live_processes_on_domain
+from sim_graph_support import domain_id, live_processes_on_domain
 
 from omni_humanoid_core.arm_kinematics import forward_kinematics
 from omni_humanoid_core.kinematics import BaseKinematics
@@ -56,10 +56,6 @@ FOUR_POINTS = REPO / "config" / "scenarios" / "four_points.yaml"
 CLI = [sys.executable, "-m", "omni_humanoid_tools.harness.cli"]
 
 
-def domain(offset: int) -> str:
-    """A ROS_DOMAIN_ID of this test process (101-200), different per use."""
-    return str(101 + (os.getpid() * 7 + offset) % 100)
-
 
 def write_scenario(tmp: Path, name: str, **changes: Any) -> Path:
     data = yaml.safe_load(FOUR_POINTS.read_text())
@@ -71,7 +67,7 @@ def write_scenario(tmp: Path, name: str, **changes: Any) -> Path:
 
 def run_cli(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[int, str, Path]:
     """`omni-humanoid run` as a subprocess; returns (exit code, output, run directory)."""
-    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=domain(offset))
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=str(domain_id()))
     proc = subprocess.run([*CLI, "run", str(scenario), "--out", str(out), *extra], env=env,
                           capture_output=True, text=True, timeout=400, check=False)
     runs = sorted(p for p in out.iterdir() if p.is_dir())
@@ -269,7 +265,7 @@ def _policies(pids: list[int]) -> set[int]:
 
 def test_sigint_stops_every_node_and_exits_1(tmp_path: Path) -> None:
     path = write_scenario(tmp_path, "interrupted", sensor_noise="none")
-    dom = domain(60)
+    dom = str(domain_id())
     env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=dom, PYTHONUNBUFFERED="1")
     harness = subprocess.Popen([*CLI, "run", str(path), "--out", str(tmp_path / "out")],
                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -362,7 +358,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[ProcessGro
     """The cascade stack (noise-free sensors) without the recorder, and a probe."""
     tmp = tmp_path_factory.mktemp("stack")
     scenario = load_scenario(write_scenario(tmp, "stack", sensor_noise="none"))
-    dom = domain(50)
+    dom = str(domain_id())
     env = dict(os.environ, ROS_DOMAIN_ID=dom, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
     group = ProcessGroup(env, tmp)

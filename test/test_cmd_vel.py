@@ -21,6 +21,7 @@ import pytest
 import yaml
 from fault_support import Watch
 from geometry_msgs.msg import PointStamped, PoseStamped, Twist, TwistStamped
+from sim_graph_support import domain_id
 
 from omni_humanoid_control.config import PositionLoopConfig, VelocityLoopConfig
 from omni_humanoid_ros import topics
@@ -42,10 +43,6 @@ JERK_S = CONFIG.max_acceleration[0] / CONFIG.max_jerk[0]
 STREAM_HZ = 20.0
 
 
-def domain(offset: int = 0) -> str:
-    """A ROS_DOMAIN_ID of this module (140-169)."""
-    return str(140 + (os.getpid() * 7 + offset) % 30)
-
 
 class Stack:
     """The cascade stack, a probe (``fault_support.Watch``) and publishers of its own."""
@@ -57,7 +54,7 @@ class Stack:
             "seed": 3, "sensor_noise": "none", "controller": controller}))
         scenario = load_scenario(scenario_path)
         self.controller_node = "pid_baseline" if controller == "pid" else "position_loop"
-        self.dom = domain(1 if controller == "pid" else 0)
+        self.dom = str(domain_id())
         env = dict(os.environ, ROS_DOMAIN_ID=self.dom, PYTHONUNBUFFERED="1",
                    ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         self.group = ProcessGroup(env, tmp)

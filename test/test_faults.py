@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 import yaml
 from fault_support import WHEELS, Watch, stamp_ns
+from sim_graph_support import domain_id
 
 from omni_humanoid_control.config import PositionLoopConfig
 from omni_humanoid_core.robot_config import load_robot_config
@@ -56,11 +57,6 @@ AT_REST_M = 0.003
 NO_DRIVE_BACK_M = 0.01
 
 
-def domain(offset: int) -> str:
-    """A ROS_DOMAIN_ID of this module (170-199; FastDDS allows at most 232), different per
-    use. The ranges of the test modules overlap, but their stacks never run at once."""
-    return str(170 + (os.getpid() * 5 + offset) % 30)
-
 
 class Stack:
     """The running cascade stack and its probe."""
@@ -72,7 +68,7 @@ class Stack:
             "seed": 7, "sensor_noise": "default"}))
         self.scenario = load_scenario(scenario_path)
         self.tmp = tmp
-        self.dom = domain(0)
+        self.dom = str(domain_id())
         # As `omni-humanoid run` starts a stack: every node under the harness's default
         # scheduling policy, the recorder (started by cases 22-24) at lower priority.
         env = dict(os.environ, ROS_DOMAIN_ID=self.dom, PYTHONUNBUFFERED="1",
@@ -711,7 +707,7 @@ def run_cli(tmp: Path, offset: int, scenario: dict[str, Any], *extra: str
             ) -> tuple[int, str, dict[str, Any] | None]:
     path = tmp / f"{scenario['name']}.yaml"
     path.write_text(yaml.safe_dump(scenario))
-    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=domain(offset))
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=str(domain_id()))
     proc = subprocess.run([*CLI, "run", str(path), "--out", str(tmp / "out"), *extra],
                           env=env, capture_output=True, text=True, timeout=300, check=False)
     runs = sorted((tmp / "out").glob(f"{scenario['name']}_*"))

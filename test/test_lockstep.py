@@ -20,7 +20,7 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from sim_graph_support import live_processes_on_domain
+from sim_graph_support import domain_id, live_processes_on_domain
 
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import joint_state_bytes
@@ -34,10 +34,6 @@ CLI = [sys.executable, "-m", "omni_humanoid_tools.harness.cli"]
 WHEELS = ("wheel_fl", "wheel_rl", "wheel_rr", "wheel_fr")  # config/robot.yaml
 
 
-def domain(offset: int) -> str:
-    """A ROS_DOMAIN_ID of this test module (201-230), different per use."""
-    return str(201 + (os.getpid() * 3 + offset) % 30)
-
 
 def short_route(tmp: Path) -> Path:
     """One diagonal goal, default sensor noise (every noise source in play)."""
@@ -49,7 +45,7 @@ def short_route(tmp: Path) -> Path:
 
 
 def run_lockstep(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[int, str, Path]:
-    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=domain(offset))
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=str(domain_id()))
     proc = subprocess.run([*CLI, "run", str(scenario), "--out", str(out), "--lockstep",
                            "--rtf", "0", *extra], env=env, capture_output=True, text=True,
                           timeout=240, check=False)
@@ -96,7 +92,7 @@ def test_lockstep_runs_are_identical_under_load_and_composed(tmp_path: Path) -> 
 
 
 def test_killing_a_loop_in_lockstep_ends_the_run_with_an_error(tmp_path: Path) -> None:
-    dom = domain(2)
+    dom = str(domain_id())
     env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=dom, PYTHONUNBUFFERED="1")
     harness = subprocess.Popen(
         [*CLI, "run", str(REPO / "config" / "scenarios" / "four_points.yaml"), "--out",
@@ -123,7 +119,7 @@ def test_killing_a_loop_in_lockstep_ends_the_run_with_an_error(tmp_path: Path) -
 def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -> None:
     """A stand-in controller answers 50 ticks and falls silent; the plant reports which
     command it waited for and exits 1 after its timeout (1 s here)."""
-    dom = domain(3)
+    dom = str(domain_id())
     env = dict(os.environ, ROS_DOMAIN_ID=dom, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     log = (tmp_path / "plant.log").open("wb")
     plant = subprocess.Popen(
@@ -171,3 +167,27 @@ def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -
     assert len(answered) == 50 and answered[:2] == [0, 4_000_000]
     assert "lockstep: no /wheel_cmd stamped 0.200 s" in text and "0.196 s" in text, text
     assert any("no /wheel_cmd stamped 0.200 s" in e for e in errors), errors
+
+
+def test_a_second_graph_on_the_domain_fails_the_run(tmp_path: Path) -> None:
+    """A node of the same name as one of the run's (a stale position loop on the same
+    ROS_DOMAIN_ID) would answer the goals too: the run names it and exits 1 (before the
+    goals, or during the route if discovery finds it only then)."""
+    dom = str(domain_id())
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(dom))
+    stray = Node("position_loop", context=context)
+    try:
+        env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=dom)
+        out = tmp_path / "runs"
+        proc = subprocess.run([*CLI, "run", str(short_route(tmp_path)), "--out", str(out),
+                               "--lockstep", "--rtf", "0", "--compose"], env=env,
+                              capture_output=True, text=True, timeout=120, check=False)
+    finally:
+        stray.destroy_node()
+        rclpy.try_shutdown(context=context)
+    output = proc.stdout + proc.stderr
+    assert proc.returncode == 1, output[-2000:]
+    assert (f"ROS_DOMAIN_ID {dom} has nodes this run did not start, or two of one: "
+            "position_loop") in output

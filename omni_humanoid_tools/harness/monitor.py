@@ -22,15 +22,34 @@ from omni_humanoid_ros import topics
 from omni_humanoid_ros.runtime import LeanNode, NodeRuntime
 from omni_humanoid_tools.bag.recorder_node import GOALS_REACHED_KEY, PUBLISHERS_KEY
 from omni_humanoid_tools.errors import RunError
+from omni_humanoid_tools.node_registry import NODES
 
 
 class _Processes(Protocol):
     def dead(self) -> dict[str, int]: ...
 
 
+#: This node's name on the run's graph.
+MONITOR_NODE = "omni_humanoid_run"
+
+
+def foreign_nodes(seen: Sequence[str], expected: Sequence[str]) -> list[str]:
+    """The node names on a run's domain that the run did not start: every name of ``seen``
+    not in ``expected`` (the run's nodes), and each expected one seen more than once (a
+    second graph on the same ROS_DOMAIN_ID), sorted.
+
+    Example:
+        >>> foreign_nodes(["plant", "plant", "observer", "teleop"], ["plant", "observer"])
+        ['plant', 'teleop']
+    """
+    extra = [name for name in seen if name not in expected]
+    twice = {name for name in seen if name in expected and seen.count(name) > 1}
+    return sorted(set(extra) | twice)
+
+
 class _MonitorNode(LeanNode):
     def __init__(self, context: rclpy.Context, lockstep: bool) -> None:
-        super().__init__("omni_humanoid_run", context=context,
+        super().__init__(MONITOR_NODE, context=context,
                          parameter_overrides=[Parameter("use_sim_time", value=True)])
         self.lockstep = lockstep
         self.reached_count = 0
@@ -73,13 +92,16 @@ class RunMonitor:
             then.
     """
 
-    def __init__(self, domain_id: int, *, lockstep: bool = False) -> None:
+    def __init__(self, domain_id: int, nodes: Sequence[str], *, lockstep: bool = False
+                 ) -> None:
         self._context = rclpy.Context()
         # No rclpy signal handlers: Ctrl-C must reach the harness as KeyboardInterrupt so
         # that it stops every node before it exits.
         rclpy.init(context=self._context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.lockstep = lockstep
+        self.domain_id = domain_id
+        self.nodes = tuple(nodes)
         self.node = _MonitorNode(self._context, lockstep)
         self._runtime = NodeRuntime(self.node)
 
@@ -114,24 +136,29 @@ class RunMonitor:
             self.spin_once(0.05)
 
     def wait_for_graph(self, processes: _Processes, timeout_s: float,
-                       check_stop: Callable[[], None] = lambda: None) -> None:
+                       check_stop: Callable[[], None]) -> None:
         """Block until the plant, the observer, the controller and the recorder are up.
 
         Up means: the plant publishes /clock (free-running: and sim time runs), the
-        observer publishes /observer/odom, the controller /wheel_cmd, two subscribers (the
-        controller and the recorder) listen on the goal topic, matched with this node's
-        publisher, and the recorder has matched every publisher of the recorded topics
-        that this node sees (its /diagnostics say so), so that the bag misses nothing of
-        the route.
+        observer publishes /observer/odom, the controller /wheel_cmd, every node of the
+        run (``nodes``) whose registry entry subscribes the goal topic
+        (the controller, the recorder, the foxglove_bridge) listens on it, matched with
+        this node's publisher, and the recorder has matched every publisher of the
+        recorded topics that this node sees (its /diagnostics say so), so that the bag
+        misses nothing of the route. (A count of two listeners once let the goals go out
+        to the recorder and the bridge before the position loop had subscribed: the route
+        of ``run --foxglove`` never started.)
 
-        ``check_stop`` is called on every iteration; it raises to abort the wait.
+        ``check_stop`` is called on every iteration; it raises to abort the wait. Once the
+        graph is up, :meth:`check_alone`.
 
         Raises:
-            RunError: on timeout or when a node exits meanwhile.
+            RunError: on timeout, when a node exits meanwhile, or with foreign nodes.
         """
         node = self.node
         goal_topic = topics.GOAL_PATH if self.lockstep else topics.GOAL_POINT
         publisher = node.path_pub if self.lockstep else node.goal_pub
+        listeners = {name for name in self.nodes if goal_topic in NODES[name].subscribes}
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self.spin_once(0.1)
@@ -146,20 +173,41 @@ class RunMonitor:
             # the controller's too, or a late one is recorded from its first match only
             # (a lockstep bag under load once lacked the first 0.87 s of /wheel_cmd).
             controller_up = node.count_publishers(topics.WHEEL_CMD.name) >= 1
-            goal_listeners = node.count_subscribers(goal_topic.name)
+            subscribers = node.get_subscriptions_info_by_topic(goal_topic.name)
+            goal_listeners = {info.node_name for info in subscribers}
             # Discovery is per endpoint: also wait until our goal publisher has matched.
-            matched = publisher.get_subscription_count() >= 2
-            if (clock_up and observer_up and controller_up and goal_listeners >= 2
+            matched = publisher.get_subscription_count() >= len(subscribers)
+            if (clock_up and observer_up and controller_up and listeners <= goal_listeners
                     and matched and not node.recorder_lagging()):
+                self.check_alone()
                 return
+        missing = listeners - {info.node_name
+                               for info in node.get_subscriptions_info_by_topic(goal_topic.name)}
         raise RunError(
             f"the graph did not come up within {timeout_s:g} s (plant clock: "
             f"{node.count_publishers(topics.CLOCK.name) >= 1}, observer publishing: "
             f"{node.count_publishers(topics.OBSERVER_ODOM.name) >= 1}, controller "
             f"publishing: {node.count_publishers(topics.WHEEL_CMD.name) >= 1}, "
-            f"{goal_topic.name} "
-            f"listeners: {node.count_subscribers(goal_topic.name)}, recorder not yet matched "
+            f"{goal_topic.name} listeners missing: {', '.join(sorted(missing)) or 'none'}, "
+            "recorder not yet matched "
             f"on: {', '.join(node.recorder_lagging()) or 'none'})")
+
+    def check_alone(self) -> None:
+        """RunError if the domain holds nodes that are not the run's (:func:`foreign_nodes`).
+
+        A second graph on the run's domain (a stale run, a stack that forced the same
+        ROS_DOMAIN_ID) answers the goals too: once, a foreign position loop's /goal_reached
+        popped a golden route's goal 1.8 m early. Discovery of another process's nodes
+        took 0.1-1.6 s here, so a graph that is up sooner may be found only during the
+        route; the harness calls this every second until the route ends.
+        """
+        seen = [name for name, _ in self.node.get_node_names_and_namespaces()]
+        foreign = foreign_nodes(seen, [*self.nodes, MONITOR_NODE])
+        if foreign:
+            raise RunError(
+                f"ROS_DOMAIN_ID {self.domain_id} has nodes this run did not start, or two of "
+                f"one: {', '.join(foreign)}. Another graph is on this domain; stop it, or "
+                "unset OMNI_HUMANOID_DOMAIN_ID so that the run takes a free domain")
 
     def send_goals(self, goals: Sequence[tuple[float, float]]) -> None:
         """Send the route: one /goal_point per goal, or in lockstep one /goal_path."""

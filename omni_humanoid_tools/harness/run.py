@@ -211,6 +211,7 @@ def _drive_route(scenario: Scenario, monitor: RunMonitor, group: ProcessGroup,
                            f"{STALL_TIMEOUT_S:g} s of wall time; see {bag_dir}/logs "
                            "(in lockstep the plant's diagnostics name the input it waits for)")
         if now - last_print >= 1.0 or reached == total:
+            monitor.check_alone()
             rtf_now = sim_time / max(now - wall_start, 1e-9)
             progress(f"goal {min(reached + 1, total)}/{total}  reached {reached}  "
                      f"sim {sim_time:6.1f} s  rtf {rtf_now:4.2f}")
@@ -286,6 +287,7 @@ def run_scenario(
     overrides = node_overrides(scenario, bag_dir, rtf, lockstep=lockstep)
     group = ProcessGroup(env, log_dir)
     nodes = node_set(scenario.controller)
+    graph_nodes = ["recorder", *nodes, *([BRIDGE] if foxglove_port is not None else [])]
     mode = (("lockstep, " if lockstep else "")
             + (f"foxglove port {foxglove_port}, " if foxglove_port is not None else "")
             + ("composed, " if compose else "")
@@ -293,7 +295,7 @@ def run_scenario(
     progress(f"run {scenario.name} ({scenario.controller}, {mode}) on ROS_DOMAIN_ID={domain}:"
              f" {len(scenario.goals)} goals, output {bag_dir}")
     wall0 = time.monotonic()
-    monitor = RunMonitor(domain, lockstep=lockstep)
+    monitor = RunMonitor(domain, graph_nodes, lockstep=lockstep)
     reached, route = 0, None
     stop = _StopRequest()
     previous_handlers = {sig: signal.signal(sig, stop.handle)
