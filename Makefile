@@ -8,11 +8,12 @@ STAMP := $(VENV)/.installed
 
 .PHONY: venv demo test lint typecheck unit clean
 
-$(STAMP): requirements.lock requirements-dev.lock setup.py setup.cfg package.xml \
+$(STAMP): requirements.lock requirements-dev.lock requirements-distributed.lock setup.py setup.cfg package.xml \
 		omni_humanoid_tools/node_registry.py
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "Python 3.11+ is required")'
 	@$(PYTHON) -m venv $(VENV) || { echo "python3 -m venv failed: on Debian/Ubuntu run 'apt-get install python3-venv'"; exit 1; }
-	$(BIN)/pip install --quiet -r requirements.lock -r requirements-dev.lock
+	$(BIN)/pip install --quiet -r requirements.lock -r requirements-dev.lock \
+		-r requirements-distributed.lock
 	# compat: the checkout itself is on sys.path, so a package added later is found without a reinstall.
 	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e . --config-settings editable_mode=compat
 	# ament index: share/ and lib/omni_humanoid under the venv, so `ros2 run omni_humanoid NODE`

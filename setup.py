@@ -38,6 +38,8 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
+    # sweep --executor dask; the pins are requirements-distributed.lock's.
+    extras_require={"distributed": ["dask==2026.11.0", "distributed==2026.11.0"]},
     zip_safe=True,
     maintainer="omni_humanoid maintainers",
     maintainer_email="omni-humanoid@example.com",

@@ -19,6 +19,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from omni_humanoid_ros.scheduling import SCHED_POLICIES
 from omni_humanoid_tools.config import FoxgloveBridgeConfig
@@ -26,6 +27,9 @@ from omni_humanoid_tools.errors import BagInputError, RunError, ScenarioError
 from omni_humanoid_tools.harness import golden
 from omni_humanoid_tools.harness.scenario import DEFAULT_RTF, DEFAULT_SCHED_POLICY
 from omni_humanoid_tools.report import command as report_command
+
+if TYPE_CHECKING:
+    from omni_humanoid_tools.harness.sweep_executors import Executor
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -291,7 +295,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                                        args.route_seed, params, args.start_yaw)
             except ValueError as exc:
                 raise ScenarioError(str(exc)) from exc
-            summaries = run_sweep(out, options, jobs=args.jobs, compose=args.compose)
+            executor = _sweep_executor(args)
+            try:
+                summaries = run_sweep(out, options, executor, compose=args.compose,
+                                      keep_bags=args.bags == "all")
+            finally:
+                executor.close()
     except ScenarioError as exc:
         print(f"omni-humanoid sweep: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -303,6 +312,26 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_FAILED if any(s.failed for s in summaries) else EXIT_OK
 
 
+def _sweep_executor(args: argparse.Namespace) -> Executor:
+    """The executor ``sweep`` runs on; ScenarioError for bad options."""
+    from omni_humanoid_tools.harness.sweep_executors import DaskExecutor, LocalExecutor
+    from omni_humanoid_tools.harness.sweep_task import netns_prefix
+
+    prefix: list[str] = []
+    if args.netns:
+        found = netns_prefix()
+        if found is None:
+            print("notice: this machine permits no network namespace (unshare -rn); the "
+                  "runs share its loopback, each on its own ROS_DOMAIN_ID", file=sys.stderr)
+        else:
+            prefix = found
+    if args.scheduler is not None and args.executor != "dask":
+        raise ScenarioError("--scheduler needs --executor dask")
+    if args.executor == "dask":
+        return DaskExecutor(args.scheduler, args.jobs, prefix=prefix)
+    return LocalExecutor(args.jobs, prefix=prefix)
+
+
 def _add_sweep(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--routes", type=int, default=10,
                         help="random routes (default 10)")
@@ -311,7 +340,21 @@ def _add_sweep(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--controllers", nargs="+", choices=("cascade", "pid"),
                         default=["cascade", "pid"], help="default: cascade pid")
     parser.add_argument("--jobs", type=int, default=2,
-                        help="runs at once, each its own `omni-humanoid run` (default 2)")
+                        help="runs at once, each its own `omni-humanoid run` (default 2); "
+                        "with --executor dask and no --scheduler: the local cluster's "
+                        "workers")
+    parser.add_argument("--executor", choices=("local", "dask"), default="local",
+                        help="where the runs go: this machine (default), or a Dask cluster "
+                        "(docs/recording.md; needs requirements-distributed.lock)")
+    parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                        help="with --executor dask: a running scheduler (default: start a "
+                        "cluster of --jobs workers on 127.0.0.1)")
+    parser.add_argument("--bags", choices=("all", "none"), default="all",
+                        help="keep every run's bag (default), or only its run.log and "
+                        "metrics.json (then --summarize cannot rebuild the summary)")
+    parser.add_argument("--netns", action="store_true",
+                        help="each run in a loopback-only network namespace of its own "
+                        "(unshare -rn), where the machine permits one")
     parser.add_argument("--compose", action="store_true",
                         help="each run with --compose: faster, the same bags in lockstep")
     parser.add_argument("--route-seed", type=int, default=0,

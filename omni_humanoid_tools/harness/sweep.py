@@ -3,9 +3,11 @@
 A sweep plans ``routes x seeds x controllers`` runs (:func:`plan_sweep`): the routes of
 ``random_routes.py``, each driven with every noise seed and controller, with the
 ``--params`` overrides merged into every scenario. It writes the plan and one scenario file
-per run, runs each as its own ``omni-humanoid run --lockstep --rtf 0`` process, ``jobs`` at
-a time (each process takes its own ROS_DOMAIN_ID: ``run.fresh_domain_id``), and then
-summarises the bags (:func:`summarize`). The output folder::
+per run, runs each as a task (``sweep_task.py``: its own ``omni-humanoid run --lockstep
+--rtf 0`` process, which takes its own ROS_DOMAIN_ID, ``run.fresh_domain_id``) on an
+executor (``sweep_executors.py``: ``jobs`` at a time here, or on a Dask cluster), and
+summarises the records the tasks computed from their bags (:func:`write_summary`). The
+output folder::
 
     sweep.yaml                        the plan: options, route bounds and every run
     scenarios/<run>.yaml              one scenario per run
@@ -14,8 +16,8 @@ summarises the bags (:func:`summarize`). The output folder::
     summary.json, summary.md, sweep.png
 
 ``<run>`` is ``<route>_s<seed>_<controller>``. In lockstep a run does not depend on the
-machine's load, so a sweep repeats exactly; ``--summarize`` rebuilds the summary from the
-bags without running anything.
+machine's load, or on the machine, so a sweep repeats exactly; ``--summarize`` rebuilds
+the summary from the bags without running anything (:func:`summarize`).
 """
 
 from __future__ import annotations
@@ -23,21 +25,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import signal
-import subprocess
-import sys
-import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import yaml
 
-from omni_humanoid_tools.analysis.failure import classify_failure, run_envelope
-from omni_humanoid_tools.analysis.metrics import compute_metrics
-from omni_humanoid_tools.analysis.report import METRICS_FILE, json_ready
-from omni_humanoid_tools.analysis.run_data import load_run
+from omni_humanoid_tools.analysis.report import json_ready
 from omni_humanoid_tools.analysis.sweep_figure import sweep_figure
 from omni_humanoid_tools.analysis.sweep_summary import (
     ControllerSummary,
@@ -47,22 +42,19 @@ from omni_humanoid_tools.analysis.sweep_summary import (
     summary_markdown,
 )
 from omni_humanoid_tools.errors import BagInputError, ScenarioError
-from omni_humanoid_tools.harness import random_routes
+from omni_humanoid_tools.harness import random_routes, sweep_task
 from omni_humanoid_tools.harness.param_files import check_node_params
 from omni_humanoid_tools.harness.scenario import Scenario, load_scenario
 from omni_humanoid_tools.harness.stack import run_params
+from omni_humanoid_tools.harness.sweep_executors import Executor
+from omni_humanoid_tools.harness.sweep_task import RUN_LOG, RunOutcome, RunTask
 
 PLAN_FILE = "sweep.yaml"
 SCENARIOS_DIR = "scenarios"
 RUNS_DIR = "runs"
-RUN_LOG = "run.log"
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
 FIGURE = "sweep.png"
-#: Wall time a run is given to stop after the sweep forwards an interrupt to it (s).
-STOP_TIMEOUT_S = 60.0
-#: Interval between checks of the running processes (s).
-POLL_S = 0.5
 
 Progress = Callable[[str], None]
 
@@ -196,18 +188,19 @@ def read_plan(out_dir: Path) -> tuple[dict[str, Any], list[SweepRun]]:
 
 def run_dir_of(out_dir: Path, run: SweepRun) -> Path | None:
     """The newest run directory of ``run`` (one with a metadata.yaml), or None."""
-    found = sorted(p.parent for p in (out_dir / RUNS_DIR / run.run_id).glob("*/metadata.yaml"))
-    return found[-1] if found else None
+    return sweep_task.run_dir_in(out_dir / RUNS_DIR / run.run_id)
 
 
-def _result(out_dir: Path, run: SweepRun, code: int) -> str:
+def run_task(out_dir: Path, run: SweepRun, *, compose: bool = False, keep_bag: bool = True
+             ) -> RunTask:
+    """``run`` as a task: its scenario file's text (written by :func:`write_plan`)."""
+    text = (out_dir / SCENARIOS_DIR / f"{run.run_id}.yaml").read_text(encoding="utf-8")
+    return RunTask(run.run_id, run.route, text, compose=compose, keep_bag=keep_bag)
+
+
+def _result(outcome: RunOutcome, log: Path) -> str:
     """One line on a finished run, from the metrics.json its own analysis wrote."""
-    run_dir = run_dir_of(out_dir, run)
-    try:
-        metrics = json.loads((run_dir / METRICS_FILE).read_text()) if run_dir else None
-    except (OSError, ValueError):
-        metrics = None
-    log = out_dir / RUNS_DIR / run.run_id / RUN_LOG
+    metrics, code = outcome.metrics, outcome.code
     if metrics is None:
         return f"exit {code}, no metrics (see {log})"
     text = f"{metrics['reached_count']}/{metrics['goal_count']} reached"
@@ -218,80 +211,38 @@ def _result(out_dir: Path, run: SweepRun, code: int) -> str:
     return text if code == 0 else f"exit {code}: {text} (see {log})"
 
 
-def run_plan(out_dir: Path, runs: Sequence[SweepRun], *, jobs: int,
-             progress: Progress = print, compose: bool = False) -> dict[str, int]:
-    """Run every planned run, ``jobs`` at a time (each with ``--compose`` if
-    ``compose``); returns each run's exit code.
+def run_plan(out_dir: Path, runs: Sequence[SweepRun], executor: Executor, *,
+             progress: Progress = print, compose: bool = False, keep_bags: bool = True
+             ) -> list[SweepRecord]:
+    """Run every planned run on ``executor`` (each with ``--compose`` if ``compose``;
+    without its run directory unless ``keep_bags``); returns the records, in plan order.
 
-    An interrupt (Ctrl-C) is passed on to the running runs, which stop their nodes; then it
-    is raised again.
+    An interrupt (Ctrl-C) stops the running runs, which stop their nodes; then it is
+    raised again (``sweep_executors``).
     """
-    pending = list(enumerate(runs, start=1))
-    running: dict[str, tuple[int, SweepRun, subprocess.Popen[bytes], IO[bytes], float]] = {}
-    codes: dict[str, int] = {}
-    try:
-        while pending or running:
-            while pending and len(running) < jobs:
-                index, run = pending.pop(0)
-                folder = out_dir / RUNS_DIR / run.run_id
-                folder.mkdir(parents=True, exist_ok=True)
-                log_file = (folder / RUN_LOG).open("wb")
-                command = [sys.executable, "-m", "omni_humanoid_tools.harness.cli", "run",
-                           str(out_dir / SCENARIOS_DIR / f"{run.run_id}.yaml"),
-                           "--lockstep", "--rtf", "0", "--out", str(folder),
-                           *(["--compose"] if compose else [])]
-                # Its own session: a Ctrl-C reaches the sweep, which passes it on once.
-                process = subprocess.Popen(command, stdout=log_file, stderr=subprocess.STDOUT,
-                                           start_new_session=True)
-                running[run.run_id] = (index, run, process, log_file, time.monotonic())
-            time.sleep(POLL_S)
-            for run_id, (index, run, process, log, start) in list(running.items()):
-                code = process.poll()
-                if code is None:
-                    continue
-                log.close()
-                del running[run_id]
-                codes[run_id] = code
-                progress(f"run {index}/{len(runs)}  {run.route} seed {run.scenario.seed} "
-                         f"{run.scenario.controller}: {_result(out_dir, run, code)} "
-                         f"({time.monotonic() - start:.0f} s wall)")
-    except KeyboardInterrupt:
-        progress(f"interrupted: stopping {len(running)} run(s)")
-        for _index, _run, process, _log, _start in running.values():
-            process.send_signal(signal.SIGINT)
-        for _index, _run, process, log, _start in running.values():
-            try:
-                process.wait(STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
-            log.close()
-        raise
-    return codes
+    tasks = [run_task(out_dir, run, compose=compose, keep_bag=keep_bags) for run in runs]
+    index = {run.run_id: (i, run) for i, run in enumerate(runs, start=1)}
+    records: dict[str, SweepRecord] = {}
+
+    def done(outcome: RunOutcome) -> None:
+        i, run = index[outcome.run_id]
+        records[outcome.run_id] = outcome.record
+        retried = (", run again after its first worker died" if outcome.attempt > 1
+                   else "")
+        progress(f"run {i}/{len(runs)}  {run.route} seed {run.scenario.seed} "
+                 f"{run.scenario.controller}: "
+                 f"{_result(outcome, out_dir / RUNS_DIR / run.run_id / RUN_LOG)} "
+                 f"({outcome.wall_s:.0f} s wall on {outcome.worker}{retried})")
+
+    executor.run(out_dir, tasks, done)
+    return [records[run.run_id] for run in runs if run.run_id in records]
 
 
 def run_record(out_dir: Path, run: SweepRun) -> SweepRecord:
     """The summary's record of one run, from its bag (what failed when there is none)."""
-    scenario = run.scenario
-    base = SweepRecord(run.run_id, run.route, scenario.seed, scenario.controller,
-                       scenario.goals, 0, None, None, None, None, None)
-    folder = out_dir / RUNS_DIR / run.run_id
-    run_dir = run_dir_of(out_dir, run)
-    if run_dir is None:
-        failure = (f"no bag recorded (see {folder / RUN_LOG})" if folder.is_dir()
-                   else "not run")
-        return dataclasses.replace(base, failure=failure)
-    try:
-        data = load_run(run_dir)
-    except BagInputError as exc:
-        return dataclasses.replace(base, failure=f"no analysis: {exc}")
-    metrics = compute_metrics(data)
-    return dataclasses.replace(
-        base, reached=int(metrics["reached_count"]),
-        max_final_error_m=metrics["max_final_error_m"],
-        max_deviation_m=metrics["max_deviation_m"], total_time_s=metrics["total_time_s"],
-        time_ratio=metrics["time_ratio"],
-        failure=classify_failure(metrics, run_envelope(data, run_dir)))
+    return sweep_task.record_from_bag(
+        run.run_id, run.route, yaml.safe_dump(scenario_data(run.scenario)),
+        out_dir / RUNS_DIR / run.run_id)
 
 
 def _intro(plan: Mapping[str, Any], runs: Sequence[SweepRun], out_dir: Path) -> str:
@@ -324,19 +275,30 @@ def _intro(plan: Mapping[str, Any], runs: Sequence[SweepRun], out_dir: Path) -> 
 
 
 def summarize(out_dir: Path, *, progress: Progress = print) -> list[ControllerSummary]:
-    """Analyse every run of the sweep in ``out_dir``; write summary.json, summary.md and
-    sweep.png there; returns the per-controller summaries.
+    """Analyse every run of the sweep in ``out_dir`` from its bag; write summary.json,
+    summary.md and sweep.png there (:func:`write_summary`); returns the per-controller
+    summaries.
 
     Raises:
         BagInputError: ``out_dir`` holds no sweep plan.
         ScenarioError: a scenario file of the plan is missing or bad.
     """
-    plan, runs = read_plan(out_dir)
+    _plan, runs = read_plan(out_dir)
     records = []
     for i, run in enumerate(runs, start=1):
         record = run_record(out_dir, run)
         records.append(record)
         progress(f"analysed {i}/{len(runs)}  {run.run_id}: {record.failure or 'ok'}")
+    return write_summary(out_dir, records)
+
+
+def write_summary(out_dir: Path, records: Sequence[SweepRecord]) -> list[ControllerSummary]:
+    """The summary of the sweep in ``out_dir`` from its runs' records: summary.json,
+    summary.md and sweep.png; returns the per-controller summaries. A planned run without
+    a record (interrupted before it ran) counts as not run."""
+    plan, runs = read_plan(out_dir)
+    by_id = {r.run_id: r for r in records}
+    records = [by_id.get(run.run_id) or run_record(out_dir, run) for run in runs]
     summaries = controller_summaries(records)
     options = {k: v for k, v in plan.items() if k != "runs"}
     (out_dir / SUMMARY_JSON).write_text(json.dumps(
@@ -349,17 +311,21 @@ def summarize(out_dir: Path, *, progress: Progress = print) -> list[ControllerSu
     return summaries
 
 
-def run_sweep(out_dir: Path, options: SweepOptions, *, jobs: int,
-              progress: Progress = print, compose: bool = False) -> list[ControllerSummary]:
-    """Plan the sweep, write the plan into ``out_dir``, run it and summarise it.
+def run_sweep(out_dir: Path, options: SweepOptions, executor: Executor, *,
+              progress: Progress = print, compose: bool = False, keep_bags: bool = True
+              ) -> list[ControllerSummary]:
+    """Plan the sweep, write the plan into ``out_dir``, run it on ``executor`` and
+    summarise it from the records the runs returned.
 
     ``compose``: each run with ``--compose`` (faster; in lockstep the same bags).
+    ``keep_bags``: False keeps only each run's run.log and metrics.json.
 
     Raises:
         KeyboardInterrupt: after the running runs have stopped (:func:`run_plan`).
     """
     runs = plan_sweep(options)
     write_plan(out_dir, options, runs)
-    progress(f"sweep: {len(runs)} runs, {jobs} at a time, into {out_dir}")
-    run_plan(out_dir, runs, jobs=jobs, progress=progress, compose=compose)
-    return summarize(out_dir, progress=progress)
+    progress(f"sweep: {len(runs)} runs on {executor.describe()}, into {out_dir}")
+    records = run_plan(out_dir, runs, executor, progress=progress, compose=compose,
+                       keep_bags=keep_bags)
+    return write_summary(out_dir, records)

@@ -1,0 +1,255 @@
+"""One run of a sweep as a task: a scenario's text in, a result record out.
+
+:func:`execute_run` is the whole body of one sweep run, so that any executor can run it
+(``sweep_executors.py``: today's local pool, or a Dask worker on another machine). It
+writes the scenario into a private file, runs ``omni-humanoid run --lockstep --rtf 0``
+on it as a child process with its output in ``run.log``, and computes the summary's
+record from the bag where the run was recorded, so the analysis costs the worker, not
+the driver. It returns a :class:`RunOutcome`: the record, the exit code, the log and the
+run's metrics.json, and, when asked (a run recorded on another machine), the run folder
+packed as a gzipped tar for the driver to unpack into ``runs/<id>/``
+(:func:`unpack_outcome`), exactly where a local run writes it.
+
+A failed run (exit 1, a timeout, a node death) is a result like any other: its record
+says how it failed. Only the death of the process that runs the task loses it, which the
+executor handles.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import io
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from omni_humanoid_tools.analysis.failure import classify_failure, run_envelope
+from omni_humanoid_tools.analysis.metrics import compute_metrics
+from omni_humanoid_tools.analysis.report import METRICS_FILE
+from omni_humanoid_tools.analysis.run_data import load_run
+from omni_humanoid_tools.analysis.sweep_summary import SweepRecord
+from omni_humanoid_tools.errors import BagInputError
+from omni_humanoid_tools.harness.scenario import parse_scenario
+
+#: The run's output, in its folder.
+RUN_LOG = "run.log"
+#: Wall time a run is given to stop after it is asked to (s).
+STOP_TIMEOUT_S = 60.0
+#: Interval between checks of the running process and of the stop request (s).
+POLL_S = 0.5
+#: Exit code recorded for a run stopped before it finished (the shell's for SIGINT).
+EXIT_INTERRUPTED = 130
+#: prctl option: the signal a process gets when its parent dies (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One run of a sweep, as any machine can run it.
+
+    Attributes:
+        run_id: ``<route>_s<seed>_<controller>``, the run's folder under ``runs/``.
+        route: the route's name.
+        scenario_text: the run's scenario file, as written into the sweep's
+            ``scenarios/`` (``harness/scenario.py`` reads it).
+        compose: run the nodes with ``--compose``.
+        keep_bag: keep the run directory (bag, params.yaml, figures); False: only
+            run.log and metrics.json stay, in ``runs/<id>/`` (``sweep --bags none``).
+    """
+
+    run_id: str
+    route: str
+    scenario_text: str
+    compose: bool = False
+    keep_bag: bool = True
+
+
+@dataclass
+class RunOutcome:
+    """What a task returns.
+
+    Attributes:
+        run_id: the task's.
+        code: the run's exit code (:data:`EXIT_INTERRUPTED` if it was stopped).
+        record: the summary's record of the run.
+        log: the run's output (``run.log``).
+        metrics: its metrics.json, None without one.
+        wall_s: the run's wall time on the machine that ran it (s).
+        worker: which process ran it (host:pid for a local run, the worker's address).
+        attempt: 1, or 2 when the first worker died running it.
+        archive: the run folder as a gzipped tar, if it was asked for.
+    """
+
+    run_id: str
+    code: int
+    record: SweepRecord
+    log: bytes
+    metrics: dict[str, Any] | None
+    wall_s: float
+    worker: str
+    attempt: int = 1
+    archive: bytes | None = None
+
+
+def run_dir_in(folder: Path) -> Path | None:
+    """The newest run directory (one with a metadata.yaml) in ``folder``, or None."""
+    found = sorted(p.parent for p in folder.glob("*/metadata.yaml"))
+    return found[-1] if found else None
+
+
+def record_from_bag(run_id: str, route: str, scenario_text: str, folder: Path
+                    ) -> SweepRecord:
+    """The summary's record of one run from the bag in ``folder`` (its ``runs/<id>/``);
+    a record that says what failed when there is no bag or it cannot be analysed."""
+    scenario = parse_scenario(yaml.safe_load(scenario_text), source=run_id)
+    base = SweepRecord(run_id, route, scenario.seed, scenario.controller, scenario.goals, 0,
+                       None, None, None, None, None)
+    run_dir = run_dir_in(folder)
+    if run_dir is None:
+        failure = (f"no bag recorded (see {folder / RUN_LOG})" if folder.is_dir()
+                   else "not run")
+        return dataclasses.replace(base, failure=failure)
+    try:
+        data = load_run(run_dir)
+    except BagInputError as exc:
+        return dataclasses.replace(base, failure=f"no analysis: {exc}")
+    metrics = compute_metrics(data)
+    return dataclasses.replace(
+        base, reached=int(metrics["reached_count"]),
+        max_final_error_m=metrics["max_final_error_m"],
+        max_deviation_m=metrics["max_deviation_m"], total_time_s=metrics["total_time_s"],
+        time_ratio=metrics["time_ratio"],
+        failure=classify_failure(metrics, run_envelope(data, run_dir)))
+
+
+def netns_prefix() -> list[str] | None:
+    """The command prefix that runs a process in a new loopback-only network namespace
+    (``unshare -rn``, then the loopback brought up), or None where this machine does not
+    permit one (no user namespaces, or no ``unshare``/``ip``)."""
+    try:
+        probe = subprocess.run(["unshare", "-rn", "ip", "link", "set", "lo", "up"],
+                               capture_output=True, timeout=10, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    if probe.returncode != 0:
+        return None
+    return ["unshare", "-rn", "sh", "-c", 'ip link set lo up && exec "$@"', "netns"]
+
+
+def run_command(scenario_path: Path, folder: Path, *, compose: bool) -> list[str]:
+    """The ``omni-humanoid run`` command of one sweep run."""
+    return [sys.executable, "-m", "omni_humanoid_tools.harness.cli", "run",
+            str(scenario_path), "--lockstep", "--rtf", "0", "--out", str(folder),
+            *(["--compose"] if compose else [])]
+
+
+def execute_run(task: RunTask, folder: Path, *, should_stop: Callable[[], bool] = lambda: False,
+                pack: bool = False, worker: str | None = None,
+                prefix: Sequence[str] = ()) -> RunOutcome:
+    """Run ``task`` with its output in ``folder`` (created); returns its outcome.
+
+    ``should_stop`` is polled every :data:`POLL_S`; once it returns True the run gets
+    SIGINT (it stops its nodes and keeps what it recorded) and :data:`STOP_TIMEOUT_S` to
+    exit, then SIGKILL. ``pack``: also return the folder as a gzipped tar (unless the
+    task keeps no bag). ``prefix``: a command prefix (:func:`netns_prefix`).
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="omni_humanoid_task_") as tmp:
+        scenario_path = Path(tmp) / f"{task.run_id}.yaml"
+        scenario_path.write_text(task.scenario_text, encoding="utf-8")
+        with (folder / RUN_LOG).open("wb") as log:
+            # Its own session: a Ctrl-C at the terminal reaches the driver only, which
+            # passes it on once through ``should_stop``.
+            process = subprocess.Popen(
+                [*prefix, *run_command(scenario_path, folder, compose=task.compose)],
+                stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                preexec_fn=_stop_with_parent)
+            code = _wait(process, should_stop)
+    run_dir = run_dir_in(folder)
+    metrics = None
+    if run_dir is not None and (run_dir / METRICS_FILE).is_file():
+        try:
+            metrics = json.loads((run_dir / METRICS_FILE).read_text(encoding="utf-8"))
+        except ValueError:
+            metrics = None
+    record = record_from_bag(task.run_id, task.route, task.scenario_text, folder)
+    if not task.keep_bag and run_dir is not None:
+        shutil.rmtree(run_dir)
+        if metrics is not None:
+            (folder / METRICS_FILE).write_text(json.dumps(metrics, indent=2) + "\n")
+    return RunOutcome(task.run_id, code, record, (folder / RUN_LOG).read_bytes(), metrics,
+                      time.monotonic() - start,
+                      worker or f"{socket.gethostname()}:{os.getpid()}",
+                      archive=pack_folder(folder) if pack and task.keep_bag else None)
+
+
+def _stop_with_parent() -> None:
+    """In the child, before it runs: SIGTERM when the process that started it dies (a
+    killed Dask worker or driver), so that the run stops its nodes instead of running on
+    unowned (Linux's PR_SET_PDEATHSIG; a no-op elsewhere)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+
+
+def _wait(process: subprocess.Popen[bytes], should_stop: Callable[[], bool]) -> int:
+    """The exit code of ``process``, stopping it once ``should_stop()``."""
+    while True:
+        try:
+            return process.wait(POLL_S)
+        except subprocess.TimeoutExpired:
+            pass
+        if should_stop():
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+            return EXIT_INTERRUPTED
+
+
+def pack_folder(folder: Path) -> bytes:
+    """``folder``'s contents as a gzipped tar (paths relative to it)."""
+    buffer = io.BytesIO()
+    with tarfile.open(fileobj=buffer, mode="w:gz") as tar:
+        for path in sorted(folder.rglob("*")):
+            tar.add(path, arcname=str(path.relative_to(folder)), recursive=False)
+    return buffer.getvalue()
+
+
+def unpack_outcome(outcome: RunOutcome, folder: Path) -> None:
+    """Rebuild a run's ``runs/<id>/`` in ``folder`` from its outcome: the packed run folder
+    if it came with one, else its run.log (and metrics.json beside it, if any).
+
+    Raises:
+        BagInputError: the archive holds a path outside ``folder``.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    if outcome.archive is None:
+        (folder / RUN_LOG).write_bytes(outcome.log)
+        if outcome.metrics is not None:
+            (folder / METRICS_FILE).write_text(json.dumps(outcome.metrics, indent=2) + "\n")
+        return
+    with tarfile.open(fileobj=io.BytesIO(outcome.archive), mode="r:gz") as tar:
+        try:
+            tar.extractall(folder, filter="data")
+        except tarfile.FilterError as exc:
+            raise BagInputError(f"run {outcome.run_id}: bad archive: {exc}") from exc
