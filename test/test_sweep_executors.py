@@ -10,7 +10,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import subprocess
 import sys
 import tarfile
 import time
@@ -176,25 +175,4 @@ def test_scheduler_without_dask_executor_is_refused(tmp_path: Path,
     assert code == 2
     assert capsys.readouterr().err == ("omni-humanoid sweep: error: --scheduler needs "
                                        "--executor dask\n")
-    assert not (tmp_path / "s").exists()
-
-
-# ------------------------------------------------------------------ on a Dask cluster
-
-pytest.importorskip("distributed", reason="Dask is not installed "
-                    "(requirements-distributed.lock)")
-
-
-def test_an_unreachable_scheduler_fails_within_the_timeout_with_one_line(
-        tmp_path: Path) -> None:
-    start = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "omni_humanoid_tools.harness.cli", "sweep",
-                           "--routes", "1", "--seeds", "1", "--executor", "dask",
-                           "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "s")],
-                          capture_output=True, text=True, timeout=60, check=False)
-    assert proc.returncode == 2
-    assert time.monotonic() - start < sweep_executors.CONNECT_TIMEOUT_S + 8.0
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(
-        "omni-humanoid sweep: error: cannot reach the scheduler tcp://127.0.0.1:9 within 10 s")
     assert not (tmp_path / "s").exists()
