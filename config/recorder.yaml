@@ -26,6 +26,6 @@ recorder:
     # by time. Range [0, 10000000].
     max_bag_duration: 0
     # Write /tf and /tf_static (tf2_msgs/TFMessage) into the bag, built from each recorded
-    # /observer/odom and /sim/ground_truth by the frames module (when either is recorded);
-    # /tf_static once, before the first message.
+    # /observer/odom, /sim/ground_truth and /joint_states (each moving joint of the URDF) by
+    # the frames modules (when one is recorded); /tf_static once, before the first message.
     tf: true

@@ -134,7 +134,7 @@ def joint_transform(joint: Joint, position: float, stamp_ns: int = 0) -> Transfo
 class _Moving:
     """One moving joint with its origin quaternion worked out once."""
 
-    __slots__ = ("joint", "origin_q", "prismatic", "axis")
+    __slots__ = ("axis", "joint", "origin_q", "prismatic")
 
     def __init__(self, joint: Joint) -> None:
         if joint.kind not in MOVING_TYPES:

@@ -3,7 +3,9 @@
 :func:`estimate_tf_bytes` and :func:`truth_tf_bytes` turn a serialized /observer/odom or
 /sim/ground_truth (raw CDR) into a serialized ``tf2_msgs/TFMessage`` through
 :mod:`omni_humanoid_core.frames`; :func:`static_tf_bytes` gives /tf_static (``world`` ->
-``odom`` and the URDF's fixed frames). The recorder writes these into every bag. On DDS
+``odom`` and the URDF's fixed frames), and :func:`joint_tf_bytes` the /tf of one
+/joint_states: every moving joint's ``parent -> child`` (the role of robot_state_publisher,
+through :mod:`omni_humanoid_core.joint_frames`). The recorder writes these into every bag. On DDS
 they are published only where ``tf2_msgs`` is importable (a full ROS install):
 :func:`tf_message_class` is None with the pip-only install, and :class:`TfPublisher`
 then publishes nothing (docs/design.md "Frames and units").
@@ -16,6 +18,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from omni_humanoid_core import frames
+from omni_humanoid_core.joint_frames import JointFrames
 from omni_humanoid_core.robot_config import RobotConfig
 from omni_humanoid_ros import cdr
 
@@ -52,6 +55,18 @@ def truth_tf_bytes(odometry: bytes, base_height_m: float) -> bytes:
     odom = cdr.decode_odometry(odometry)
     return tf_bytes(frames.truth_transforms(odom.stamp_ns, odom.pose[0:3], odom.pose[3:7],
                                             base_height_m))
+
+
+def joint_tf_bytes(joint_states: bytes, joints: JointFrames) -> bytes:
+    """/tf of one /joint_states: each named joint's ``parent -> child`` at its position,
+    stamped with the message's stamp.
+
+    Raises:
+        ValueError: a malformed buffer, a joint that is no moving joint of the URDF or a
+            non-finite position (:class:`~omni_humanoid_core.frames.FrameError`).
+    """
+    msg = cdr.decode_joint_state(joint_states)
+    return tf_bytes(joints.transforms(msg.stamp_ns, msg.name, msg.position))
 
 
 def static_tf_bytes(stamp_ns: int, cfg: RobotConfig,

@@ -12,7 +12,8 @@ steps; defaults at the 2 ms step):
 * /joint_states (JointState): every joint of the URDF, the rollers included, position and
   velocity; ``display_rate_hz`` (10 Hz);
 * /robot_description (std_msgs/String, transient local): the URDF text, once at the start;
-* /tf (truth tree) and /tf_static (``world -> odom``, the fixed frames) only where tf2_msgs
+* /tf (truth tree, and the moving joints from each /joint_states) and /tf_static
+  (``world -> odom``, the fixed frames) only where tf2_msgs
   is importable (:mod:`omni_humanoid_ros.tf`);
 * /diagnostics (status ``plant``): achieved real-time factor, steps/s, rejected commands,
   the lockstep wait; every ``diagnostics_period`` s of wall time.
@@ -39,6 +40,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from omni_humanoid_core import frames
+from omni_humanoid_core.joint_frames import JointFrames
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, tf, topics
@@ -95,7 +97,9 @@ class PlantNode(LeanNode):
         self.joint_pub = self.publisher(topics.SIM_JOINT_STATES)
         self.truth_pub = self.publisher(topics.GROUND_TRUTH)
         self.display_pub = self.publisher(topics.JOINT_STATES)
-        self.publisher(topics.ROBOT_DESCRIPTION).publish(String(data=build_urdf(robot)))
+        urdf = build_urdf(robot)
+        self.publisher(topics.ROBOT_DESCRIPTION).publish(String(data=urdf))
+        self.joint_frames = JointFrames.from_urdf(urdf)
         self.tf = tf.TfPublisher(self, static=True)
         self.tf.publish_static(tf.static_tf_bytes(0, robot, config.settings.initial_pose))
         self.base_height_m = frames.base_height_m(robot)
@@ -191,7 +195,10 @@ class PlantNode(LeanNode):
                 if self.tf.enabled:
                     self.tf.publish(tf.truth_tf_bytes(truth, self.base_height_m))
         if "display" in outputs:
-            self.display_pub.publish(all_joint_states_bytes(self.plant, stamp))
+            display = all_joint_states_bytes(self.plant, stamp)
+            self.display_pub.publish(display)
+            if self.tf.enabled:
+                self.tf.publish(tf.joint_tf_bytes(display, self.joint_frames))
 
     def _report(self) -> Report:
         """The plant's part of its /diagnostics: pacing, lockstep and rejected commands

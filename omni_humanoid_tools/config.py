@@ -48,8 +48,9 @@ class RecorderConfig(LockstepParam):
         "splitting by time", 0, 10**7)
     tf: bool = param(
         True, "Write /tf and /tf_static (tf2_msgs/TFMessage) into the bag, built from each "
-        "recorded /observer/odom and /sim/ground_truth by the frames module (when either is "
-        "recorded); /tf_static once, before the first message")
+        "recorded /observer/odom, /sim/ground_truth and /joint_states (each moving joint of "
+        "the URDF) by the frames modules (when one is recorded); /tf_static once, before "
+        "the first message")
     custom_data: str = param(
         "", "Free metadata as comma-separated key=value pairs, e.g. 'operator=ana,seed=0'",
         in_file=False)

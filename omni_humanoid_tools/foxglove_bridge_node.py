@@ -4,8 +4,9 @@ Every topic of the table (:data:`omni_humanoid_ros.topics.ALL_TOPICS`) is subscr
 as the recorder does, and forwarded as CDR with its ``ros2msg`` schema
 (:mod:`omni_humanoid_tools.live_view`). /tf carries both trees, built from each
 /observer/odom (``odom -> base_footprint -> base_link``) and /sim/ground_truth (``world ->
-ground_truth/...``) by :mod:`omni_humanoid_ros.tf` through the frames module, and
-/tf_static the fixed frames; the URDF is served as the asset
+ground_truth/...``), and the moving joints of the URDF (wheels, rollers, trunk, arms) from
+each /joint_states, by :mod:`omni_humanoid_ros.tf` through the frames modules, as the
+recorder builds them; /tf_static the fixed frames; the URDF is served as the asset
 ``package://omni_humanoid/urdf/omni_humanoid.urdf``. The server binds ``host`` (127.0.0.1
 by default; another address logs a WARN saying what it exposes).
 
@@ -27,6 +28,7 @@ from foxglove.websocket import Capability
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from omni_humanoid_core import frames
+from omni_humanoid_core.joint_frames import JointFrames
 from omni_humanoid_core.param_schema import ParameterError
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import tf
@@ -38,6 +40,7 @@ from omni_humanoid_ros.runtime import LeanNode
 from omni_humanoid_ros.topics import (
     ALL_TOPICS,
     GROUND_TRUTH,
+    JOINT_STATES,
     OBSERVER_ODOM,
     TF,
     TF_STATIC,
@@ -45,6 +48,7 @@ from omni_humanoid_ros.topics import (
     Topic,
     message_class,
 )
+from omni_humanoid_sim.robot_model import build_urdf
 from omni_humanoid_tools.config import FoxgloveBridgeConfig
 from omni_humanoid_tools.live_view import AssetServer, channel_schema, exposure_warning
 
@@ -62,7 +66,12 @@ class FoxgloveBridgeNode(LeanNode):
         super().__init__("foxglove_bridge")
         config = declare_config(FoxgloveBridgeConfig, self)
         robot = load_robot_config()
-        self._base_height_m = frames.base_height_m(robot)
+        height = frames.base_height_m(robot)
+        joints = JointFrames.from_urdf(build_urdf(robot))
+        self._tf_builders: dict[str, Callable[[bytes], bytes]] = {
+            OBSERVER_ODOM.name: lambda data: tf.estimate_tf_bytes(data, height),
+            GROUND_TRUTH.name: lambda data: tf.truth_tf_bytes(data, height),
+            JOINT_STATES.name: lambda data: tf.joint_tf_bytes(data, joints)}
         self._channels = {t.name: _channel(t) for t in (*ALL_TOPICS, TF, TF_STATIC)}
         self._static_tf = tf.static_tf_bytes(0, robot)
         self._latched: dict[str, bytes] = {}
@@ -96,8 +105,7 @@ class FoxgloveBridgeNode(LeanNode):
     def _subscribe(self, topic: Topic, qos: QoSProfile, latched: bool) -> None:
         name = topic.name
         channel = self._channels[name]
-        tree = {OBSERVER_ODOM.name: tf.estimate_tf_bytes,
-                GROUND_TRUTH.name: tf.truth_tf_bytes}.get(name)
+        tree = self._tf_builders.get(name)
 
         def callback(data: bytes) -> None:
             now_ns = self._now_ns()
@@ -107,7 +115,7 @@ class FoxgloveBridgeNode(LeanNode):
                 self._latched[name] = data
             if tree is not None:
                 try:
-                    transforms = tree(data, self._base_height_m)
+                    transforms = tree(data)
                 except ValueError as exc:
                     self.diagnostics.count(name, "no tf")
                     self.get_logger().warning(f"{name}: no /tf for this message: {exc}",

@@ -1,8 +1,9 @@
 """Checks of a recorded run's frames, decoded with rosbags' standard Jazzy typestore.
 
 Used by test_closed_loop.py on its lockstep bags: /tf and /tf_static decode as
-tf2_msgs/TFMessage, every /tf agrees with the /observer/odom or /sim/ground_truth it was
-built from, and every frame id in the bag is a URDF link or a frame of docs/design.md.
+tf2_msgs/TFMessage, every /tf agrees with the /observer/odom, /sim/ground_truth or
+/joint_states it was built from, and every frame id in the bag is a URDF link or a
+frame of docs/design.md.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from omni_humanoid_core import frames
+from omni_humanoid_core.joint_frames import JointFrames
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_sim.robot_model import SHIPPED_URDF
 
@@ -59,10 +61,18 @@ def check_tf(bag_dir: Path) -> dict[str, int]:
         assert np.allclose(g.translation, w.translation, atol=1e-12), (w, g)
         assert np.allclose(g.rotation_xyzw, w.rotation_xyzw, atol=1e-12), (w, g)
     trees: dict[tuple[str, int], frames.Transform] = {}
-    sources: dict[str, list[Any]] = {"/observer/odom": [], "/sim/ground_truth": []}
+    joint_tf: dict[int, list[frames.Transform]] = {}
+    sources: dict[str, list[Any]] = {"/observer/odom": [], "/sim/ground_truth": [],
+                                     "/joint_states": []}
     for topic, msg in messages(bag_dir, {"/tf", *sources}):
         if topic != "/tf":
             sources[topic].append(msg)
+            continue
+        if msg.transforms[0].header.frame_id not in (frames.ODOM, frames.WORLD):
+            moved = [_transform(t) for t in msg.transforms]
+            assert len({t.stamp_ns for t in moved}) == 1
+            assert moved[0].stamp_ns not in joint_tf, "two joint /tf with one stamp"
+            joint_tf[moved[0].stamp_ns] = moved
             continue
         first, second = (_transform(t) for t in msg.transforms)
         assert first.stamp_ns == second.stamp_ns
@@ -84,7 +94,26 @@ def check_tf(bag_dir: Path) -> dict[str, int]:
             assert np.allclose(tree.translation, (p.x, p.y, z), atol=1e-9, rtol=0), (tree, p)
         matched[topic] = len(sources[topic])
     assert len(trees) == sum(matched.values())
+    matched["/joint_states"] = check_joint_tf(sources["/joint_states"], joint_tf)
     return matched
+
+
+def check_joint_tf(states: list[Any], joint_tf: dict[int, list[frames.Transform]]) -> int:
+    """Assert each /joint_states has one /tf at its stamp holding every moving joint of the
+    URDF, recomputed from the URDF to 1e-9; returns the number matched."""
+    model = JointFrames.from_urdf(SHIPPED_URDF.read_text())
+    moving = {(j.parent, j.child) for j in model.joints}
+    assert states, "no /joint_states in the bag"
+    for msg in states:
+        got = joint_tf.pop(_stamp_ns(msg))
+        assert {(t.parent, t.child) for t in got} == moving
+        want = model.transforms(_stamp_ns(msg), list(msg.name), list(msg.position))
+        for g, w in zip(got, want, strict=True):
+            assert (g.parent, g.child) == (w.parent, w.child)
+            assert np.allclose(g.translation, w.translation, atol=1e-9, rtol=0), (g, w)
+            assert np.allclose(g.rotation_xyzw, w.rotation_xyzw, atol=1e-9, rtol=0), (g, w)
+    assert not joint_tf, f"joint /tf without a /joint_states: {sorted(joint_tf)[:3]}"
+    return len(states)
 
 
 def urdf_links(text: str | None = None) -> set[str]:

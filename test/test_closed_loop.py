@@ -37,6 +37,7 @@ from sensor_msgs.msg import JointState
 from sim_graph_support import domain_id, live_processes_on_domain
 
 from omni_humanoid_core.arm_kinematics import forward_kinematics
+from omni_humanoid_core.joint_frames import JointFrames
 from omni_humanoid_core.kinematics import BaseKinematics
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import topics
@@ -207,17 +208,24 @@ def test_the_reference_shortens_the_route(runs: dict[str, dict[str, Any]]) -> No
 def test_lockstep_bag_has_tf_agreeing_with_the_odometry(runs: dict[str, dict[str, Any]]
                                                         ) -> None:
     """/tf and /tf_static decode with rosbags' Jazzy typestore; each /tf composes to the
-    /observer/odom or /sim/ground_truth pose it was built from, to 1e-9 (frame_checks)."""
+    /observer/odom or /sim/ground_truth pose it was built from, and each /joint_states has
+    a /tf at its stamp with every moving joint of the URDF at its position, to 1e-9
+    (frame_checks)."""
     matched = frame_checks.check_tf(runs["cascade"]["dir"])
     assert matched["/observer/odom"] > 1000 and matched["/sim/ground_truth"] > 1000
+    assert matched["/joint_states"] > 10
 
 
 def test_lockstep_bag_frame_ids_are_urdf_links_or_documented(runs: dict[str, dict[str, Any]]
                                                              ) -> None:
     seen = frame_checks.check_frame_ids(runs["cascade"]["dir"])
     assert seen["/odom"] == {"odom", "base_footprint"}
+    # /tf: both trees, and every link a moving joint turns, with that joint's parent.
+    moving = JointFrames.from_urdf(SHIPPED_URDF.read_text()).joints
     assert seen["/tf"] == {"odom", "base_footprint", "base_link", "world",
-                           "ground_truth/base_footprint", "ground_truth/base_link"}
+                           "ground_truth/base_footprint", "ground_truth/base_link",
+                           *(j.child for j in moving), *(j.parent for j in moving)}
+    assert seen["/tf_static"] <= frame_checks.urdf_links() | {"world", "odom"}
 
 
 def test_lockstep_bag_has_robot_description_and_every_joint(runs: dict[str, dict[str, Any]]

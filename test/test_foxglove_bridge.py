@@ -3,8 +3,9 @@
 One lockstep run of the golden cascade route with the bridge beside it (a fresh domain,
 127.0.0.1): a websocket client offering ``foxglove.sdk.v1`` receives the advertised
 channels, decodes messages of /odom, /observer/odom, /wheel_cmd and /diagnostics with
-rclpy's deserializer, the frame transforms of both trees on /tf and the fixed frames on
-/tf_static, and fetches the URDF asset; the run's metrics are then the golden file's,
+rclpy's deserializer, the frame transforms of both trees and of every moving joint of the
+URDF (wheels, rollers, trunk, arms) on /tf and the fixed frames on /tf_static, and
+fetches the URDF asset; the run's metrics are then the golden file's,
 bit for bit: the bridge does not touch the control chain.
 """
 
@@ -24,6 +25,7 @@ import pytest
 from foxglove_client import Session, collect
 from rclpy.serialization import deserialize_message
 
+from omni_humanoid_core.joint_frames import JointFrames
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_tools.harness import golden
 from omni_humanoid_tools.harness.run import fresh_domain_id
@@ -59,7 +61,7 @@ def complete(session: Session) -> bool:
     children = tf_children(session)
     return (all(len(session.messages[t.name]) >= N_MESSAGES for t in DECODED)
             and bool(session.messages[topics.TF_STATIC.name]) and len(session.assets) == 2
-            and "odom" in children and "world" in children)
+            and "odom" in children and "world" in children and "wheel_fl_link" in children)
 
 
 @pytest.fixture(scope="module")
@@ -123,6 +125,11 @@ def test_both_frame_trees_and_the_fixed_frames(live_run: dict[str, Any]) -> None
     children = tf_children(session)
     assert children["odom"] == {"base_footprint"}
     assert children["base_footprint"] == {"base_link"}
+    # The moving joints, from /joint_states: every one of the URDF's, the wheels too.
+    for joint in JointFrames.from_urdf((REPO / "urdf" / "omni_humanoid.urdf").read_text()).joints:
+        assert joint.child in children.get(joint.parent, set()), joint.name
+    assert {"wheel_fl_link", "wheel_rl_link", "wheel_rr_link", "wheel_fr_link",
+            "trunk_link"} <= children["base_link"]
     assert children["world"] == {"ground_truth/base_footprint"}
     assert children["ground_truth/base_footprint"] == {"ground_truth/base_link"}
     static = cdr.decode_tf_message(session.messages[topics.TF_STATIC.name][0])

@@ -1,4 +1,4 @@
-"""omni_humanoid_core.joint_frames: the moving joints' transforms, against the URDF and PyBullet."""
+"""omni_humanoid_core.joint_frames: the moving joints' transforms, against PyBullet too."""
 
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ from typing import IO, Any
 import pytest
 import yaml
 from mcap.reader import make_reader
-from recorder_support import assert_same, index_of, make_message
+from recorder_support import WHEELS, assert_same, index_of, make_message
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -30,6 +30,7 @@ from omni_humanoid_ros.topics import (
     DIAGNOSTICS,
     GOAL_POINT,
     GROUND_TRUTH,
+    JOINT_STATES,
     KNOWN_TOPICS,
     OBSERVER_ODOM,
     TF,
@@ -233,12 +234,18 @@ def test_records_every_type_and_finishes_on_sigint(
     mcap_path = bag_dir / "roundtrip_0.mcap"
     for bag_path in (bag_dir, mcap_path):  # a bag directory and the bare .mcap file
         for decoded in _decoded_by_topic(bag_path):
-            # /tf and /tf_static are the recorder's own: one /tf per odometry message, both
+            # /tf and /tf_static are the recorder's own: one /tf per odometry message (two
+            # transforms) and per /joint_states (one per wheel joint, on base_link), both
             # decoded from the bundled TFMessage definition (mcap_ros2) and by rosbags.
             tf_static, tf = decoded.pop(TF_STATIC.name), decoded.pop(TF.name)
             assert len(tf_static) == 1 and len(tf_static[0].transforms) == 4
             odometry = len(decoded[OBSERVER_ODOM.name]) + len(decoded[GROUND_TRUTH.name])
-            assert len(tf) == odometry and all(len(m.transforms) == 2 for m in tf)
+            joints = [m for m in tf if m.transforms[0].header.frame_id == "base_link"]
+            trees = [m for m in tf if m.transforms[0].header.frame_id != "base_link"]
+            assert len(trees) == odometry and all(len(m.transforms) == 2 for m in trees)
+            assert len(joints) == len(decoded[JOINT_STATES.name])
+            assert all([t.child_frame_id for t in m.transforms] ==
+                       [f"{w}_link" for w in WHEELS] for m in joints)
             assert set(decoded) == set(topics)  # every type read back
             for name, all_messages in decoded.items():
                 messages = [m for m in all_messages if not from_the_recorder(name, m)]

@@ -12,6 +12,7 @@ import pytest
 from frame_checks import TYPESTORE, frame_ids, urdf_links
 
 from omni_humanoid_core import frames
+from omni_humanoid_core.joint_frames import JointFrames
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import cdr, tf
 from omni_humanoid_ros.conversions import planar_odometry_bytes
@@ -62,6 +63,26 @@ def test_bad_odometry_is_a_value_error() -> None:
         (0.0,) * 6, (0.0,) * 36))
     with pytest.raises(ValueError, match="x_m"):
         tf.estimate_tf_bytes(nan, 0.11)
+
+
+def test_joint_tf_has_every_moving_joint_at_its_position() -> None:
+    joints = JointFrames.from_urdf(build_urdf(CFG))
+    names = tuple(j.name for j in joints.joints)
+    positions = tuple(0.01 * k for k in range(len(names)))
+    states = cdr.encode_joint_state(cdr.JointStateData(2_000_000_007, names, positions))
+    msg = _decode(tf.joint_tf_bytes(states, joints))
+    assert len(msg.transforms) == len(names) == 51
+    for t, j, q in zip(msg.transforms, joints.joints, positions, strict=True):
+        assert (t.header.frame_id, t.child_frame_id) == (j.parent, j.child)
+        assert (t.header.stamp.sec, t.header.stamp.nanosec) == (2, 7)
+        r = t.transform.rotation
+        assert (r.x, r.y, r.z, r.w) == pytest.approx(
+            joints.transforms(0, [j.name], [q])[0].rotation_xyzw, abs=1e-15)
+    # Every child is a URDF link; a name the URDF lacks is one ValueError.
+    assert {t.child_frame_id for t in msg.transforms} <= urdf_links(build_urdf(CFG))
+    bad = cdr.encode_joint_state(cdr.JointStateData(0, ("left_arm",), (0.0,)))
+    with pytest.raises(ValueError, match="no moving joint"):
+        tf.joint_tf_bytes(bad, joints)
 
 
 def test_static_tf_is_world_odom_and_the_fixed_frames() -> None:

@@ -22,11 +22,12 @@ Times:
     * publish time = the DDS source timestamp of the message (the publisher's system clock,
       ns), as rosbag2 Jazzy records it; the log time when the middleware gives none.
 
-TF (``tf``, on by default, when /observer/odom or /sim/ground_truth is recorded): /tf and
-/tf_static (``tf2_msgs/msg/TFMessage``, whose package the pip-only install lacks, so
-nothing is subscribed) are built from each recorded /observer/odom (the estimate tree)
-and /sim/ground_truth (the truth tree) by :mod:`omni_humanoid_ros.tf`, the code path a
-full ROS install publishes on DDS, and written with the same log and publish times;
+TF (``tf``, on by default, when /observer/odom, /sim/ground_truth or /joint_states is
+recorded): /tf and /tf_static (``tf2_msgs/msg/TFMessage``, whose package the pip-only
+install lacks, so nothing is subscribed) are built from each recorded /observer/odom (the
+estimate tree), /sim/ground_truth (the truth tree) and /joint_states (every moving joint
+of the URDF, the role of robot_state_publisher) by :mod:`omni_humanoid_ros.tf`, the code
+path a full ROS install publishes on DDS, and written with the same log and publish times;
 /tf_static (``world -> odom`` and the URDF's fixed frames) once, before the first
 message, stamped with its log time.
 
@@ -48,6 +49,7 @@ from rclpy.qos import QoSProfile
 from rclpy.subscription import Subscription
 
 from omni_humanoid_core import frames
+from omni_humanoid_core.joint_frames import JointFrames
 from omni_humanoid_core.param_schema import ParameterError
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import tf
@@ -61,12 +63,14 @@ from omni_humanoid_ros.topics import (
     CLOCK,
     GOAL_REACHED,
     GROUND_TRUTH,
+    JOINT_STATES,
     OBSERVER_ODOM,
     TF,
     TF_STATIC,
     Topic,
     message_class,
 )
+from omni_humanoid_sim.robot_model import build_urdf
 from omni_humanoid_tools.bag.log_times import LogClock
 from omni_humanoid_tools.bag.metadata import qos_profiles_yaml
 from omni_humanoid_tools.bag.recorder_qos import qos_spec, subscription_qos
@@ -79,6 +83,8 @@ PUBLISHERS_KEY = "publishers "
 #: The /diagnostics value counting the /goal_reached messages written: the harness stops a
 #: run only once the bag holds every one it saw (a run under load had lost the last one).
 GOALS_REACHED_KEY = "goal_reached written"
+#: The recorded topics /tf is built from (:mod:`omni_humanoid_ros.tf`).
+TF_SOURCES: tuple[Topic, ...] = (OBSERVER_ODOM, GROUND_TRUTH, JOINT_STATES)
 #: Wall time between two checks of the subscriptions' matched publishers (s).
 MATCH_CHECK_PERIOD_S = 0.2
 
@@ -112,13 +118,19 @@ class RecorderNode(LeanNode):
             offered = profile_for(topic.qos, lockstep=config.lockstep)
             self._bag.add_topic(topic.name, topic.type, qos_profiles_yaml([qos_spec(offered)]))
             self._subscribe(topic, subscription_qos(offered, config.queue_depth))
-        # TF only when it has a source: /observer/odom or /sim/ground_truth is recorded.
-        with_tf = config.tf and any(t in (OBSERVER_ODOM, GROUND_TRUTH) for t in topics)
+        # TF only when it has a source: /observer/odom, /sim/ground_truth or /joint_states.
+        with_tf = config.tf and any(t in TF_SOURCES for t in topics)
         self._tf_config = load_robot_config() if with_tf else None
         self._tf_static_written = False
         self.tf_errors = 0
+        self._tf_builders: dict[str, Callable[[bytes], bytes]] = {}
         if self._tf_config is not None:
-            self._base_height_m = frames.base_height_m(self._tf_config)
+            height = frames.base_height_m(self._tf_config)
+            joints = JointFrames.from_urdf(build_urdf(self._tf_config))
+            self._tf_builders = {
+                OBSERVER_ODOM.name: lambda data: tf.estimate_tf_bytes(data, height),
+                GROUND_TRUTH.name: lambda data: tf.truth_tf_bytes(data, height),
+                JOINT_STATES.name: lambda data: tf.joint_tf_bytes(data, joints)}
             for topic in (TF, TF_STATIC):
                 offered = profile_for(topic.qos, lockstep=config.lockstep)
                 self._bag.add_topic(topic.name, topic.type,
@@ -191,10 +203,10 @@ class RecorderNode(LeanNode):
             self._bag.write(TF_STATIC.name, tf.static_tf_bytes(log_time_ns, self._tf_config),
                             log_time_ns, log_time_ns, 0)
         self._bag.write(topic, data, log_time_ns, publish_ns, sequence)
-        if self._tf_config is not None and topic in (OBSERVER_ODOM.name, GROUND_TRUTH.name):
-            build = tf.estimate_tf_bytes if topic == OBSERVER_ODOM.name else tf.truth_tf_bytes
+        build = self._tf_builders.get(topic)
+        if build is not None:
             try:
-                transforms = build(data, self._base_height_m)
+                transforms = build(data)
             except ValueError as exc:
                 self.tf_errors += 1
                 self.get_logger().warning(f"{topic}: no /tf for this message: {exc}",
