@@ -1,15 +1,13 @@
 """A stand-in for ``omni-humanoid run`` in the sweep executor tests (no ROS).
 
 ``python fake_sweep_run.py SCENARIO OUT MODE``: ``ok`` writes the synthetic run's bag (of
-the scenario's controller) into ``OUT/<name>_<controller>_<stamp>/``, analyses it (its
-metrics.json, as a real run's own analysis writes, without the figures) and exits 0;
-``fail`` prints a line and exits 1 with no bag; ``hang`` prints a line and waits for
-SIGINT, then exits 130.
+the scenario's controller) into ``OUT/<name>_<controller>_<stamp>/`` and exits 0 (a
+sweep's run writes no analysis: the task makes it); ``fail`` prints a line and exits 1
+with no bag; ``hang`` prints a line and waits for SIGINT, then exits 130.
 """
 
 from __future__ import annotations
 
-import json
 import signal
 import sys
 import time
@@ -17,10 +15,6 @@ from pathlib import Path
 
 import yaml
 from synthetic_bags import write_synthetic_bag
-
-from omni_humanoid_tools.analysis.metrics import compute_metrics
-from omni_humanoid_tools.analysis.report import METRICS_FILE, json_ready
-from omni_humanoid_tools.analysis.run_data import load_run
 
 
 def main() -> int:
@@ -35,8 +29,6 @@ def main() -> int:
             time.sleep(0.05)
     bag_dir = out / f"{data['name']}_{data['controller']}_20260101T000000Z"
     write_synthetic_bag(bag_dir, controller=data["controller"])
-    metrics = json_ready(compute_metrics(load_run(bag_dir)))
-    (bag_dir / METRICS_FILE).write_text(json.dumps(metrics, indent=2) + "\n")
     return 0
 
 

@@ -62,7 +62,10 @@ def test_a_task_returns_its_record_log_metrics_and_packed_folder(
     fake_runs(monkeypatch, {"sweep_r00_s0_cascade": "ok"})
     outcome = sweep_task.execute_run(task(), tmp_path / "w" / "run", pack=True)
     assert outcome.code == 0 and outcome.attempt == 1
-    assert outcome.log == b"fake run of sweep_r00_s0 (ok)\n"
+    # The run's own line, then the metrics the task appended (as `run` prints them).
+    first, summary = outcome.log.decode().split("\n", 1)
+    assert first == "fake run of sweep_r00_s0 (ok)"
+    assert summary.startswith("sweep_r00_s0_cascade_20260101T000000Z: 2/2 goals reached")
     assert outcome.metrics is not None and outcome.metrics["reached_count"] == 2
     record = outcome.record
     assert (record.run_id, record.route, record.controller, record.reached, record.failure) \

@@ -173,3 +173,68 @@ def bench_recorder(*, rate_hz: float, topics: int, duration_s: float) -> dict[st
         "recorder_cores": cpu / wall,
         "recorder_us_per_message": cpu / total * 1e6 if total else None,
     }
+
+
+#: ``bench sweep``'s fixed plan: 3 random routes x 1 seed x both controllers, composed.
+BENCH_SWEEP_ROUTES, BENCH_SWEEP_SEEDS = 3, 1
+BENCH_SWEEP_CONTROLLERS = ("cascade", "pid")
+#: Core counts the 1000-run projection is given for: one machine, one 16-core node, 8 such.
+PROJECTED_CORES = (1, 16, 128)
+PROJECTED_RUNS = 1000
+
+
+def bench_sweep(out_dir: Path, *, jobs: int, executor: str = "local") -> dict[str, Any]:
+    """Run the fixed plan (:data:`BENCH_SWEEP_ROUTES` routes, ...) as a sweep into
+    ``out_dir`` (new) and measure its throughput: runs per core-hour (from each run's own
+    CPU, its nodes' and its summary record's) and per wall-hour (six runs over the sweep's
+    wall time and its summary's), each run's graph
+    start-up, route and record costs, and the wall time 1000 such runs would take on
+    :data:`PROJECTED_CORES` cores at one run per core (CPU-bound, no other overhead)."""
+    from omni_humanoid_tools.harness.sweep import (
+        SweepOptions,
+        plan_sweep,
+        run_task,
+        write_plan,
+        write_summary,
+    )
+    from omni_humanoid_tools.harness.sweep_executors import DaskExecutor, LocalExecutor
+    from omni_humanoid_tools.harness.sweep_task import RunOutcome
+
+    options = SweepOptions(BENCH_SWEEP_ROUTES, BENCH_SWEEP_SEEDS, BENCH_SWEEP_CONTROLLERS)
+    runs = plan_sweep(options)
+    write_plan(out_dir, options, runs)
+    tasks = [run_task(out_dir, run, compose=True) for run in runs]
+    outcomes: list[RunOutcome] = []
+    pool = LocalExecutor(jobs) if executor == "local" else DaskExecutor(None, jobs)
+    start = time.monotonic()
+    try:
+        pool.run(out_dir, tasks, outcomes.append)
+    finally:
+        pool.close()
+    runs_wall_s = time.monotonic() - start
+    summary_start = time.monotonic()
+    write_summary(out_dir, [o.record for o in outcomes])
+    summary_s = time.monotonic() - summary_start
+    failed = [o.run_id for o in outcomes if o.code != 0 or o.record.failure]
+    cpu = [o.cpu_s + o.record_cpu_s for o in outcomes]
+    per_run_cpu_s = statistics.mean(cpu)
+    return {
+        "plan": {"routes": BENCH_SWEEP_ROUTES, "seeds": BENCH_SWEEP_SEEDS,
+                 "controllers": list(BENCH_SWEEP_CONTROLLERS), "composed": True,
+                 "runs": len(tasks)},
+        "executor": executor,
+        "jobs": jobs,
+        "cpu_count": os.cpu_count(),
+        "runs_failed": failed,
+        "wall_s": runs_wall_s,
+        "summary_s": summary_s,
+        "runs_per_core_hour": 3600.0 / per_run_cpu_s,
+        "runs_per_wall_hour": len(outcomes) * 3600.0 / (runs_wall_s + summary_s),
+        "per_run": [{"run": o.run_id, "wall_s": o.wall_s, "cpu_s": o.cpu_s,
+                     "startup_s": o.startup_s, "record_cpu_s": o.record_cpu_s,
+                     "sim_s": (o.metrics or {}).get("duration_s")} for o in outcomes],
+        "projected_wall_s": {str(cores): PROJECTED_RUNS * per_run_cpu_s / cores
+                             for cores in PROJECTED_CORES},
+        "projected_runs": PROJECTED_RUNS,
+        "machine": wake_probe(),
+    }

@@ -88,7 +88,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         result = run_scenario(scenario, args.out, rtf=args.rtf, lockstep=args.lockstep,
                               compose=args.compose, sched_policy=args.sched_policy,
-                              foxglove_port=args.foxglove)
+                              foxglove_port=args.foxglove, analyze=not args.no_analysis)
     except RunError as exc:
         print(f"omni-humanoid run: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -117,6 +117,9 @@ def _add_run(parser: argparse.ArgumentParser) -> None:
                         help="also start the foxglove_bridge: the live view on "
                              f"ws://127.0.0.1:PORT (default {FOXGLOVE_PORT}; README \"View it "
                              "live\")")
+    parser.add_argument("--no-analysis", action="store_true",
+                        help="write no metrics.json and figures/ (`omni-humanoid analyze` "
+                        "makes them later; a sweep's task makes them itself)")
     _add_sched_policy(parser)
 
 
@@ -148,6 +151,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return EXIT_BAD_INPUT
         result = check_odometry(routes=args.routes, seed=args.seed, jobs=args.jobs)
+    elif args.target == "sweep":
+        from omni_humanoid_tools.harness.bench import bench_sweep
+
+        if args.jobs < 1 or (args.work / "sweep.yaml").exists():
+            print("omni-humanoid bench: error: --jobs must be >= 1 and --work must hold no "
+                  "sweep yet", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        try:
+            result = bench_sweep(args.work, jobs=args.jobs, executor=args.executor)
+        except ScenarioError as exc:
+            print(f"omni-humanoid bench: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     else:
         from omni_humanoid_tools.harness.bench import bench_stack
         from omni_humanoid_tools.harness.scenario import load_scenario
@@ -203,6 +218,13 @@ def _add_bench(parser: argparse.ArgumentParser) -> None:
     _add_sched_policy(stack)
     stack.add_argument("--bags", type=Path, default=Path("bags"),
                        help="folder for the run's bag (default: bags)")
+    sweep = target("sweep", "sweep throughput: a fixed 6-run plan, runs per core-hour and "
+                            "per wall-hour, start-up, route and summary costs")
+    sweep.add_argument("--jobs", type=int, default=2, help="runs at once (default 2)")
+    sweep.add_argument("--executor", choices=("local", "dask"), default="local",
+                       help="local pool (default) or a local Dask cluster of --jobs workers")
+    sweep.add_argument("--work", type=Path, default=Path("bags/bench_sweep"),
+                       help="folder for the sweep, new (default: bags/bench_sweep)")
     recorder = target("recorder", "the recorder alone against a publisher")
     recorder.add_argument("--rate-hz", type=float, default=250.0,
                           help="publish rate per topic (default 250)")

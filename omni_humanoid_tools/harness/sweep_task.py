@@ -22,6 +22,7 @@ import dataclasses
 import io
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -38,8 +39,14 @@ from typing import Any
 import yaml
 
 from omni_humanoid_tools.analysis.failure import classify_failure, run_envelope
+from omni_humanoid_tools.analysis.figures import write_figures
 from omni_humanoid_tools.analysis.metrics import compute_metrics
-from omni_humanoid_tools.analysis.report import METRICS_FILE
+from omni_humanoid_tools.analysis.report import (
+    FIGURES_DIR,
+    METRICS_FILE,
+    format_metrics,
+    json_ready,
+)
 from omni_humanoid_tools.analysis.run_data import load_run
 from omni_humanoid_tools.analysis.sweep_summary import SweepRecord
 from omni_humanoid_tools.errors import BagInputError
@@ -92,6 +99,9 @@ class RunOutcome:
         worker: which process ran it (host:pid for a local run, the worker's address).
         attempt: 1, or 2 when the first worker died running it.
         archive: the run folder as a gzipped tar, if it was asked for.
+        cpu_s: CPU seconds of the run's process and its nodes.
+        record_cpu_s: CPU seconds the summary record took, where the run ran.
+        startup_s: wall time until the run's graph was up (s), None if it never was.
     """
 
     run_id: str
@@ -103,6 +113,9 @@ class RunOutcome:
     worker: str
     attempt: int = 1
     archive: bytes | None = None
+    cpu_s: float = 0.0
+    record_cpu_s: float = 0.0
+    startup_s: float | None = None
 
 
 def run_dir_in(folder: Path) -> Path | None:
@@ -115,6 +128,13 @@ def record_from_bag(run_id: str, route: str, scenario_text: str, folder: Path
                     ) -> SweepRecord:
     """The summary's record of one run from the bag in ``folder`` (its ``runs/<id>/``);
     a record that says what failed when there is no bag or it cannot be analysed."""
+    return _analysed(run_id, route, scenario_text, folder, write=False)[0]
+
+
+def _analysed(run_id: str, route: str, scenario_text: str, folder: Path, *, write: bool
+              ) -> tuple[SweepRecord, dict[str, Any] | None]:
+    """The record and the metrics of the run in ``folder``, its bag read once; with
+    ``write``, also its metrics.json and figures/ (what ``run`` writes after a run)."""
     scenario = parse_scenario(yaml.safe_load(scenario_text), source=run_id)
     base = SweepRecord(run_id, route, scenario.seed, scenario.controller, scenario.goals, 0,
                        None, None, None, None, None)
@@ -122,18 +142,23 @@ def record_from_bag(run_id: str, route: str, scenario_text: str, folder: Path
     if run_dir is None:
         failure = (f"no bag recorded (see {folder / RUN_LOG})" if folder.is_dir()
                    else "not run")
-        return dataclasses.replace(base, failure=failure)
+        return dataclasses.replace(base, failure=failure), None
     try:
         data = load_run(run_dir)
     except BagInputError as exc:
-        return dataclasses.replace(base, failure=f"no analysis: {exc}")
-    metrics = compute_metrics(data)
-    return dataclasses.replace(
+        return dataclasses.replace(base, failure=f"no analysis: {exc}"), None
+    metrics = json_ready(compute_metrics(data))
+    if write:
+        (run_dir / METRICS_FILE).write_text(json.dumps(metrics, indent=2) + "\n",
+                                            encoding="utf-8")
+        write_figures(data, metrics, run_dir / FIGURES_DIR)
+    record = dataclasses.replace(
         base, reached=int(metrics["reached_count"]),
         max_final_error_m=metrics["max_final_error_m"],
         max_deviation_m=metrics["max_deviation_m"], total_time_s=metrics["total_time_s"],
         time_ratio=metrics["time_ratio"],
         failure=classify_failure(metrics, run_envelope(data, run_dir)))
+    return record, metrics
 
 
 def netns_prefix() -> list[str] | None:
@@ -154,7 +179,7 @@ def run_command(scenario_path: Path, folder: Path, *, compose: bool) -> list[str
     """The ``omni-humanoid run`` command of one sweep run."""
     return [sys.executable, "-m", "omni_humanoid_tools.harness.cli", "run",
             str(scenario_path), "--lockstep", "--rtf", "0", "--out", str(folder),
-            *(["--compose"] if compose else [])]
+            "--no-analysis", *(["--compose"] if compose else [])]
 
 
 def execute_run(task: RunTask, folder: Path, *, should_stop: Callable[[], bool] = lambda: False,
@@ -179,23 +204,26 @@ def execute_run(task: RunTask, folder: Path, *, should_stop: Callable[[], bool] 
                 [*prefix, *run_command(scenario_path, folder, compose=task.compose)],
                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                 preexec_fn=_stop_with_parent)
-            code = _wait(process, should_stop)
+            code, cpu_s = _wait(process, should_stop)
+    # The run wrote no analysis (--no-analysis): it is made here, with the record, from
+    # one reading of the bag, as ``run`` itself would write it.
+    record_cpu0 = time.thread_time()
+    record, metrics = _analysed(task.run_id, task.route, task.scenario_text, folder,
+                                write=True)
+    record_cpu_s = time.thread_time() - record_cpu0
     run_dir = run_dir_in(folder)
-    metrics = None
-    if run_dir is not None and (run_dir / METRICS_FILE).is_file():
-        try:
-            metrics = json.loads((run_dir / METRICS_FILE).read_text(encoding="utf-8"))
-        except ValueError:
-            metrics = None
-    record = record_from_bag(task.run_id, task.route, task.scenario_text, folder)
+    if metrics is not None:
+        with (folder / RUN_LOG).open("a", encoding="utf-8") as log_text:
+            log_text.write(format_metrics(metrics) + "\n")
     if not task.keep_bag and run_dir is not None:
         shutil.rmtree(run_dir)
         if metrics is not None:
             (folder / METRICS_FILE).write_text(json.dumps(metrics, indent=2) + "\n")
-    return RunOutcome(task.run_id, code, record, (folder / RUN_LOG).read_bytes(), metrics,
-                      time.monotonic() - start,
+    log_bytes = (folder / RUN_LOG).read_bytes()
+    return RunOutcome(task.run_id, code, record, log_bytes, metrics, time.monotonic() - start,
                       worker or f"{socket.gethostname()}:{os.getpid()}",
-                      archive=pack_folder(folder) if pack and task.keep_bag else None)
+                      archive=pack_folder(folder) if pack and task.keep_bag else None,
+                      cpu_s=cpu_s, record_cpu_s=record_cpu_s, startup_s=startup_s(log_bytes))
 
 
 def _stop_with_parent() -> None:
@@ -209,21 +237,35 @@ def _stop_with_parent() -> None:
         pass
 
 
-def _wait(process: subprocess.Popen[bytes], should_stop: Callable[[], bool]) -> int:
-    """The exit code of ``process``, stopping it once ``should_stop()``."""
+def _wait(process: subprocess.Popen[bytes], should_stop: Callable[[], bool]
+          ) -> tuple[int, float]:
+    """The exit code of ``process`` and the CPU seconds it and the descendants it waited
+    for (its nodes) used, stopping it once ``should_stop()``."""
+    stopping_since: float | None = None
     while True:
-        try:
-            return process.wait(POLL_S)
-        except subprocess.TimeoutExpired:
-            pass
-        if should_stop():
+        pid, status, usage = os.wait4(process.pid, os.WNOHANG)
+        if pid:
+            process.returncode = os.waitstatus_to_exitcode(status)
+            code = EXIT_INTERRUPTED if stopping_since is not None else process.returncode
+            return code, usage.ru_utime + usage.ru_stime
+        if stopping_since is None and should_stop():
             process.send_signal(signal.SIGINT)
-            try:
-                process.wait(STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
-            return EXIT_INTERRUPTED
+            stopping_since = time.monotonic()
+        elif (stopping_since is not None
+              and time.monotonic() - stopping_since > STOP_TIMEOUT_S):
+            process.kill()
+        time.sleep(POLL_S if stopping_since is None else 0.05)
+
+
+def startup_s(log: bytes) -> float | None:
+    """How long the run's graph took to come up (s), from its log's "graph up after" line.
+
+    Example:
+        >>> startup_s(b"graph up after 2.4 s; sending goals")
+        2.4
+    """
+    found = re.search(rb"graph up after ([0-9.]+) s", log)
+    return float(found.group(1)) if found else None
 
 
 def pack_folder(folder: Path) -> bytes:
