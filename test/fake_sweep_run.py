@@ -3,12 +3,14 @@
 ``python fake_sweep_run.py SCENARIO OUT MODE``: ``ok`` writes the synthetic run's bag (of
 the scenario's controller) into ``OUT/<name>_<controller>_<stamp>/`` and exits 0 (a
 sweep's run writes no analysis: the task makes it); ``fail`` prints a line and exits 1
-with no bag; ``hang`` prints a line and waits for SIGINT, then exits 130.
+with no bag; ``hang`` prints a line and waits for SIGINT, then exits 130; ``ifaces``
+prints the network interfaces it sees and exits 1 with no bag.
 """
 
 from __future__ import annotations
 
 import signal
+import socket
 import sys
 import time
 from pathlib import Path
@@ -22,6 +24,9 @@ def main() -> int:
     data = yaml.safe_load(scenario.read_text())
     print(f"fake run of {data['name']} ({mode})", flush=True)
     if mode == "fail":
+        return 1
+    if mode == "ifaces":
+        print("interfaces:", " ".join(sorted(name for _, name in socket.if_nameindex())))
         return 1
     if mode == "hang":
         signal.signal(signal.SIGINT, lambda *_: sys.exit(130))

@@ -113,6 +113,16 @@ def test_a_stop_request_interrupts_the_run(tmp_path: Path,
     assert outcome.record.failure is not None
 
 
+def test_a_run_in_its_own_network_namespace_sees_only_the_loopback(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    prefix = sweep_task.netns_prefix()
+    if prefix is None:
+        pytest.skip("this machine permits no network namespace (unshare -rn)")
+    fake_runs(monkeypatch, {"sweep_r00_s0_cascade": "ifaces"})
+    outcome = sweep_task.execute_run(task(), tmp_path / "run", prefix=prefix)
+    assert outcome.log.decode().splitlines()[1] == "interfaces: lo"
+
+
 def test_an_archive_that_leaves_its_folder_is_refused(tmp_path: Path) -> None:
     buffer = io.BytesIO()
     with tarfile.open(fileobj=buffer, mode="w:gz") as tar:

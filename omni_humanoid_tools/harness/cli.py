@@ -305,6 +305,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if args.summarize is not None:
             summaries = summarize(out)
         else:
+            if args.jobs is None:
+                from omni_humanoid_tools.harness.sweep_executors import runs_per_worker
+
+                args.jobs = runs_per_worker()
             if min(args.routes, args.seeds, args.jobs) < 1:
                 raise ScenarioError("--routes, --seeds and --jobs must be >= 1")
             if (out / PLAN_FILE).exists():
@@ -361,10 +365,10 @@ def _add_sweep(parser: argparse.ArgumentParser) -> None:
                         help="noise seeds 0..S-1, each route run with each (default 3)")
     parser.add_argument("--controllers", nargs="+", choices=("cascade", "pid"),
                         default=["cascade", "pid"], help="default: cascade pid")
-    parser.add_argument("--jobs", type=int, default=2,
-                        help="runs at once, each its own `omni-humanoid run` (default 2); "
-                        "with --executor dask and no --scheduler: the local cluster's "
-                        "workers")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="runs at once, each its own `omni-humanoid run` (default: one "
+                        "per core); with --executor dask and no --scheduler: the local "
+                        "cluster's workers")
     parser.add_argument("--executor", choices=("local", "dask"), default="local",
                         help="where the runs go: this machine (default), or a Dask cluster "
                         "(docs/recording.md; needs requirements-distributed.lock)")
