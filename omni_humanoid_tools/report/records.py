@@ -70,7 +70,9 @@ def plan(root: Path) -> tuple[PlanEntry, ...]:
                PlanEntry("bench_stack_lockstep", "bench",
                          ("bench", "stack", "--lockstep", "--rtf", "0", "--out", "{out}"), 3),
                PlanEntry("bench_plant", "bench", ("bench", "plant", "--out", "{out}"), 5),
-               PlanEntry("bench_recorder", "bench", ("bench", "recorder", "--out", "{out}"), 3)]
+               PlanEntry("bench_recorder", "bench", ("bench", "recorder", "--out", "{out}"), 3),
+               PlanEntry("bench_sweep", "bench",
+                         ("bench", "sweep", "--work", "{out}.sweep", "--out", "{out}"))]
     return (*runs, *sweeps, *_ablation_entries(root), *benches)
 
 
