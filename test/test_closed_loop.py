@@ -9,11 +9,13 @@ estimate.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import math
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -28,6 +30,7 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
+from foxglove_client import Session, collect
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
@@ -75,9 +78,34 @@ def run_cli(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[int, s
     return proc.returncode, proc.stdout + proc.stderr, runs[-1] if runs else out
 
 
+def run_cli_watched(scenario: Path, out: Path) -> tuple[int, str, Path, Session]:
+    """`omni-humanoid run --foxglove PORT` as a subprocess, with a Foxglove client
+    subscribed to /wheel_cmd and /tf for the whole run; returns (exit code, output, run
+    directory, what the client got)."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = int(sock.getsockname()[1])
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=str(domain_id()))
+    proc = subprocess.Popen([*CLI, "run", str(scenario), "--out", str(out), "--foxglove",
+                             str(port)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        session = asyncio.run(collect(f"ws://127.0.0.1:{port}",
+                                      [topics.WHEEL_CMD.name, topics.TF.name],
+                                      lambda _s: proc.poll() is not None, timeout_s=300.0))
+        output, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    runs = sorted(p for p in out.iterdir() if p.is_dir())
+    return proc.returncode, output, runs[-1] if runs else out, session
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any]]:
-    """The recorded routes: free-running at real time, the noisy cascade; in lockstep
+    """The recorded routes: free-running at real time, the noisy cascade, with the live
+    view's bridge serving a Foxglove client all the way; in lockstep
     (exact, repeatable numbers) the golden routes of :mod:`golden` (the cascade noise-free
     and noisy, the PID, a 30-degree start, the time-optimal reference). The free-running
     run goes first and alone (its timing depends on the load); the lockstep runs then go
@@ -90,11 +118,15 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any]]:
 
     def run(i: int, key: str) -> dict[str, Any]:
         scenario, extra = scenarios[key]
-        code, output, run_dir = run_cli(scenario, tmp / key, i, *extra)
+        session = None
+        if key == "free_running":
+            code, output, run_dir, session = run_cli_watched(scenario, tmp / key)
+        else:
+            code, output, run_dir = run_cli(scenario, tmp / key, i, *extra)
         metrics_path = run_dir / "metrics.json"
         assert metrics_path.is_file(), f"{key}: no metrics.json (exit {code})\n{output[-3000:]}"
         print(f"\n{key}: exit {code}\n" + "\n".join(output.splitlines()[-14:]))
-        return {"code": code, "output": output, "dir": run_dir,
+        return {"code": code, "output": output, "dir": run_dir, "session": session,
                 "metrics": json.loads(metrics_path.read_text())}
 
     keys = list(scenarios)
@@ -177,10 +209,17 @@ def test_pid_baseline_is_run_recorded_and_compared(runs: dict[str, dict[str, Any
 
 def test_free_running_route_keeps_real_time_and_its_rates(runs: dict[str, dict[str, Any]]
                                                           ) -> None:
-    """The real-time path (no lockstep, the plant paced at rtf 1 against the wall clock)."""
+    """The real-time path (no lockstep, the plant paced at rtf 1 against the wall clock),
+    with the foxglove_bridge serving a client that watches /wheel_cmd and /tf all along:
+    every goal is reached (the harness once sent the goals when the recorder and the
+    bridge listened, before the position loop did, and the route never started), real
+    time is kept and each loop ticks at its rate."""
     run = runs["free_running"]
     m = run["metrics"]
     assert run["code"] == 0 and m["reached_count"] == m["goal_count"] == 4
+    assert "foxglove port" in run["output"]
+    assert len(run["session"].messages[topics.WHEEL_CMD.name]) > 1000
+    assert run["session"].messages[topics.TF.name]
     assert max(g["final_error_m"] for g in m["goals"]) <= 0.02
     assert m["max_deviation_m"] <= 0.03
     rtf = re.search(r"CPU while the route ran \(([\d.]+) s wall, rtf ([\d.]+)\)", run["output"])

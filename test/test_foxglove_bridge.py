@@ -176,33 +176,3 @@ def test_a_taken_port_is_one_line_and_exit_2() -> None:
     assert proc.stderr.strip().splitlines()[-1].startswith(
         f"error: parameters 'host'/'port': cannot serve on 127.0.0.1:{port}: ")
 
-
-def test_a_real_time_run_with_a_client_reaches_every_goal_at_full_loop_rates(
-        tmp_path: Path) -> None:
-    """Free-running at --rtf 1 with a client subscribed to the decoded topics and /tf for
-    the whole run: every goal is reached (the harness once sent the goals when the
-    recorder and the bridge listened, before the position loop did, and the route never
-    started), and each loop ticked at its configured rate without a missed tick."""
-    scenario = golden.write_variant(REPO, "cascade_noisy", tmp_path)
-    port = free_port()
-    out = tmp_path / "runs"
-    proc = subprocess.Popen([*CLI, "run", str(scenario), "--rtf", "1", "--foxglove", str(port),
-                             "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        session = asyncio.run(collect(f"ws://127.0.0.1:{port}", WATCHED,
-                                      lambda s: proc.poll() is not None, timeout_s=120.0))
-        output, _ = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == 0, output[-3000:]
-    assert len(session.messages[topics.WHEEL_CMD.name]) > 1000
-    run_dir = sorted(p for p in out.iterdir() if (p / "metrics.json").is_file())[-1]
-    metrics = json.loads((run_dir / "metrics.json").read_text())
-    assert metrics["reached_count"] == metrics["goal_count"] == 4
-    for name, loop in metrics["loops"].items():
-        assert loop["missed_ticks"] == 0, name
-        assert loop["achieved_rate_hz"] == pytest.approx(loop["configured_rate_hz"],
-                                                         rel=1e-3), name
