@@ -21,7 +21,7 @@ from typing import Any
 import yaml
 
 from omni_humanoid_control.config import GoalConfig, LoopConfig
-from omni_humanoid_core.param_schema import NodeConfig, ParamSpec
+from omni_humanoid_core.param_schema import NodeConfig, ParameterError, ParamSpec, check_value
 from omni_humanoid_tools.errors import ScenarioError
 from omni_humanoid_tools.node_registry import NODES
 
@@ -150,29 +150,66 @@ def stale_param_files(config_dir: Path) -> list[str]:
             or (config_dir / name).read_text(encoding="utf-8") != text]
 
 
-def declared_parameters() -> dict[str, set[str]]:
-    """Every node's parameter names, from the config dataclasses behind config/*.yaml."""
-    names: dict[str, set[str]] = {}
+#: ``use_sim_time``, which every node takes from rclpy rather than from its config.
+USE_SIM_TIME = ParamSpec("use_sim_time", True, "rclpy's sim time switch")
+
+
+def declared_specs() -> dict[str, dict[str, ParamSpec]]:
+    """Every node's parameters by name, from the config dataclasses behind config/*.yaml."""
+    specs: dict[str, dict[str, ParamSpec]] = {}
     for _header, blocks in PARAM_FILES.values():
         for block in blocks:
             if block.node != ALL_NODES:
-                names.setdefault(block.node, {"use_sim_time"}).update(
-                    spec.name for config in block.configs for spec in config.specs())
-    return names
+                named = specs.setdefault(block.node, {USE_SIM_TIME.name: USE_SIM_TIME})
+                for config in block.configs:
+                    named.update((spec.name, spec) for spec in config.specs())
+    return specs
+
+
+def declared_parameters() -> dict[str, set[str]]:
+    """Every node's parameter names, from the config dataclasses behind config/*.yaml."""
+    return {node: set(specs) for node, specs in declared_specs().items()}
+
+
+def check_param_value(spec: ParamSpec, value: Any) -> None:
+    """What the node would refuse at start-up: the type and range of ``spec``.
+
+    Raises:
+        ParameterError: naming the parameter (a list for a list parameter, numbers or
+            strings as its default holds; a string for a string parameter).
+    """
+    default = spec.default
+    if isinstance(default, list | tuple):
+        strings = bool(default) and all(isinstance(d, str) for d in default)
+        if not isinstance(value, list | tuple) or not all(
+                isinstance(v, str) if strings else
+                isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+            kind = "strings" if strings else "numbers"
+            raise ParameterError(f"parameter {spec.name!r} must be a list of {kind}, "
+                                 f"got {value!r}")
+    elif isinstance(default, str) and not isinstance(value, str):
+        raise ParameterError(f"parameter {spec.name!r} must be a string, got {value!r}")
+    try:
+        check_value(spec, value)
+    except OverflowError:
+        raise ParameterError(f"parameter {spec.name!r} must be finite, got an integer of "
+                             f"{len(str(value))} digits") from None
 
 
 def check_node_params(data: Any, where: str) -> dict[str, dict[str, Any]]:
     """Check that ``data``, ``{node or "/**": {param: value}}``, names only existing nodes
-    and parameters (a node ignores a misspelt one without a word); return a copy.
+    and parameters (a node ignores a misspelt one without a word), each of the type and in
+    the range the node declares (:func:`check_param_value`); return a copy.
 
     Raises:
-        ScenarioError: not that shape, an unknown node, or a parameter the node (for
-            ``/**``: any node) does not declare; one line starting with ``where``.
+        ScenarioError: not that shape, an unknown node, a parameter the node (for
+            ``/**``: any node) does not declare, or a value it would refuse; one line
+            starting with ``where``.
     """
     if not isinstance(data, dict) or not all(
             isinstance(k, str) and isinstance(v, dict) for k, v in data.items()):
         raise ScenarioError(f"{where}: expected {{node: {{param: value}}}}")
-    declared = declared_parameters()
+    declared = declared_specs()
     every = set().union(*declared.values())
     for node, params in data.items():
         if node != ALL_NODES and node not in declared:
@@ -181,4 +218,11 @@ def check_node_params(data: Any, where: str) -> dict[str, dict[str, Any]]:
         unknown = sorted(str(k) for k in params if k not in declared.get(node, every))
         if unknown:
             raise ScenarioError(f"{where}: {node} has no parameter {unknown[0]!r}")
+        for name, value in params.items():
+            owners = [node] if node != ALL_NODES else [n for n in declared if name in declared[n]]
+            for owner in owners:
+                try:
+                    check_param_value(declared[owner][name], value)
+                except ParameterError as exc:
+                    raise ScenarioError(f"{where}: {node}: {exc}") from None
     return {node: dict(params) for node, params in data.items()}

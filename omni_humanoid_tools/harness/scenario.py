@@ -59,12 +59,22 @@ class Scenario:
     params: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
+#: The largest scenario seed: the imu takes ``seed + 1``, and a sensor's seed is at most
+#: 2**31 - 1 (omni_humanoid_sim/config.py).
+MAX_SEED = 2**31 - 2
+
+
 def _finite(value: Any, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ScenarioError(f"{key}: expected a number, got {value!r}")
-    if not math.isfinite(value):
+    try:
+        number = float(value)  # an integer beyond the float range overflows
+    except OverflowError:
+        raise ScenarioError(f"{key}: must be finite, got an integer of "
+                            f"{len(str(value))} digits") from None
+    if not math.isfinite(number):
         raise ScenarioError(f"{key}: must be finite, got {value!r}")
-    return float(value)
+    return number
 
 
 def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
@@ -83,9 +93,9 @@ def parse_scenario(data: Any, *, source: str = "<scenario>") -> Scenario:
 def _parse(data: Any) -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError("the top level must be a mapping")
-    unknown = sorted(set(data) - _KEYS)
+    unknown = sorted(repr(k) for k in set(data) - _KEYS)  # keys of any YAML type
     if unknown:
-        raise ScenarioError(f"unknown key {unknown[0]!r} (known: {sorted(_KEYS)})")
+        raise ScenarioError(f"unknown key {unknown[0]} (known: {sorted(_KEYS)})")
     for key in ("name", "goals", "tolerance", "timeout"):
         if key not in data:
             raise ScenarioError(f"missing key {key!r}")
@@ -114,8 +124,8 @@ def _parse(data: Any) -> Scenario:
     if controller not in CONTROLLERS:
         raise ScenarioError(f"controller: must be one of {CONTROLLERS}, got {controller!r}")
     seed = data.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(f"seed: must be a non-negative integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise ScenarioError(f"seed: must be an integer in [0, {MAX_SEED}], got {seed!r}")
     noise = data.get("sensor_noise", "default")
     if noise not in SENSOR_NOISE:
         raise ScenarioError(f"sensor_noise: must be one of {SENSOR_NOISE}, got {noise!r}")
@@ -128,13 +138,31 @@ def _parse(data: Any) -> Scenario:
     )
 
 
+def read_yaml_file(path: Path, what: str) -> Any:
+    """The parsed YAML of a user's file (``what`` names it in the error).
+
+    Raises:
+        ScenarioError: unreadable, not UTF-8, not YAML, or nested too deeply; one line.
+    """
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"cannot read {what} {path}: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{what} {path} is not UTF-8 text: {exc.reason} at byte "
+                            f"{exc.start}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{what} {path} is not valid YAML: "
+                            f"{' '.join(str(exc).split())}") from None
+    except ValueError as exc:  # PyYAML's int() of a literal beyond Python's digit limit
+        raise ScenarioError(f"{what} {path} is not valid YAML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{what} {path} is not valid YAML: nested too deeply") from None
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file; ScenarioError for unreadable or bad files."""
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise ScenarioError(f"cannot read scenario {p}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{p} is not valid YAML: {exc}") from exc
-    return parse_scenario(data, source=str(p))
+    return parse_scenario(read_yaml_file(p, "scenario"), source=str(p))

@@ -46,10 +46,10 @@ from omni_humanoid_tools.analysis.sweep_summary import (
     summary_json,
     summary_markdown,
 )
-from omni_humanoid_tools.errors import BagInputError, ScenarioError
+from omni_humanoid_tools.errors import BagInputError
 from omni_humanoid_tools.harness import random_routes
 from omni_humanoid_tools.harness.param_files import check_node_params
-from omni_humanoid_tools.harness.scenario import Scenario, load_scenario
+from omni_humanoid_tools.harness.scenario import Scenario, load_scenario, read_yaml_file
 from omni_humanoid_tools.harness.stack import run_params
 
 PLAN_FILE = "sweep.yaml"
@@ -115,13 +115,7 @@ def load_sweep_params(path: Path) -> dict[str, dict[str, Any]]:
         ScenarioError: unreadable or not YAML, not that shape, an unknown node, or a
             parameter the node (for ``/**``: any node) does not declare; one line.
     """
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError(f"cannot read --params {path}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"--params {path} is not valid YAML: "
-                            f"{' '.join(str(exc).split())}") from exc
+    data = read_yaml_file(path, "--params")
     if data is None:
         return {}
     return check_node_params(data, f"--params {path}")
