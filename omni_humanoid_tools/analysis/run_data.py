@@ -44,7 +44,7 @@ from omni_humanoid_ros.topics import (
     WHEEL_CMD,
 )
 from omni_humanoid_tools.bag.reader import BagReader
-from omni_humanoid_tools.errors import BagInputError
+from omni_humanoid_tools.errors import BagInputError, NotABagError
 
 #: Frames in which a twist or acceleration is already expressed in the world frame.
 WORLD_FRAMES = ("", "odom", "map", "world")
@@ -229,7 +229,13 @@ def run_limits(run_dir: str | Path, controller: str) -> tuple[AxisLimits | None,
 
 
 def _rawstamp_to_s(data: bytes) -> float:
-    """The header stamp of a CDR message whose first field is a std_msgs/Header (s)."""
+    """The header stamp of a CDR message whose first field is a std_msgs/Header (s).
+
+    Raises:
+        ValueError: ``data`` is too short to hold the stamp.
+    """
+    if len(data) < 4 + _STAMP.size:
+        raise ValueError(f"a message of {len(data)} bytes holds no header stamp")
     sec, nanosec = (_STAMP if data[1] == 1 else _STAMP_BE).unpack_from(data, 4)
     return sec + nanosec / 1e9
 
@@ -315,7 +321,10 @@ def load_run(bag_dir: str | Path) -> RunData:
         for item in bag.messages(wanted):
             by_topic[item.topic].append((item.log_time_ns / 1e9, item.message))
         for topic, _log_ns, data in bag.raw_messages([t for t in loop_topics if t in available]):
-            stamps[topic].append(_rawstamp_to_s(data))
+            try:
+                stamps[topic].append(_rawstamp_to_s(data))
+            except ValueError as exc:
+                raise NotABagError(f"{bag_dir}: {topic}: {exc}") from None
     if not by_topic[GROUND_TRUTH.name]:
         raise BagInputError(f"{bag_dir}: no {GROUND_TRUTH.name} messages to analyse")
     truth = _track(by_topic[GROUND_TRUTH.name])

@@ -317,8 +317,21 @@ def parse_metadata(dct: Mapping[str, Any], where: Path) -> BagMetadata:
     """A :class:`BagMetadata` from the parsed mapping under ``rosbag2_bagfile_information``.
 
     Raises:
-        NotABagError: a required key is missing or the version is newer than 9.
+        NotABagError: a required key is missing, a value has the wrong type, or the
+            version is newer than 9.
     """
+    try:
+        return _parse_metadata(dct, where)
+    except (TypeError, ValueError, AttributeError, KeyError, OverflowError) as exc:
+        # A hand-edited or damaged file: a list where a mapping goes, text for a number.
+        message = " ".join(str(exc).split())[:200]
+        raise NotABagError(f"{where}: malformed metadata ({type(exc).__name__}: "
+                           f"{message})") from None
+
+
+def _parse_metadata(dct: Mapping[str, Any], where: Path) -> BagMetadata:
+    if not isinstance(dct, Mapping):
+        raise NotABagError(f"{where}: 'rosbag2_bagfile_information' is not a mapping")
     version = int(_get(dct, "version", where))
     if version > METADATA_VERSION:
         raise NotABagError(f"{where}: metadata version {version} is newer than {METADATA_VERSION}")
@@ -376,8 +389,10 @@ def read_metadata(bag_dir: Path) -> BagMetadata:
         loaded = yaml.safe_load(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise NotABagError(f"{bag_dir}: no {METADATA_FILE} (not a rosbag2 bag?)") from None
-    except (OSError, yaml.YAMLError) as exc:
-        raise NotABagError(f"{path}: cannot read: {exc}") from None
+    except (OSError, yaml.YAMLError, ValueError) as exc:  # ValueError: not UTF-8
+        raise NotABagError(f"{path}: cannot read: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise NotABagError(f"{path}: cannot read: nested too deeply") from None
     if not isinstance(loaded, dict) or "rosbag2_bagfile_information" not in loaded:
         raise NotABagError(f"{path}: no 'rosbag2_bagfile_information' mapping")
     return parse_metadata(loaded["rosbag2_bagfile_information"], path)

@@ -23,8 +23,10 @@ Example:
 from __future__ import annotations
 
 import heapq
+import io
 import re
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager, redirect_stderr
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -33,6 +35,7 @@ from typing import IO, Any
 import yaml
 from mcap.reader import SeekingReader, make_reader
 from mcap.records import Metadata
+from mcap.summary import Summary
 from mcap_ros2.decoder import DecoderFactory
 
 from omni_humanoid_tools.bag.mcap_file import ROSBAG2_METADATA_RECORD
@@ -118,6 +121,42 @@ def rosbag2_custom_data(records: Iterable[Metadata]) -> dict[str, str]:
     return {}
 
 
+@contextmanager
+def damaged_data(where: Path) -> Iterator[None]:
+    """Turn what the mcap library or a message decoder raises on damaged bytes into a
+    one-line :class:`NotABagError` naming ``where``.
+
+    A file that has its footer is read through the ``mcap`` and ``mcap_ros2`` libraries,
+    which raise many types on bad bytes (McapError, struct.error, UnicodeDecodeError,
+    OverflowError, OSError from a seek, zstandard's and lz4's errors, the ``.msg``
+    parser's); each means the same here: the file is damaged.
+    """
+    try:
+        yield
+    except NotABagError:
+        raise
+    except Exception as exc:  # any of the libraries' errors (see above)
+        message = " ".join(str(exc).split())[:200]
+        raise NotABagError(f"{where}: damaged MCAP data ({type(exc).__name__}: {message})"
+                           ) from None
+
+
+class _QuietDecoderFactory(DecoderFactory):
+    """mcap_ros2's decoder factory without the ``.msg`` parser's own lines on stderr: a
+    damaged schema is one error (:func:`damaged_data`), as every other bad input."""
+
+    def decoder_for(self, message_encoding: str, schema: Any) -> Any:
+        with redirect_stderr(io.StringIO()):  # no yield inside: only this call is quiet
+            return super().decoder_for(message_encoding, schema)
+
+
+def _summary(reader: SeekingReader) -> Summary:
+    summary = reader.get_summary()
+    if summary is None:
+        raise NotABagError("the MCAP footer points to no summary")
+    return summary
+
+
 @dataclass(frozen=True)
 class BagMessage:
     """One decoded message: topic, log and publish times (ns), and the decoded object."""
@@ -168,7 +207,12 @@ class BagReader:
                 f"run 'omni-humanoid recover {where}' first"
             )
         stream.seek(0)
-        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        try:
+            with damaged_data(path):
+                reader = make_reader(stream, decoder_factories=[_QuietDecoderFactory()])
+        except NotABagError:
+            stream.close()
+            raise
         assert isinstance(reader, SeekingReader)
         return stream, reader
 
@@ -201,6 +245,11 @@ class BagReader:
         return [reader for _stream, reader in self._files]
 
     @property
+    def where(self) -> Path:
+        """The bag's directory, or its bare file: what its errors name."""
+        return self.location.bag_dir or self.location.mcap_paths[0]
+
+    @property
     def name(self) -> str:
         """The bag's name: its directory name, or the file stem of a bare file."""
         if self.location.bag_dir is not None:
@@ -210,20 +259,21 @@ class BagReader:
     def topics(self) -> dict[str, str]:
         """Topic name to ``pkg/msg/Type`` of every channel of every file."""
         topics: dict[str, str] = {}
-        for reader in self.readers:
-            summary = reader.get_summary()
-            assert summary is not None
-            for ch in summary.channels.values():
-                schema = summary.schemas.get(ch.schema_id)
-                topics.setdefault(ch.topic, schema.name if schema is not None else "")
+        with damaged_data(self.where):
+            for reader in self.readers:
+                summary = _summary(reader)
+                for ch in summary.channels.values():
+                    schema = summary.schemas.get(ch.schema_id)
+                    topics.setdefault(ch.topic, schema.name if schema is not None else "")
         return topics
 
     def message_counts(self) -> dict[str, int]:
         """Topic name to number of messages in all files, from the summary statistics."""
         counts: dict[str, int] = {}
-        for reader in self.readers:
-            for topic, count in _file_counts(reader).items():
-                counts[topic] = counts.get(topic, 0) + count
+        with damaged_data(self.where):
+            for reader in self.readers:
+                for topic, count in _file_counts(reader).items():
+                    counts[topic] = counts.get(topic, 0) + count
         return counts
 
     def metadata(self) -> BagMetadata:
@@ -231,40 +281,50 @@ class BagReader:
         their summaries, and ``custom_data`` from their ``rosbag2`` records."""
         if self.location.metadata is not None:
             return self.location.metadata
-        return combine_files([
-            _file_metadata(path, reader)
-            for path, reader in zip(self.location.mcap_paths, self.readers, strict=True)
-        ])
+        with damaged_data(self.where):
+            return combine_files([
+                _file_metadata(path, reader)
+                for path, reader in zip(self.location.mcap_paths, self.readers, strict=True)
+            ])
 
     def raw_messages(
         self, topics: Iterable[str] | None = None
     ) -> Iterator[tuple[str, int, bytes]]:
-        """(topic, log time ns, CDR bytes) of ``topics`` (all if None) in log-time order."""
+        """(topic, log time ns, CDR bytes) of ``topics`` (all if None) in log-time order.
+
+        Raises:
+            NotABagError: damaged data (:func:`damaged_data`).
+        """
         wanted = None if topics is None else list(topics)
-        per_file = [
-            ((channel.topic, message.log_time, message.data)
-             for _schema, channel, message in reader.iter_messages(
-                 topics=wanted, log_time_order=True))
-            for reader in self.readers
-        ]
-        yield from heapq.merge(*per_file, key=lambda item: item[1])
+        with damaged_data(self.where):
+            per_file = [
+                ((channel.topic, message.log_time, message.data)
+                 for _schema, channel, message in reader.iter_messages(
+                     topics=wanted, log_time_order=True))
+                for reader in self.readers
+            ]
+            yield from heapq.merge(*per_file, key=lambda item: item[1])
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-        """Decoded messages of ``topics`` (all if None) in log-time order."""
+        """Decoded messages of ``topics`` (all if None) in log-time order.
+
+        Raises:
+            NotABagError: damaged data (:func:`damaged_data`).
+        """
         wanted = None if topics is None else list(topics)
-        per_file = [
-            (BagMessage(channel.topic, message.log_time, message.publish_time, decoded)
-             for _schema, channel, message, decoded in reader.iter_decoded_messages(
-                 topics=wanted, log_time_order=True))
-            for reader in self.readers
-        ]
-        yield from heapq.merge(*per_file, key=lambda item: item.log_time_ns)
+        with damaged_data(self.where):
+            per_file = [
+                (BagMessage(channel.topic, message.log_time, message.publish_time, decoded)
+                 for _schema, channel, message, decoded in reader.iter_decoded_messages(
+                     topics=wanted, log_time_order=True))
+                for reader in self.readers
+            ]
+            yield from heapq.merge(*per_file, key=lambda item: item.log_time_ns)
 
 
 def _file_counts(reader: SeekingReader) -> dict[str, int]:
     """Topic name to number of messages of one file, from its summary statistics."""
-    summary = reader.get_summary()
-    assert summary is not None
+    summary = _summary(reader)
     counts = {ch.topic: 0 for ch in summary.channels.values()}
     if summary.statistics is not None:
         for channel_id, count in summary.statistics.channel_message_counts.items():
@@ -274,8 +334,7 @@ def _file_counts(reader: SeekingReader) -> dict[str, int]:
 
 def _file_metadata(path: Path, reader: SeekingReader) -> BagMetadata:
     """The metadata of one complete MCAP file, from its summary and ``rosbag2`` records."""
-    summary = reader.get_summary()
-    assert summary is not None
+    summary = _summary(reader)
     counts = _file_counts(reader)
     topics = [
         TopicMetadata(

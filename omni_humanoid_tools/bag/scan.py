@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from mcap.exceptions import EndOfFile, McapError
+from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -122,8 +122,10 @@ def scan_mcap(path: Path, *, keep_messages: bool = True) -> McapScan:
                     scan.metadata.append(record)
         except EndOfFile:
             pass
-        except (McapError, ValueError, struct.error) as exc:
-            scan.problem = f"stopped at a damaged record: {exc}"
+        except Exception as exc:  # McapError, struct.error, a decompressor's error, ...
+            # whatever the mcap library raises on bad bytes: the records end there
+            scan.problem = (f"stopped at a damaged record: {type(exc).__name__}: "
+                            f"{' '.join(str(exc).split())[:200]}")
             scan.complete = False
         scan.readable_bytes = length
     return scan
