@@ -18,7 +18,6 @@ with every run.
 from __future__ import annotations
 
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -34,7 +33,7 @@ from omni_humanoid_tools.analysis.run_data import load_run
 from omni_humanoid_tools.bag.reader import BagReader
 from omni_humanoid_tools.errors import RunError
 from omni_humanoid_tools.harness.processes import ProcessGroup
-from omni_humanoid_tools.harness.run import fresh_domain_id, run_scenario
+from omni_humanoid_tools.harness.run import fresh_domain_id, node_environment, run_scenario
 from omni_humanoid_tools.harness.scenario import DEFAULT_SCHED_POLICY, Scenario
 from omni_humanoid_tools.harness.stack import params_files_for
 
@@ -140,8 +139,7 @@ def bench_recorder(*, rate_hz: float, topics: int, duration_s: float) -> dict[st
     names = [t.name for t in ALL_TOPICS[:topics]]
     work = Path(tempfile.mkdtemp(prefix="omni_humanoid_bench_"))
     bag_dir = work / "bag"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    env = node_environment(fresh_domain_id())
     group = ProcessGroup(env, work)
     overrides = {"output": str(bag_dir), "topics": names}
     try:

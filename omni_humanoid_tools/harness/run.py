@@ -20,7 +20,7 @@ import shutil
 import signal
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -66,6 +66,41 @@ DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "omni_humanoid_domains"
 _RESERVED: dict[int, int] = {}
 
 Progress = Callable[[str], None]
+
+#: What the harness sets in every node's environment and its own: DDS discovery stays on
+#: this machine whatever the user's shell says (docs/security.md).
+DISCOVERY_RANGE = "LOCALHOST"
+#: Dropped from that environment: the unicast peers a node would reach on other hosts
+#: even with a LOCALHOST range (ROS 2's "Improved Dynamic Discovery"), and the
+#: deprecated switch that the range replaces.
+DROPPED_DISCOVERY_VARIABLES = ("ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY")
+
+
+def node_environment(domain: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The environment of a run's node processes: ``base`` (default ``os.environ``) on
+    ``domain``, with localhost-only discovery (:data:`DISCOVERY_RANGE`, replacing any
+    range the user set) and without :data:`DROPPED_DISCOVERY_VARIABLES`.
+
+    Example:
+        >>> env = node_environment(7, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
+        ...                            "ROS_STATIC_PEERS": "192.168.0.1", "HOME": "/root"})
+        >>> sorted(env.items())  # doctest: +NORMALIZE_WHITESPACE
+        [('HOME', '/root'), ('PYTHONUNBUFFERED', '1'),
+         ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'), ('ROS_DOMAIN_ID', '7')]
+    """
+    env = dict(os.environ if base is None else base)
+    for name in DROPPED_DISCOVERY_VARIABLES:
+        env.pop(name, None)
+    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE=DISCOVERY_RANGE,
+               PYTHONUNBUFFERED="1")
+    return env
+
+
+def keep_own_discovery_local() -> None:
+    """The same for the harness's own node (rclpy reads them at ``rclpy.init``)."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = DISCOVERY_RANGE
+    for name in DROPPED_DISCOVERY_VARIABLES:
+        os.environ.pop(name, None)
 
 
 @dataclass(frozen=True)
@@ -279,11 +314,9 @@ def run_scenario(
     log_dir = work / "logs"
     log_dir.mkdir()
     domain = fresh_domain_id()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               PYTHONUNBUFFERED="1")
+    env = node_environment(domain)
     env[SCHED_POLICY_ENV] = sched_policy
-    # The harness's own node: localhost discovery too (read at rclpy.init).
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    keep_own_discovery_local()
     overrides = node_overrides(scenario, bag_dir, rtf, lockstep=lockstep)
     group = ProcessGroup(env, log_dir)
     nodes = node_set(scenario.controller)
