@@ -58,6 +58,11 @@ YAML_VALUES = st.recursive(
     max_leaves=8)
 
 
+#: What ``expect_input_error`` holds unchanged around ``recover``, which rewrites a damaged
+#: bag by design: nothing (no such path).
+REWRITTEN = Path("/nonexistent/omni_humanoid_fuzz")
+
+
 def digest(root: Path) -> dict[str, str]:
     """The SHA-256 of every file under ``root`` (or of ``root`` itself)."""
     files = [root] if root.is_file() else sorted(p for p in root.rglob("*") if p.is_file())
@@ -267,12 +272,17 @@ def test_a_truncated_bag_is_refused_then_recovered(
     if not keep_metadata:
         (bag_dir / METADATA_FILE).unlink()
     assert isinstance(read_bag(bag_dir), BagInputError)  # no footer: run recover first
-    report = expect_input_error(BagInputError, lambda: recover(bag_dir), tmp_path / "nothing")
+    # recover rewrites the damaged file by design: no input is held unchanged (REWRITTEN)
+    report = expect_input_error(BagInputError, lambda: recover(bag_dir), REWRITTEN)
     if isinstance(report, BagInputError):
         return
     assert report.messages <= 100 + 100 // 2 + 100 // 5 + 3
     result = read_bag(bag_dir)  # recovered: it reads, or holds no ground truth to analyse
-    assert not isinstance(result, BagInputError) or "no /sim/ground_truth" in str(result)
+    if isinstance(result, BagInputError):
+        assert "no /sim/ground_truth" in str(result)
+    else:  # the whole records before the cut: a prefix of the run
+        truth = load_run(small_bag).truth.t_s
+        assert list(result.truth.t_s) == list(truth[:len(result.truth.t_s)])
 
 
 @FUZZ
@@ -290,7 +300,7 @@ def test_a_bag_with_flipped_bytes(small_bag: Path, small_zstd_bag: Path, tmp_pat
     read_bag(bag_dir)
     (bag_dir / METADATA_FILE).unlink()
     read_bag(bag_dir)
-    expect_input_error(BagInputError, lambda: recover(bag_dir), tmp_path / "nothing")
+    expect_input_error(BagInputError, lambda: recover(bag_dir), REWRITTEN)
     read_bag(bag_dir)
 
 
