@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import time
@@ -45,10 +46,10 @@ def bench_plant(duration_s: float = 10.0, time_step: float = DEFAULT_TIME_STEP_S
         distance driven as a sanity check that the robot moved.
 
     Raises:
-        ValueError: for a non-positive duration or an invalid step.
+        ValueError: for a non-positive or infinite duration or an invalid step.
     """
-    if not duration_s > 0.0:
-        raise ValueError(f"duration_s must be positive, got {duration_s}")
+    if not 0.0 < duration_s < math.inf:
+        raise ValueError(f"duration_s must be positive and finite, got {duration_s}")
     cfg = load_robot_config(robot_config)
     settings = PlantSettings(time_step_s=time_step)
     if solver_iterations is not None:

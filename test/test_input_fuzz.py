@@ -357,3 +357,29 @@ def test_analyze_and_recover_refuse_a_bad_bag_folder_in_one_line(
             assert err.startswith(f"omni-humanoid {command[0]}: error: ") and \
                 err.count("\n") == 1, (name, err)
             assert digest(bag_dir) == before, (name, command)
+
+
+# ---------------------------------------------------------------- command lines
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["run", str(FOUR_POINTS), "--out", "{file}"], "error: --out {file}: File exists"),
+    (["bench", "plant", "--duration", "-1"], "duration_s must be positive and finite"),
+    (["bench", "plant", "--duration", "inf"], "duration_s must be positive and finite"),
+    (["bench", "plant", "--time-step", "0"], "time_step_s must be in (0, 0.05], got 0.0"),
+    (["bench", "recorder", "--rate-hz", "0"], "rate_hz must be positive and finite"),
+    (["bench", "recorder", "--duration", "nan"], "duration_s must be positive and finite"),
+], ids=["run-out-is-a-file", "plant-negative", "plant-inf", "plant-step-0", "recorder-rate-0",
+        "recorder-nan"])
+def test_commands_refuse_bad_options_in_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str],
+        message: str) -> None:
+    """These gave tracebacks (FileExistsError, ValueError, OverflowError) with exit 1, or
+    (a time step of 0) ran with the default step instead."""
+    taken = tmp_path / "taken"
+    taken.write_text("")
+    argv = [a.format(file=taken) for a in argv]
+    assert cli.main(argv) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert err.startswith(f"omni-humanoid {argv[0]}: error: ") and err.count("\n") == 1, err
+    assert message.format(file=taken) in err

@@ -18,6 +18,7 @@ with every run.
 from __future__ import annotations
 
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -136,6 +137,9 @@ def bench_recorder(*, rate_hz: float, topics: int, duration_s: float) -> dict[st
     """Publish ``topics`` topics at ``rate_hz`` for ``duration_s`` into a recorder."""
     if not 1 <= topics <= len(ALL_TOPICS):
         raise ValueError(f"topics must be in [1, {len(ALL_TOPICS)}], got {topics}")
+    for name, value in (("rate_hz", rate_hz), ("duration_s", duration_s)):
+        if not 0.0 < value < math.inf:
+            raise ValueError(f"{name} must be positive and finite, got {value}")
     names = [t.name for t in ALL_TOPICS[:topics]]
     work = Path(tempfile.mkdtemp(prefix="omni_humanoid_bench_"))
     bag_dir = work / "bag"

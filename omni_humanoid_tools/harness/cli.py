@@ -82,6 +82,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file of that name, no permission, ...
+        print(f"omni-humanoid run: error: --out {args.out}: {exc.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
         result = run_scenario(scenario, args.out, rtf=args.rtf, lockstep=args.lockstep,
                               compose=args.compose, sched_policy=args.sched_policy,
                               foxglove_port=args.foxglove)
@@ -130,12 +135,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from omni_humanoid_sim.bench import bench_plant
         from omni_humanoid_sim.config import DEFAULT_TIME_STEP_S
 
-        result = bench_plant(args.duration, args.time_step or DEFAULT_TIME_STEP_S)
+        step = DEFAULT_TIME_STEP_S if args.time_step is None else args.time_step
+        try:
+            result = bench_plant(args.duration, step)
+        except ValueError as exc:  # its checks of --duration and --time-step
+            print(f"omni-humanoid bench: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     elif args.target == "recorder":
         from omni_humanoid_tools.harness.bench import bench_recorder
 
-        result = bench_recorder(rate_hz=args.rate_hz, topics=args.topics,
-                                duration_s=args.duration)
+        try:
+            result = bench_recorder(rate_hz=args.rate_hz, topics=args.topics,
+                                    duration_s=args.duration)
+        except ValueError as exc:  # its checks of --rate-hz, --topics and --duration
+            print(f"omni-humanoid bench: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     elif args.target == "odometry":
         from omni_humanoid_sim.odometry_check import check_odometry
 
