@@ -50,6 +50,15 @@ fusion_observer:
     # max_wheel_speed_rad_s) is rejected; samples continuing from such a jump are a counter
     # reset and re-baseline the odometry. Range [1, 100].
     encoder_rate_margin: 1.5
+    # A sensor sample stamped more than this after the newest one taken is held (stamp_jump)
+    # and taken only when the next sample continues from it: one stamp far in the future is
+    # never used (docs/faults.md, stray and foreign samples). Range [0.01, 60].
+    stream_max_gap_s: 0.25
+    # Each sensor topic follows the publisher its stream started with (by its sequence
+    # numbers) and drops the samples of any other (foreign_publisher); after this many
+    # samples in a row of one other publisher, none of the followed one between them, that
+    # one is followed (a restarted driver). Range [1, 100000].
+    publisher_handover_samples: 25
     # Samples between the three points of eq 19 for the published velocity (1 = consecutive;
     # 3 = 12 ms at 250 Hz, three times less quantisation noise). Range [1, 50].
     encoder_rate_stride: 3

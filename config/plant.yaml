@@ -23,6 +23,11 @@ plant:
     # Sim time (s) without a valid /wheel_cmd before the wheels stop; also the accepted
     # stamp window around sim time. Range [0.01, 10].
     command_timeout: 0.2
+    # /wheel_cmd follows the publisher that sent the first command (by its sequence numbers)
+    # and rejects the commands of any other (foreign_publisher); after this many in a row of
+    # one other publisher, none of the followed one between them, that one is followed (a
+    # restarted controller). Range [1, 100000].
+    publisher_handover_commands: 25
     # Start pose in odom: [x m, y m, yaw rad].
     initial_pose: [0.0, 0.0, 0.0]
     # Floor friction coefficient. Range [0.01, 10].

@@ -374,6 +374,15 @@ class FusionObserverConfig(LockstepParam, RobotConfigParam):
         1.5, "An encoder sample implying a wheel speed above this times the motor limit "
         "(robot.yaml max_wheel_speed_rad_s) is rejected; samples continuing from such a jump "
         "are a counter reset and re-baseline the odometry.", 1.0, 100.0)
+    stream_max_gap_s: float = param(
+        0.25, "A sensor sample stamped more than this after the newest one taken is held "
+        "(stamp_jump) and taken only when the next sample continues from it: one stamp far "
+        "in the future is never used (docs/faults.md, stray and foreign samples).", 0.01, 60.0)
+    publisher_handover_samples: int = param(
+        25, "Each sensor topic follows the publisher its stream started with (by its "
+        "sequence numbers) and drops the samples of any other (foreign_publisher); after "
+        "this many samples in a row of one other publisher, none of the followed one "
+        "between them, that one is followed (a restarted driver).", 1, 100000)
     encoder_rate_stride: int = param(
         3, "Samples between the three points of eq 19 for the published velocity "
         "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",

@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import math
 from functools import partial
+from typing import Any
 
 from omni_humanoid_control.config import FusionObserverConfig
 from omni_humanoid_core import frames
+from omni_humanoid_core.checks import all_finite
 from omni_humanoid_core.kinematics import (
     BaseKinematics,
     KinematicsMode,
@@ -39,6 +41,7 @@ from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_core.roller_phase import RollerPhaseForward
 from omni_humanoid_core.sensor_checks import Verdict, imu_fields
 from omni_humanoid_core.sensor_merge import SampleMerge
+from omni_humanoid_core.stream_gate import PublisherGate, StampGate
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_core.yaw_fusion import FusionMode
 from omni_humanoid_ros import cdr, tf, topics
@@ -108,6 +111,12 @@ class FusionObserverNode(LeanNode):
             self, self._report, inputs=[Silence(SENSOR_SAMPLES, "sensors_silent_s")],
             stamp_ns=lambda: self.merge.released_ns or 0, count_key="{source}_{reason}",
             counted="in the last period: ")
+        # Each stream: the publisher it started with, stamps that go on (core.stream_gate).
+        self.publisher_gates = {s.value: PublisherGate(
+            handover=config.publisher_handover_samples) for s in Sensor}
+        self.stamp_gates = {s.value: StampGate(config.stream_max_gap_s) for s in Sensor}
+        self.sensor_topics = {Sensor.ENCODERS.value: topics.ENCODERS.name,
+                              Sensor.IMU.value: topics.IMU.name}
         for sensor, topic in ((Sensor.ENCODERS, topics.ENCODERS), (Sensor.IMU, topics.IMU)):
             self.subscribe(topic, partial(self._push, sensor.value), raw=True)
         table = "none" if correction is None else f"{correction.directions_rad.size} directions"
@@ -118,7 +127,7 @@ class FusionObserverNode(LeanNode):
                                f"{config.encoder_missed_pulse_probability:g}, start pose "
                                f"{[x, y, yaw]}" + (", lockstep" if config.lockstep else ""))
 
-    def _push(self, stream: str, data: bytes) -> None:
+    def _push(self, stream: str, data: bytes, info: dict[str, Any]) -> None:
         try:
             msg = (cdr.decode_imu(data) if stream == Sensor.IMU.value
                    else cdr.decode_joint_state(data))
@@ -126,8 +135,40 @@ class FusionObserverNode(LeanNode):
             self.diagnostics.count(stream, Verdict.MALFORMED.value)
             return
         self.diagnostics.received(SENSOR_SAMPLES)
-        if not self.merge.push(stream, msg.stamp_ns, msg):
+        stamp = self.stamp_gates[stream]
+        newest = stamp.newest_s
+        if newest is not None and msg.stamp_ns / NS_PER_S <= newest:
             self.diagnostics.count(stream, Verdict.OUT_OF_ORDER.value)
+            return
+        if not self.publisher_gates[stream].admit(info.get("publication_sequence_number")):
+            # Dropped whole; counted by what is wrong with it, if anything, else as foreign.
+            self.diagnostics.count(stream, self._format_fault(stream, msg)
+                                   or Verdict.FOREIGN.value)
+            return
+        outcome = stamp.admit(msg.stamp_ns / NS_PER_S)
+        if outcome != StampGate.TAKEN:
+            self.diagnostics.count(stream, outcome)
+        elif not self.merge.push(stream, msg.stamp_ns, msg):
+            self.diagnostics.count(stream, Verdict.OUT_OF_ORDER.value)
+
+    def _format_fault(self, stream: str, msg: Any) -> str | None:
+        """What a sample's content alone makes of it (as :meth:`_take_encoders` and
+        :meth:`_take_imu` would count it), or None if it is well formed."""
+        if stream == Sensor.ENCODERS.value:
+            if not msg.position:
+                return Verdict.DROPOUT.value
+            try:
+                named_values(msg.name, msg.position, self.wheel_names)
+            except ValueError:
+                return Verdict.MALFORMED.value
+            return None
+        fields = imu_fields(msg.orientation_covariance, msg.angular_velocity_covariance,
+                            msg.linear_acceleration_covariance)
+        used = [value for value, ok in ((msg.orientation, fields.orientation),
+                                        (msg.angular_velocity, fields.angular_velocity),
+                                        (msg.linear_acceleration, fields.linear_acceleration))
+                if ok]
+        return None if all_finite(msg.stamp_ns, *used) else Verdict.NON_FINITE.value
 
     def wake_at_s(self) -> float | None:
         return self.merge.wall_deadline()
@@ -199,11 +240,18 @@ class FusionObserverNode(LeanNode):
     def _report(self) -> Report:
         """The observer's part of its /diagnostics (a stale sensor is its fault)."""
         stale = sorted(s.value for s in self.stale)
+        publishers = {name: self.count_publishers(name) for name in self.sensor_topics.values()}
+        shared = [f"{n} publishers on {name}" for name, n in publishers.items() if n > 1]
         return Report(values={
+            **{f"{name} publishers": str(n) for name, n in publishers.items()},
+            **{f"{stream}_publisher_handovers": str(gate.handovers)
+               for stream, gate in self.publisher_gates.items()},
             "fusion_mode": self.config.fusion_mode, "stale_sensors": ",".join(stale),
             "encoder_resets": str(self.observer.encoder_resets),
             "gyro_bias_rad_s": f"{self.observer.gyro_bias_rad_s:.6f}",
-        }, fault=f"stale: {', '.join(stale)}" if stale else "")
+        }, fault=f"stale: {', '.join(stale)}" if stale else "",
+            warning=("; ".join(shared) + " (only the first one's samples are used)"
+                     if shared else ""))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -44,6 +44,8 @@ class Verdict(Enum):
     OUT_OF_ORDER = "out_of_order"
     IMPLAUSIBLE_JUMP = "implausible_jump"
     WAITING = "waiting_for_initial_yaw"
+    FOREIGN = "foreign_publisher"  # from a publisher other than the stream's (stream_gate)
+    STAMP_JUMP = "stamp_jump"  # stamped far after the stream, not (yet) confirmed
 
     @property
     def used(self) -> bool:

@@ -30,6 +30,7 @@ class Rejection(Enum):
     NON_FINITE = "non_finite"            # NaN or inf
     STALE = "stale"                      # stamp older than the timeout
     FUTURE = "future"                    # stamp more than the timeout ahead of sim time
+    FOREIGN_PUBLISHER = "foreign_publisher"  # valid, but not from the followed publisher
 
 
 def check_stamp(stamp_s: float, now_s: float, timeout_s: float) -> Rejection | None:
@@ -93,13 +94,20 @@ class WheelCommandGate:
         self._received_s: float | None = None
 
     def submit(self, names: Sequence[str], rates_rad_s: Sequence[float], stamp_s: float,
-               now_s: float) -> Rejection | None:
-        """Offer a command received at sim time ``now_s``; returns the rejection, if any."""
+               now_s: float, *, foreign: bool = False) -> Rejection | None:
+        """Offer a command received at sim time ``now_s``; returns the rejection, if any.
+
+        ``foreign``: it comes from a publisher other than the one followed
+        (``core.stream_gate.PublisherGate``): rejected, under the first other reason it
+        has, else as ``foreign_publisher``.
+        """
         result = check_stamp(stamp_s, now_s, self.timeout_s)
         if result is None:
             checked = check_joint_values(names, rates_rad_s, self.wheel_names, require_all=True)
             if isinstance(checked, Rejection):
                 result = checked
+            elif foreign:
+                result = Rejection.FOREIGN_PUBLISHER
             else:
                 self._rates = np.array([checked[n] for n in self.wheel_names])
                 self._received_s = now_s

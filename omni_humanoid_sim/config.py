@@ -81,6 +81,11 @@ class PlantNodeConfig(LockstepParam, RobotConfigParam):
     command_timeout: float = param(
         0.2, "Sim time (s) without a valid /wheel_cmd before the wheels stop; also the "
         "accepted stamp window around sim time.", 0.01, 10.0)
+    publisher_handover_commands: int = param(
+        25, "/wheel_cmd follows the publisher that sent the first command (by its sequence "
+        "numbers) and rejects the commands of any other (foreign_publisher); after this "
+        "many in a row of one other publisher, none of the followed one between them, that "
+        "one is followed (a restarted controller).", 1, 100000)
     initial_pose: tuple[float, ...] = param(
         _DEFAULTS.initial_pose, "Start pose in odom: [x m, y m, yaw rad].")
     ground_friction: float = param(_DEFAULTS.ground_friction, "Floor friction coefficient.",

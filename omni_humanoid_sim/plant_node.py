@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable
+from typing import Any
 
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
@@ -40,6 +41,7 @@ from std_msgs.msg import String
 
 from omni_humanoid_core import frames
 from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_core.stream_gate import PublisherGate
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, tf, topics
 from omni_humanoid_ros.conversions import stamp_to_s
@@ -85,6 +87,8 @@ class PlantNode(LeanNode):
         self.plant = MecanumPlant(robot, config.settings)
         dt = self.plant.time_step_s
         self.wheels = WheelCommandGate(self.plant.wheel_names, config.command_timeout)
+        # The publisher /wheel_cmd's stream started with (core.stream_gate).
+        self.commander = PublisherGate(handover=config.publisher_handover_commands)
         self.arms = ArmCommandGate(self.plant.arm_joint_names, config.command_timeout)
         self.pacer = Pacer(dt, config.rtf, max_steps_per_call=MAX_STEPS_PER_WAKE)
         self.schedule = StepSchedule(
@@ -114,15 +118,16 @@ class PlantNode(LeanNode):
             f"{config.settings.initial_pose}" + (", lockstep" if config.lockstep else ""))
 
     # -- commands ---------------------------------------------------------------------
-    def _on_wheel_cmd(self, data: bytes) -> None:
+    def _on_wheel_cmd(self, data: bytes, info: dict[str, Any]) -> None:
         try:
             msg = cdr.decode_joint_state(data)
         except ValueError:
             self.wheels.rejected[Rejection.LENGTH_MISMATCH] += 1
             self._warn_rejected("/wheel_cmd", Rejection.LENGTH_MISMATCH)
             return
+        foreign = not self.commander.admit(info.get("publication_sequence_number"))
         rejection = self.wheels.submit(msg.name, msg.velocity, msg.stamp_ns / NS_PER_S,
-                                       self.plant.time_s)
+                                       self.plant.time_s, foreign=foreign)
         if rejection is not None:
             self._warn_rejected("/wheel_cmd", rejection)
         else:
@@ -198,6 +203,7 @@ class PlantNode(LeanNode):
         (which do not change the level)."""
         pace = self.pace.read(time.monotonic(), self.plant.step_count)
         waited = self.gate.waiting_for_ns
+        commanders = self.count_publishers(topics.WHEEL_CMD.name)
         return Report(values={
             "real_time_factor": f"{pace.real_time_factor:.3f}",
             "target_real_time_factor": f"{self.config.rtf:.3f}",
@@ -206,9 +212,13 @@ class PlantNode(LeanNode):
             "lockstep": str(self.config.lockstep).lower(),
             "lockstep_waiting_for": "" if waited is None else f"/wheel_cmd {waited / 1e9:.3f} s",
             "wheel_command_timed_out": str(self.wheels.timed_out(self.plant.time_s)).lower(),
+            f"{topics.WHEEL_CMD.name} publishers": str(commanders),
+            "wheel_publisher_handovers": str(self.commander.handovers),
             **rejection_values(self.wheels, self.arms),
-        }, fault=self.gate.fault, warning=(
-            f"real-time factor {pace.real_time_factor:.2f} below target" if pace.slow else ""))
+        }, fault=self.gate.fault, warning="; ".join(filter(None, (
+            f"real-time factor {pace.real_time_factor:.2f} below target" if pace.slow else "",
+            f"{commanders} publishers on {topics.WHEEL_CMD.name} (only the first one's "
+            "commands are used)" if commanders > 1 else ""))))
 
     def destroy_node(self) -> None:
         """Close the physics client, then the node."""
