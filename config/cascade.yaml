@@ -57,6 +57,11 @@
     # Free-running: the longest wall time a due tick waits for its inputs before it runs
     # with the newest ones there are (lockstep waits without a limit). Range [0, 1].
     input_grace_s: 0.005
+    # Each input follows the publisher its stream started with (by its sequence numbers) and
+    # drops the messages of any other (foreign_publisher); after this many in a row of one
+    # other publisher, none of the followed one between them, that one is followed (a
+    # restarted node). Range [1, 100000].
+    publisher_handover_messages: 25
     # The goal tolerance (m): a goal is announced reached when the estimate is within
     # reach_fraction of it (eq 46's floor), leaving the rest to the observer's error. Range
     # [0.0001, 1].

@@ -90,6 +90,11 @@ class LoopConfig(LockstepParam, RobotConfigParam):
         0.005, "Free-running: the longest wall time a due tick waits for its inputs before "
         "it runs with the newest ones there are (lockstep waits without a limit).",
         0.0, 1.0)
+    publisher_handover_messages: int = param(
+        25, "Each input follows the publisher its stream started with (by its sequence "
+        "numbers) and drops the messages of any other (foreign_publisher); after this many "
+        "in a row of one other publisher, none of the followed one between them, that one "
+        "is followed (a restarted node).", 1, 100000)
 
     def __post_init__(self) -> None:
         for name, enum in (("kinematics_mode", KinematicsMode), ("limit_mode", LimitMode),

@@ -32,6 +32,7 @@ from omni_humanoid_core.checks import FloatArray
 from omni_humanoid_core.kinematics import BaseKinematics, rotate_world_to_body
 from omni_humanoid_core.loop_health import InputFreshness, LoopRateMonitor
 from omni_humanoid_core.robot_config import RobotConfig, load_robot_config
+from omni_humanoid_core.stream_gate import PublisherGate
 from omni_humanoid_core.ticks import Deferred, Tick, TickScheduler
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import ns_to_stamp
@@ -80,6 +81,8 @@ class LoopNode(LeanNode, Generic[C]):
             {n: 1.0 / rate for n, rate in producers.items() if rate < self.rate_hz})
         self.monitor = LoopRateMonitor(self.rate_hz)
         self._inputs: dict[str, Subscription] = {}
+        #: Each input's publisher rule (core.stream_gate), by topic.
+        self.publisher_gates: dict[str, PublisherGate] = {}
         self._trigger = trigger
         self.fault = ""
         self.converged = False
@@ -114,12 +117,25 @@ class LoopNode(LeanNode, Generic[C]):
                 self.diagnostics.count(topic.name, "non_finite")
             return decoded
 
-        def callback(data: bytes) -> None:
+        gate = PublisherGate(handover=self.config.publisher_handover_messages)
+        self.publisher_gates[topic.name] = gate
+
+        def foreign(info: dict[str, Any]) -> bool:
+            if gate.admit(info.get("publication_sequence_number")):
+                return False
+            self.diagnostics.count(topic.name, "foreign_publisher")
+            return True
+
+        def callback(data: bytes, info: dict[str, Any]) -> None:
+            if foreign(info):
+                return
             decoded = checked(data)
             if decoded is not None:
                 self._offer(topic, name, decoded[0], decoded[1])
 
-        def deferred(data: bytes) -> None:
+        def deferred(data: bytes, info: dict[str, Any]) -> None:
+            if foreign(info):
+                return
             try:
                 stamp_ns = cdr.header_stamp_ns(data)
             except ValueError:
@@ -201,7 +217,10 @@ class LoopNode(LeanNode, Generic[C]):
 
     def _report(self) -> Report:
         """The loop's part of its /diagnostics (the stale inputs are its fault)."""
+        publishers = {name: self.count_publishers(name) for name in self.publisher_gates}
+        shared = [f"{n} publishers on {name}" for name, n in publishers.items() if n > 1]
         return Report(values={
+            **{f"{name} publishers": str(n) for name, n in publishers.items()},
             "configured_rate_hz": f"{self.rate_hz:g}",
             "achieved_rate_hz": number(self.monitor.achieved_rate_hz()),
             "jitter_p99_ms": number(self.monitor.jitter_p99_ms()),
@@ -211,7 +230,9 @@ class LoopNode(LeanNode, Generic[C]):
             "waiting_for": ",".join(self.scheduler.waiting_for()),
             "converged": str(self.converged).lower(),
             "fault": self.fault,
-        }, fault=self.fault, message="converged" if self.converged else "running")
+        }, fault=self.fault, message="converged" if self.converged else "running",
+            warning=("; ".join(shared) + " (only the first one's messages are used)"
+                     if shared else ""))
 
     def body_velocity(self) -> FloatArray | None:
         """The newest estimated velocity in ``base_link``, if odometry came (an ``odom``

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +69,10 @@ class FaultProbe(LeanNode):
         self.subscribe(topics.ACCEL_REF, self._on_accel_ref, polled=True, raw=True)
         #: The newest stamp (ns) seen on each raw sensor topic.
         self.sensor_stamp_ns = {topics.ENCODERS.name: 0, topics.IMU.name: 0}
+        #: The last 4 s (at 250 Hz) of each raw sensor topic, (stamp ns, bytes), to replay.
+        self.sensor_raw: dict[str, deque[tuple[int, bytes]]] = {
+            name: deque(maxlen=1000) for name in self.sensor_stamp_ns}
+        self._own: set[bytes] = set()
         for topic in (topics.ENCODERS, topics.IMU):
             self.subscribe(topic, lambda data, name=topic.name: self._on_sensor(name, data),
                            polled=True, raw=True)
@@ -97,7 +102,11 @@ class FaultProbe(LeanNode):
         self.wheel_rates.append((msg.stamp_ns / NS_PER_S, np.array(msg.velocity)[index]))
 
     def _on_sensor(self, name: str, data: bytes) -> None:
-        self.sensor_stamp_ns[name] = max(self.sensor_stamp_ns[name], cdr.header_stamp_ns(data))
+        if bytes(data) in self._own:  # its own injections are not the sensors'
+            return
+        stamp = cdr.header_stamp_ns(data)
+        self.sensor_stamp_ns[name] = max(self.sensor_stamp_ns[name], stamp)
+        self.sensor_raw[name].append((stamp, bytes(data)))
 
     def _on_accel_ref(self, data: bytes) -> None:
         self.accel_ref_stamps.append(cdr.decode_vector6(data).stamp_ns / NS_PER_S)
@@ -112,6 +121,8 @@ class FaultProbe(LeanNode):
 
     # -- injecting --------------------------------------------------------------------
     def publish_raw(self, topic: str, data: bytes) -> None:
+        if topic in self.sensor_raw:
+            self._own.add(bytes(data))
         self.pubs[topic].publish(data)
 
     def send_wheels(self, rates: Sequence[float], stamp_ns: int,

@@ -161,3 +161,17 @@ def test_the_pace_is_measured_between_two_reads() -> None:
     assert meter.read(103.0, 1275).steps_per_s == 0.0  # no wall time passed: no steps
     fast = PaceMeter(0.002, 0.0, wall_s=0.0)  # as fast as possible: never slow
     assert fast.read(1.0, 100) == Pace(100.0, 0.2, slow=False)
+
+
+def test_a_foreign_command_is_rejected_under_its_first_other_reason() -> None:
+    """A second publisher's command (stream_gate.PublisherGate) changes nothing; it is
+    counted as foreign_publisher only when nothing else is wrong with it."""
+    gate = WheelCommandGate(WHEELS, 0.2)
+    assert gate.submit(list(WHEELS), [1.0] * 4, 5.0, 5.0) is None
+    assert gate.submit(list(WHEELS), [9.0] * 4, 5.001, 5.001,
+                       foreign=True) is Rejection.FOREIGN_PUBLISHER
+    assert gate.submit(list(WHEELS), [9.0] * 4, 4.0, 5.002, foreign=True) is Rejection.STALE
+    assert gate.submit(list(WHEELS), [math.nan] * 4, 5.0, 5.003,
+                       foreign=True) is Rejection.NON_FINITE
+    assert_allclose(gate.rates(5.1), 1.0)
+    assert not gate.timed_out(5.19) and gate.timed_out(5.21)  # its own timeout runs on

@@ -164,13 +164,15 @@ def test_03_future_stamped_wheel_command_is_ignored(stack: Stack) -> None:
 
 
 def test_04_wheel_command_stamped_zero_means_now(stack: Stack) -> None:
-    """As documented (docs/plant.md, commands.py): a zero stamp is "now" (hand-typed)."""
-    diag = stack.watch.diagnostic("plant")[2]
-    rejected_before = int(diag["rejected_commands"])
+    """As documented (docs/plant.md, commands.py): a zero stamp is "now" (hand-typed). The
+    probe is a second /wheel_cmd publisher, so its commands, once past the stamp check,
+    are rejected by the publisher rule (case 26): as foreign_publisher, not stale."""
+    reasons = ("stale", "future", "foreign_publisher")
+    before = {r: plant_rejections(stack, r) for r in reasons}
     inject_wheel_commands(stack, [0.0] * 4, offset_s=0.0, exact_stamp_ns=0)
-    rejected_after = int(stack.watch.diagnostic("plant")[2]["rejected_commands"])
-    print(f"\nstamp 0: {rejected_after - rejected_before} of 20 rejected")
-    assert rejected_after == rejected_before
+    delta = {r: plant_rejections(stack, r) - before[r] for r in reasons}
+    print(f"\nstamp 0: {delta}")
+    assert delta == {"stale": 0, "future": 0, "foreign_publisher": 20}
 
 
 @pytest.mark.parametrize(("case", "value"), [("05_nan", math.nan), ("06_plus_inf", math.inf),
@@ -183,11 +185,48 @@ def test_05_06_non_finite_wheel_command_is_ignored(stack: Stack, case: str,
 def test_07_huge_wheel_command_is_clamped_at_the_motor_limit(stack: Stack) -> None:
     w = stack.watch
     t0 = w.sim_time()
+    foreign = plant_rejections(stack, "foreign_publisher")
     inject_wheel_commands(stack, [1000.0, -1000.0, 1000.0, -1000.0], offset_s=0.0, count=40)
     w.spin_sim(2.0)  # the loops take the robot back to its station
     peak = max(float(np.max(np.abs(r))) for t, r in w.probe.wheel_rates if t >= t0)
-    print(f"\nhuge: peak wheel speed {peak:.3f} rad/s (limit {MOTOR_LIMIT})")
+    foreign = plant_rejections(stack, "foreign_publisher") - foreign
+    print(f"\nhuge: peak wheel speed {peak:.3f} rad/s (limit {MOTOR_LIMIT}); {foreign} of 40 "
+          "rejected as a second publisher's")
+    # The probe is a second publisher (case 26): its commands never reach the wheels. The
+    # clamp itself, on a command that is applied, is test_plant.py's.
+    assert foreign == 40
     assert peak <= MOTOR_LIMIT + 1e-6
+
+
+def station_speed(stack: Stack, seconds: float = 1.0) -> float:
+    """The largest true speed (m/s) while the robot keeps station for ``seconds``."""
+    w = stack.watch
+    t0 = w.sim_time()
+    w.spin_sim(seconds)
+    return max(s.speed for s in w.truth_since(t0))
+
+
+def test_26_a_second_wheel_cmd_publisher_is_rejected_and_reported(stack: Stack) -> None:
+    """A second controller on /wheel_cmd (the probe): 1 s of well-formed commands of
+    5 rad/s on every wheel, stamped now, 100 Hz, between the acceleration loop's own."""
+    settle(stack)
+    w = stack.watch
+    quiet = station_speed(stack)
+    before = plant_rejections(stack, "foreign_publisher")
+    start, t0 = w.position(), w.sim_time()
+    inject_wheel_commands(stack, [5.0] * 4, offset_s=0.0, count=100)
+    samples = w.truth_since(t0)
+    moved = max(float(np.linalg.norm(s.xy - start)) for s in samples)
+    speed = max(s.speed for s in samples)
+    level, message, values = w.diagnostic("plant")
+    rejected = int(values["rejected_wheel_foreign_publisher"]) - before
+    print(f"\nsecond /wheel_cmd publisher: {rejected} of 100 rejected, moved "
+          f"{moved * 1e3:.2f} mm, peak speed {speed * 1e3:.1f} mm/s (station keeping "
+          f"{quiet * 1e3:.1f}); plant level {level} '{message}', "
+          f"publishers {values['/wheel_cmd publishers']}")
+    assert rejected == 100
+    assert moved < AT_REST_M and speed < 0.02
+    assert values["/wheel_cmd publishers"] == "2" and level >= 1
 
 
 # -- sensor samples into the observer ---------------------------------------------------
@@ -249,11 +288,85 @@ def test_08_bad_encoder_samples_are_rejected_and_nothing_moves(stack: Stack) -> 
     print(f"\nencoders: {delta}, moved {moved * 1e3:.2f} mm, estimate error "
           f"{error_before * 1e3:.2f} -> {error * 1e3:.2f} mm")
     assert delta.get("encoders_malformed", 0) == 3  # NaN, inf, mismatched
-    assert delta.get("encoders_implausible_jump", 0) == 1
+    # well formed, but the probe's: a second publisher's (before the publisher rule, the
+    # jump check caught it as encoders_implausible_jump; case 8b still meets that check)
+    assert delta.get("encoders_foreign_publisher", 0) == 1
     assert moved < AT_REST_M
     # The estimate did not take the 20 rad glitch (that would be ~1 m): the error the
     # earlier cases left (a few mm of odometry drift) stays what it was.
     assert abs(error - error_before) < 0.002
+
+
+def stray_effect(stack: Stack, inject_fault: Callable[[], None]) -> tuple[dict[str, int],
+                                                                         float, float, float]:
+    """Settle, inject, watch 1 s: (counter deltas, moved m, peak speed m/s, change of the
+    estimate's error m)."""
+    settle(stack)
+    w = stack.watch
+    before = observer_counts(stack)
+    start, t0 = w.position(), w.sim_time()
+    error_before = w.estimate_error()
+    inject_fault()
+    w.spin_sim(1.0)
+    after = observer_counts(stack)
+    samples = w.truth_since(t0)
+    return ({k: after.get(k, 0) - before.get(k, 0) for k in after if after.get(k, 0)
+             != before.get(k, 0)},
+            max(float(np.linalg.norm(s.xy - start)) for s in samples),
+            max(s.speed for s in samples), abs(w.estimate_error() - error_before))
+
+
+def test_08c_a_foreign_zeroed_encoder_sample_between_two_regular_ones_moves_nothing(
+        stack: Stack) -> None:
+    """The issue's stray: one well-formed sample with every counter at 0 from a second
+    publisher, 2 ms after a regular one (before the next); then the same at the newest
+    stamp (a duplicate), 100 s before it and 100 s after it."""
+    zero = encoder_sample((0.0,) * 4)
+
+    def strays() -> None:
+        with world_paused(stack) as last_ns:
+            for offset_ns in (2_000_000, 0, -100 * NS_PER_S, 100 * NS_PER_S):
+                stack.watch.probe.publish_raw(topics.ENCODERS.name, zero(last_ns + offset_ns))
+
+    delta, moved, speed, error_change = stray_effect(stack, strays)
+    print(f"\nforeign zeroed encoder sample: {delta}, moved {moved * 1e3:.2f} mm, peak "
+          f"speed {speed * 1e3:.1f} mm/s, estimate error changed {error_change * 1e3:.2f} mm")
+    assert delta.get("encoders_foreign_publisher", 0) == 2  # +2 ms and +100 s
+    assert delta.get("encoders_out_of_order", 0) == 2  # the duplicate and -100 s
+    assert moved < AT_REST_M and speed < 0.02 and error_change < 0.002
+
+
+def replay(stack: Stack, topic: str, seconds: float = 2.0) -> int:
+    """A second publisher replays the last ``seconds`` of ``topic`` (the sensor's own
+    bytes), at its rate, beside the live stream: each sample ``seconds`` old or more."""
+    w = stack.watch
+    w.spin_sim(seconds)  # the probe's buffer holds the last 4 s
+    recorded = list(w.probe.sensor_raw[topic])
+    newest = recorded[-1][0]
+    old = [data for stamp, data in recorded if stamp > newest - seconds * NS_PER_S]
+    period = 1.0 / 250.0
+    next_s = time.monotonic()
+    for data in old:
+        w.probe.publish_raw(topic, data)
+        next_s += period
+        w.spin_wall(max(0.0, next_s - time.monotonic()))
+    return len(old)
+
+
+def test_08d_a_second_encoder_publisher_replaying_a_2_s_old_stream_moves_nothing(
+        stack: Stack) -> None:
+    sent: list[int] = []
+    delta, moved, speed, error_change = stray_effect(
+        stack, lambda: sent.append(replay(stack, topics.ENCODERS.name)))
+    level, message, values = stack.watch.diagnostic("fusion_observer")
+    print(f"\n2 s old /encoders replayed ({sent[0]} samples): {delta}, moved "
+          f"{moved * 1e3:.2f} mm, peak speed {speed * 1e3:.1f} mm/s, estimate error changed "
+          f"{error_change * 1e3:.2f} mm; observer level {level} '{message}', publishers "
+          f"{values['/encoders publishers']}")
+    # every replayed sample is older than the live stream: dropped as out of order
+    assert delta.get("encoders_out_of_order", 0) == sent[0] > 400
+    assert moved < AT_REST_M and speed < 0.02 and error_change < 0.002
+    assert values["/encoders publishers"] == "2" and level >= 1
 
 
 def test_08_encoder_counter_reset_while_driving_is_re_baselined(stack: Stack) -> None:
@@ -323,7 +436,9 @@ def test_09_bad_imu_values_and_covariances_move_nothing(stack: Stack) -> None:
     print(f"\nimu: {delta}, moved {moved * 1e3:.2f} mm, yaw estimate error "
           f"{yaw_error_before * 1e3:.2f} -> {yaw_error * 1e3:.2f} mrad")
     assert delta.get("imu_non_finite", 0) == 2
-    assert delta.get("imu_field_ignored", 0) == 2
+    # the other two are well formed but the probe's: a second publisher's (before the
+    # publisher rule they were used without the marked field, imu_field_ignored)
+    assert delta.get("imu_foreign_publisher", 0) == 2
     assert moved < AT_REST_M
     # The garbage yaw, used, would move the estimate by 96 mrad (YawBiasFilter with the
     # shipped variances, fed it after 10 s at rest: a gain of 0.03 on 3 rad). At rest the
@@ -331,6 +446,34 @@ def test_09_bad_imu_values_and_covariances_move_nothing(stack: Stack) -> None:
     # a bench bag's still start. The bound was 2 mrad, inside that drift (a fresh clone
     # measured 2.04 on |error|); 10 mrad is twice the drift and a ninth of the effect.
     assert yaw_change < 0.010
+
+
+def test_09b_a_foreign_imu_sample_and_a_2_s_old_imu_replay_move_nothing(
+        stack: Stack) -> None:
+    """The same as cases 8c and 8d for /imu: one zeroed sample (all fields 0, a yaw of 0
+    however the robot stands) 2 ms after a regular one, then a 2 s old replay."""
+    zero = imu_sample(accel=(0.0, 0.0), yaw_quat=(0.0, 0.0, 0.0, 1.0))
+    sent: list[int] = []
+
+    def strays() -> None:
+        with world_paused(stack) as last_ns:
+            stack.watch.probe.publish_raw(topics.IMU.name, zero(last_ns + 2_000_000))
+        sent.append(replay(stack, topics.IMU.name))
+
+    w = stack.watch
+    yaw_before = w.yaw_estimate_error()
+    delta, moved, speed, error_change = stray_effect(stack, strays)
+    yaw_change = abs(w.yaw_estimate_error() - yaw_before)
+    level, _, values = w.diagnostic("fusion_observer")
+    print(f"\nforeign /imu sample and a 2 s old replay ({sent[0]} samples): {delta}, moved "
+          f"{moved * 1e3:.2f} mm, peak speed {speed * 1e3:.1f} mm/s, estimate error changed "
+          f"{error_change * 1e3:.2f} mm, yaw error {yaw_change * 1e3:.2f} mrad; observer "
+          f"level {level}, publishers {values['/imu publishers']}")
+    assert delta.get("imu_foreign_publisher", 0) == 1
+    assert delta.get("imu_out_of_order", 0) == sent[0] > 400
+    assert moved < AT_REST_M and speed < 0.02 and error_change < 0.002
+    assert yaw_change < 0.010  # case 9's bound (the drift at rest)
+    assert values["/imu publishers"] == "2" and level >= 1
 
 
 def test_10_out_of_order_sensor_stamps_are_dropped(stack: Stack) -> None:

@@ -3,9 +3,10 @@ loop is decoded only for the messages its ticks use; bad messages are counted.""
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import pytest
 import rclpy
@@ -35,8 +36,14 @@ def odometry(stamp_ns: int, x: float) -> bytes:
         (0.0,) * 6, (0.0,) * 36))
 
 
+def one_publisher(callback: Callable[..., None]) -> Callable[[bytes], None]:
+    """The callback fed as by one publisher: its message info numbers each message."""
+    numbers = itertools.count(1)
+    return lambda data: callback(data, {"publication_sequence_number": next(numbers)})
+
+
 def test_odometry_is_decoded_only_where_a_tick_uses_it(node: VelocityLoopNode) -> None:
-    callbacks = {s.topic_name: s.callback for s in node.subscriptions}
+    callbacks = {s.topic_name: one_publisher(s.callback) for s in node.subscriptions}
     on_odom, on_ref = callbacks[topics.OBSERVER_ODOM.name], callbacks[topics.WHEEL_RATE_REF.name]
     for stamp in (0, 100 * MS):
         on_ref(joint_state_bytes(stamp, node.wheel_names, position=[0.0] * 4, velocity=[1.0] * 4))
@@ -65,3 +72,17 @@ def test_odometry_is_decoded_only_where_a_tick_uses_it(node: VelocityLoopNode) -
     on_ref(joint_state_bytes(200 * MS, node.wheel_names, position=[0.0] * 4,
                              velocity=[math.nan] * 4))
     assert node.diagnostics.counts[topics.WHEEL_RATE_REF.name, "malformed"] == 1
+
+
+def test_a_second_odometry_publisher_is_counted_and_never_used(node: VelocityLoopNode) -> None:
+    """Two publishers on /observer/odom, interleaved: the loop keeps the first one's
+    stream (stream_gate.PublisherGate) and counts the other's as foreign_publisher."""
+    on_odom = next(s.callback for s in node.subscriptions
+                   if s.topic_name == topics.OBSERVER_ODOM.name)
+    for k in range(20):
+        stamp = 4 * MS * k
+        on_odom(odometry(stamp, 0.001 * k), {"publication_sequence_number": 100 + k})
+        on_odom(odometry(stamp + 2 * MS, 5.0), {"publication_sequence_number": 1 + k})
+    assert node.diagnostics.counts == {(topics.OBSERVER_ODOM.name, "foreign_publisher"): 20}
+    newest = node.scheduler.inputs["odom"].newest
+    assert newest is not None and newest[0] == 76 * MS
