@@ -336,14 +336,15 @@ def test_08c_a_foreign_zeroed_encoder_sample_between_two_regular_ones_moves_noth
     assert moved < AT_REST_M and speed < 0.02 and error_change < 0.002
 
 
-def replay(stack: Stack, topic: str, seconds: float = 2.0) -> int:
-    """A second publisher replays the last ``seconds`` of ``topic`` (the sensor's own
-    bytes), at its rate, beside the live stream: each sample ``seconds`` old or more."""
+def replay(stack: Stack, topic: str, age_s: float = 2.0, seconds: float = 1.0) -> int:
+    """A second publisher replays ``seconds`` of ``topic`` recorded ``age_s`` ago (the
+    sensor's own bytes), at its rate, beside the live stream; returns the samples sent.
+    The probe's buffer holds the last 4 s: spin ``age_s`` first."""
     w = stack.watch
-    w.spin_sim(seconds)  # the probe's buffer holds the last 4 s
     recorded = list(w.probe.sensor_raw[topic])
     newest = recorded[-1][0]
-    old = [data for stamp, data in recorded if stamp > newest - seconds * NS_PER_S]
+    start = newest - age_s * NS_PER_S
+    old = [data for stamp, data in recorded if start < stamp <= start + seconds * NS_PER_S]
     period = 1.0 / 250.0
     next_s = time.monotonic()
     for data in old:
@@ -356,6 +357,7 @@ def replay(stack: Stack, topic: str, seconds: float = 2.0) -> int:
 def test_08d_a_second_encoder_publisher_replaying_a_2_s_old_stream_moves_nothing(
         stack: Stack) -> None:
     sent: list[int] = []
+    stack.watch.spin_sim(2.0)  # 2 s of /encoders in the probe's buffer
     delta, moved, speed, error_change = stray_effect(
         stack, lambda: sent.append(replay(stack, topics.ENCODERS.name)))
     level, message, values = stack.watch.diagnostic("fusion_observer")
@@ -363,8 +365,10 @@ def test_08d_a_second_encoder_publisher_replaying_a_2_s_old_stream_moves_nothing
           f"{moved * 1e3:.2f} mm, peak speed {speed * 1e3:.1f} mm/s, estimate error changed "
           f"{error_change * 1e3:.2f} mm; observer level {level} '{message}', publishers "
           f"{values['/encoders publishers']}")
-    # every replayed sample is older than the live stream: dropped as out of order
-    assert delta.get("encoders_out_of_order", 0) == sent[0] > 400
+    # Every replayed sample is older than the live stream: dropped as out of order. The
+    # probe's best-effort publisher may lose a few (one of 474 in a run of 2 s).
+    assert 0.95 * sent[0] <= delta.get("encoders_out_of_order", 0) <= sent[0]
+    assert sent[0] > 200
     assert moved < AT_REST_M and speed < 0.02 and error_change < 0.002
     assert values["/encoders publishers"] == "2" and level >= 1
 
@@ -461,6 +465,7 @@ def test_09b_a_foreign_imu_sample_and_a_2_s_old_imu_replay_move_nothing(
         sent.append(replay(stack, topics.IMU.name))
 
     w = stack.watch
+    w.spin_sim(2.0)  # 2 s of /imu in the probe's buffer
     yaw_before = w.yaw_estimate_error()
     delta, moved, speed, error_change = stray_effect(stack, strays)
     yaw_change = abs(w.yaw_estimate_error() - yaw_before)
@@ -470,7 +475,8 @@ def test_09b_a_foreign_imu_sample_and_a_2_s_old_imu_replay_move_nothing(
           f"{error_change * 1e3:.2f} mm, yaw error {yaw_change * 1e3:.2f} mrad; observer "
           f"level {level}, publishers {values['/imu publishers']}")
     assert delta.get("imu_foreign_publisher", 0) == 1
-    assert delta.get("imu_out_of_order", 0) == sent[0] > 400
+    assert 0.95 * sent[0] <= delta.get("imu_out_of_order", 0) <= sent[0]  # as case 8d
+    assert sent[0] > 200
     assert moved < AT_REST_M and speed < 0.02 and error_change < 0.002
     assert yaw_change < 0.010  # case 9's bound (the drift at rest)
     assert values["/imu publishers"] == "2" and level >= 1
