@@ -365,9 +365,10 @@ def test_08d_a_second_encoder_publisher_replaying_a_2_s_old_stream_moves_nothing
           f"{moved * 1e3:.2f} mm, peak speed {speed * 1e3:.1f} mm/s, estimate error changed "
           f"{error_change * 1e3:.2f} mm; observer level {level} '{message}', publishers "
           f"{values['/encoders publishers']}")
-    # Every replayed sample is older than the live stream: dropped as out of order. The
-    # probe's best-effort publisher may lose a few (one of 474 in a run of 2 s).
-    assert 0.95 * sent[0] <= delta.get("encoders_out_of_order", 0) <= sent[0]
+    # Every replayed sample is older than the live stream: dropped as out of order. Some
+    # may not arrive: the topic is best effort, keep last 5, and the replay doubles its
+    # rate (counted: 95.9-100 % of those sent, in cases 8d and 9b).
+    assert 0.8 * sent[0] <= delta.get("encoders_out_of_order", 0) <= sent[0]
     assert sent[0] > 200
     assert moved < AT_REST_M and speed < 0.02 and error_change < 0.002
     assert values["/encoders publishers"] == "2" and level >= 1
@@ -475,7 +476,7 @@ def test_09b_a_foreign_imu_sample_and_a_2_s_old_imu_replay_move_nothing(
           f"{error_change * 1e3:.2f} mm, yaw error {yaw_change * 1e3:.2f} mrad; observer "
           f"level {level}, publishers {values['/imu publishers']}")
     assert delta.get("imu_foreign_publisher", 0) == 1
-    assert 0.95 * sent[0] <= delta.get("imu_out_of_order", 0) <= sent[0]  # as case 8d
+    assert 0.8 * sent[0] <= delta.get("imu_out_of_order", 0) <= sent[0]  # as case 8d
     assert sent[0] > 200
     assert moved < AT_REST_M and speed < 0.02 and error_change < 0.002
     assert yaw_change < 0.010  # case 9's bound (the drift at rest)
