@@ -1,10 +1,10 @@
 """The fault-injection suite (docs/faults.md): one test per case of the table.
 
 Faults are injected as a user or a failing component would: over the topics, with
-signals, with bad files. Cases 1-14, 16-17 and 19-23 share one running cascade stack
-(default sensor noise, free-running at real time, as on a robot: a fault arrives when it
-arrives), in the order of this file; the kills come last. Cases 15, 18, 24 and 25 are
-harness runs. Every result is measured on the plant's ground truth, or read from the
+signals, with bad files. Cases 1-14 (8c, 8d and 9b too), 16-17, 19-23 and 26 share one
+running cascade stack (default sensor noise, free-running at real time, as on a robot:
+a fault arrives when it arrives), in the order of this file; the kills come last. Cases
+15, 18, 24 and 25 are harness runs. Every result is measured on the plant's ground truth, or read from the
 node's own /diagnostics where the case is about what a node reports.
 """
 
