@@ -4,8 +4,9 @@ Faults are injected as a user or a failing component would: over the topics, wit
 signals, with bad files. Cases 1-14 (8c, 8d and 9b too), 16-17, 19-23 and 26 share one
 running cascade stack (default sensor noise, free-running at real time, as on a robot:
 a fault arrives when it arrives), in the order of this file; the kills come last. Cases
-15, 18, 24 and 25 are harness runs. Every result is measured on the plant's ground truth, or read from the
-node's own /diagnostics where the case is about what a node reports.
+15, 18, 24 and 25 are harness runs. Every result is measured on the plant's ground
+truth, or read from the node's own /diagnostics where the case is about what a node
+reports.
 """
 
 from __future__ import annotations
