@@ -90,6 +90,11 @@ class LoopConfig(LockstepParam, RobotConfigParam):
         0.005, "Free-running: the longest wall time a due tick waits for its inputs before "
         "it runs with the newest ones there are (lockstep waits without a limit).",
         0.0, 1.0)
+    publisher_handover_messages: int = param(
+        25, "Each input follows the publisher its stream started with (by its sequence "
+        "numbers) and drops the messages of any other (foreign_publisher); after this many "
+        "in a row of one other publisher, none of the followed one between them, that one "
+        "is followed (a restarted node).", 1, 100000)
 
     def __post_init__(self) -> None:
         for name, enum in (("kinematics_mode", KinematicsMode), ("limit_mode", LimitMode),
@@ -374,6 +379,15 @@ class FusionObserverConfig(LockstepParam, RobotConfigParam):
         1.5, "An encoder sample implying a wheel speed above this times the motor limit "
         "(robot.yaml max_wheel_speed_rad_s) is rejected; samples continuing from such a jump "
         "are a counter reset and re-baseline the odometry.", 1.0, 100.0)
+    stream_max_gap_s: float = param(
+        0.25, "A sensor sample stamped more than this after the newest one taken is held "
+        "(stamp_jump) and taken only when the next sample continues from it: one stamp far "
+        "in the future is never used (docs/faults.md, stray and foreign samples).", 0.01, 60.0)
+    publisher_handover_samples: int = param(
+        25, "Each sensor topic follows the publisher its stream started with (by its "
+        "sequence numbers) and drops the samples of any other (foreign_publisher); after "
+        "this many samples in a row of one other publisher, none of the followed one "
+        "between them, that one is followed (a restarted driver).", 1, 100000)
     encoder_rate_stride: int = param(
         3, "Samples between the three points of eq 19 for the published velocity "
         "(1 = consecutive; 3 = 12 ms at 250 Hz, three times less quantisation noise).",
