@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from omni_humanoid_core.param_schema import LockstepParam, ParameterError, RobotConfigParam, param
 from omni_humanoid_core.robot_config import STANDARD_GRAVITY_M_S2
+from omni_humanoid_core.run_end import RunEndParam
 from omni_humanoid_sim.sensor_models import EncoderNoise, ImuNoise
 
 #: Default physics step (s): 500 Hz. docs/plant.md: accurate to about 3 % against the
@@ -57,7 +58,7 @@ _DEFAULTS = PlantSettings()
 
 
 @dataclass(frozen=True, kw_only=True)
-class PlantNodeConfig(LockstepParam, RobotConfigParam):
+class PlantNodeConfig(LockstepParam, RunEndParam, RobotConfigParam):
     """The plant node's parameters (config/plant.yaml); physics defaults are PlantSettings'."""
 
     time_step: float = param(

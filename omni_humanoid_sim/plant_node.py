@@ -21,7 +21,10 @@ Free-running, sim time follows ``rtf`` times wall time (0: as fast as possible).
 lockstep (docs/lockstep.md) the plant also waits, before it steps on from a command tick
 ``t``, for the /wheel_cmd stamped ``t``; after ``lockstep_timeout_s`` of wall time without
 it, it reports the wait on /diagnostics and ends with exit code 1
-(:mod:`omni_humanoid_sim.lockstep_gate`).
+(:mod:`omni_humanoid_sim.lockstep_gate`). A lockstep run ends where its scenario says
+(``end_goals``, ``end_after_last_goal_s``, ``end_time_s``; :mod:`omni_humanoid_core.run_end`):
+the plant counts /goal_reached, takes the command of the end's tick like any other, and
+then steps no more; its /diagnostics give the end (``run_end_s``) at once.
 
 /wheel_cmd (velocity targets for all four wheels, rad/s) and /arm_cmd (position targets
 for any arm joints, rad) are checked by :mod:`omni_humanoid_sim.commands`; without a valid
@@ -40,6 +43,7 @@ from std_msgs.msg import String
 
 from omni_humanoid_core import frames
 from omni_humanoid_core.robot_config import load_robot_config
+from omni_humanoid_core.run_end import RunEnd
 from omni_humanoid_core.ticks import NS_PER_S
 from omni_humanoid_ros import cdr, tf, topics
 from omni_humanoid_ros.conversions import stamp_to_s
@@ -103,6 +107,11 @@ class PlantNode(LeanNode):
                                         raw=True)
         self.subscribe(topics.ARM_CMD, self._on_arm_cmd, polled=True)
         self.gate = LockstepGate(config.lockstep_timeout_s)
+        self.run_end = config.run_end() if config.lockstep else RunEnd(0, 0.0, 0.0)
+        #: The stamp the run ended at (ns), once the plant stopped there.
+        self.ended_ns: int | None = None
+        if self.run_end.goals > 0:
+            self.subscribe(topics.GOAL_REACHED, self._on_goal_reached, polled=True, raw=True)
         self.pace = PaceMeter(dt, config.rtf, wall_s=time.monotonic())
         self.diagnostics = DiagnosticsReporter(
             self, self._report, stamp_ns=lambda: self.schedule.stamp_ns(self.plant.step_count),
@@ -128,6 +137,9 @@ class PlantNode(LeanNode):
         else:
             self.gate.command(msg.stamp_ns)
 
+    def _on_goal_reached(self, data: bytes) -> None:
+        self.run_end.reached(cdr.header_stamp_ns(data))
+
     def _on_arm_cmd(self, msg: JointState) -> None:
         result = self.arms.submit(list(msg.name), list(msg.position),
                                   stamp_to_s(msg.header.stamp), self.plant.time_s)
@@ -145,6 +157,8 @@ class PlantNode(LeanNode):
         return [self.wheel_sub] if self.gate.waiting_for_ns is not None else []
 
     def wake_at_s(self) -> float | None:
+        if self.ended_ns is not None:
+            return None
         deadline = self.gate.deadline_s()
         if deadline is not None:
             return deadline
@@ -155,9 +169,11 @@ class PlantNode(LeanNode):
         return time.monotonic() if due is None else due
 
     def on_wake(self, now_s: float) -> None:
+        if self.ended_ns is not None:
+            return
         steps = self.pacer.steps_due(now_s, self.plant.time_s)
         for _ in range(steps):
-            if not self._command_in(now_s):
+            if not self._command_in(now_s) or self._at_end():
                 return
             self.plant.set_wheel_rates(self.wheels.rates(self.plant.time_s))
             self.plant.step()
@@ -174,6 +190,19 @@ class PlantNode(LeanNode):
             self.diagnostics.publish()
             self.exit_code = 1
         return state is GateState.OPEN
+
+    def _at_end(self) -> bool:
+        """The run ends at this step (its command, if one is due, has come): stop."""
+        stamp = self.schedule.stamp_ns(self.plant.step_count)
+        end = self.run_end.end_ns
+        if end is None or stamp < end:
+            return False
+        self.ended_ns = stamp
+        late = f" (learned {(stamp - end) / 1e9:.3f} s late)" if stamp > end else ""
+        self.get_logger().info(f"run end at {stamp / 1e9:.3f} s: {self.run_end.reason}{late}; "
+                               "the plant steps no more")
+        self.diagnostics.publish()
+        return True
 
     def _publish_outputs(self) -> None:
         count = self.plant.step_count
@@ -204,6 +233,7 @@ class PlantNode(LeanNode):
             "steps_per_s": f"{pace.steps_per_s:.1f}",
             "sim_time_s": f"{self.plant.time_s:.3f}",
             "lockstep": str(self.config.lockstep).lower(),
+            "run_end_s": "" if self.ended_ns is None else f"{self.ended_ns / 1e9:.3f}",
             "lockstep_waiting_for": "" if waited is None else f"/wheel_cmd {waited / 1e9:.3f} s",
             "wheel_command_timed_out": str(self.wheels.timed_out(self.plant.time_s)).lower(),
             **rejection_values(self.wheels, self.arms),

@@ -12,13 +12,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from omni_humanoid_core.param_schema import LockstepParam, NodeConfig, ParameterError, param
+from omni_humanoid_core.run_end import RunEndParam
 from omni_humanoid_ros.topics import ALL_TOPICS, Topic
 from omni_humanoid_tools.bag.mcap_file import COMPRESSIONS, DEFAULT_CHUNK_SIZE
 from omni_humanoid_tools.bag.writer import MIN_SPLIT_SIZE
 
 
 @dataclass(frozen=True, kw_only=True)
-class RecorderConfig(LockstepParam):
+class RecorderConfig(LockstepParam, RunEndParam):
     """The recorder's parameters, as docs/recording.md#the-recorder lists them."""
 
     output: str = param(
@@ -46,6 +47,10 @@ class RecorderConfig(LockstepParam):
         0, "Split the bag (ros2 bag record --max-bag-duration): a message logged more than "
         "this many seconds after the current storage file's first starts a new file; 0: no "
         "splitting by time", 0, 10**7)
+    lockstep_hold_s: float = param(
+        1.0, "Lockstep: hold each message until /clock is this far past its stamp (s of sim "
+        "time), then write in stamp order (docs/recording.md); a SIGKILL loses this much more",
+        0.02, 60.0)
     tf: bool = param(
         True, "Write /tf and /tf_static (tf2_msgs/TFMessage) into the bag, built from each "
         "recorded /observer/odom and /sim/ground_truth by the frames module (when either is "

@@ -9,6 +9,7 @@ time the log time is the receive time on the system clock.
 
 from __future__ import annotations
 
+import bisect
 from typing import Generic, TypeVar
 
 T = TypeVar("T")
@@ -58,3 +59,72 @@ class LogClock(Generic[T]):
         rest = [(item, 0) for item in self._pending]
         self._pending.clear()
         return rest
+
+
+class StampedLog(Generic[T]):
+    """Lockstep log times and order: a function of the stamps alone (docs/recording.md).
+
+    In lockstep every message belongs to a tick, and the tick's /clock is published before
+    anything stamped with it, so the log time that receive order would give is the newest
+    /clock stamped at or before the message's own stamp; a /clock gets the one before it,
+    and what precedes the first non-zero /clock (the start state, the route) gets that
+    first one, as :class:`LogClock` gives them. Here those log times are computed from the
+    stamps, not from the order in which messages arrived, and messages are held until
+    /clock is ``hold_ns`` past their stamp, then released ordered by (log time, stamp,
+    topic, sequence): two runs with the same messages write the same bag.
+
+    Args:
+        hold_ns: how far /clock must be past a message's stamp before it is released (ns).
+
+    Example:
+        >>> log = StampedLog[str](hold_ns=40)
+        >>> for stamp, name in ((0, "/clock"), (0, "truth"), (None, "urdf"), (20, "/clock"),
+        ...                     (24, "truth"), (20, "truth"), (40, "/clock")):
+        ...     log.add(stamp, name, name, 0, clock=name == "/clock")
+        >>> log.release()  # /clock is at 40: what is stamped at or before 0
+        [('urdf', 20), ('/clock', 20), ('truth', 20)]
+        >>> log.release(everything=True)
+        [('/clock', 20), ('truth', 20), ('truth', 20), ('/clock', 20)]
+    """
+
+    def __init__(self, hold_ns: int) -> None:
+        self.hold_ns = hold_ns
+        self._clocks: list[int] = []  # the non-zero /clock stamps, ascending
+        self._held: list[tuple[int, int, str, int, T, bool]] = []
+
+    def add(self, stamp_ns: int | None, item: T, topic: str, sequence: int, *,
+            clock: bool = False) -> None:
+        """Hold ``item`` of ``topic`` with its stamp (None: an unstamped message, ordered at
+        the newest /clock received so far)."""
+        if stamp_ns is None:
+            stamp_ns = self._clocks[-1] if self._clocks else -1
+        if clock and stamp_ns > 0 and (not self._clocks or stamp_ns > self._clocks[-1]):
+            self._clocks.append(stamp_ns)
+        self._held.append((stamp_ns, 0, topic, sequence, item, clock))
+
+    def _log_time(self, stamp_ns: int, clock: bool) -> int:
+        clocks = self._clocks
+        if not clocks:
+            return 0
+        index = bisect.bisect_left(clocks, stamp_ns) if clock else bisect.bisect_right(
+            clocks, stamp_ns)
+        return clocks[index - 1] if index > 0 else clocks[0]
+
+    def release(self, *, everything: bool = False) -> list[tuple[T, int]]:
+        """The held items now due (all with ``everything``), in order, with log times."""
+        if everything:
+            due, self._held = self._held, []
+        elif not self._clocks:
+            return []
+        else:
+            limit = self._clocks[-1] - self.hold_ns
+            due = [h for h in self._held if h[0] <= limit]
+            self._held = [h for h in self._held if h[0] > limit]
+        keyed = sorted((self._log_time(h[0], h[5]), h[0], h[2], h[3], i)
+                       for i, h in enumerate(due))
+        return [(due[k[4]][4], k[0]) for k in keyed]
+
+    @property
+    def held(self) -> int:
+        """How many messages are held."""
+        return len(self._held)

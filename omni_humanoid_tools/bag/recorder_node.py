@@ -19,6 +19,14 @@ Times:
       first message received after it. With ``use_sim_time`` false, the receive time on the
       system clock, as ``ros2 bag record`` records it
       (:class:`omni_humanoid_tools.bag.log_times.LogClock`).
+    * in lockstep (``lockstep``) the log times are those that receive order gives when
+      nothing races, computed from the stamps (:class:`~omni_humanoid_tools.bag.log_times.
+      StampedLog`): messages are held until /clock is ``lockstep_hold_s`` past their stamp
+      and written in (log time, stamp, topic, sequence) order. With the run's end
+      (``end_goals``, ``end_after_last_goal_s``, ``end_time_s``; :mod:`omni_humanoid_core.
+      run_end`, learned from the /goal_reached it takes) nothing stamped after the end is
+      written. Two lockstep runs of one scenario and seed then give the same messages
+      (docs/lockstep.md#the-end).
     * publish time = the DDS source timestamp of the message (the publisher's system clock,
       ns), as rosbag2 Jazzy records it; the log time when the middleware gives none.
 
@@ -67,7 +75,7 @@ from omni_humanoid_ros.topics import (
     Topic,
     message_class,
 )
-from omni_humanoid_tools.bag.log_times import LogClock
+from omni_humanoid_tools.bag.log_times import LogClock, StampedLog
 from omni_humanoid_tools.bag.metadata import qos_profiles_yaml
 from omni_humanoid_tools.bag.recorder_qos import qos_spec, subscription_qos
 from omni_humanoid_tools.bag.writer import BagWriter
@@ -76,9 +84,13 @@ from omni_humanoid_tools.errors import BagError, BagInputError
 
 #: Key prefix of the recorder's /diagnostics values that count matched publishers per topic.
 PUBLISHERS_KEY = "publishers "
-#: The /diagnostics value counting the /goal_reached messages written: the harness stops a
-#: run only once the bag holds every one it saw (a run under load had lost the last one).
-GOALS_REACHED_KEY = "goal_reached written"
+#: The /diagnostics value counting the /goal_reached messages taken (written, or held to be
+#: written in lockstep): the harness stops a run only once the recorder has every one it
+#: saw (a run under load had lost the last one).
+GOALS_REACHED_KEY = "goal_reached taken"
+#: Message types without a header stamp (their lockstep order is their arrival).
+UNSTAMPED_TYPES = frozenset({"std_msgs/msg/String", "geometry_msgs/msg/Twist",
+                             "tf2_msgs/msg/TFMessage"})
 #: Wall time between two checks of the subscriptions' matched publishers (s).
 MATCH_CHECK_PERIOD_S = 0.2
 
@@ -106,6 +118,12 @@ class RecorderNode(LeanNode):
         self._log_clock = LogClock[tuple[str, bytes, dict[str, Any]]](
             sim_time=bool(self.get_parameter("use_sim_time").value))
         self._batch: list[tuple[int, str, bytes, dict[str, Any]]] = []
+        self._stamped = StampedLog[tuple[str, bytes, dict[str, Any]]](
+            round(config.lockstep_hold_s * 1e9))
+        self._run_end = config.run_end() if config.lockstep else None
+        self._unstamped = {t.name for t in topics if t.type in UNSTAMPED_TYPES}
+        #: Messages not written because they were stamped after the run's end.
+        self.after_end = 0
         self._closed = False
         self._recorded_subs: dict[str, Subscription] = {}
         for topic in topics:
@@ -124,7 +142,8 @@ class RecorderNode(LeanNode):
                 self._bag.add_topic(topic.name, topic.type,
                                     qos_profiles_yaml([qos_spec(offered)]))
         self._matched: dict[str, int] = {}
-        self._goals_reached_written = 0
+        self._goals_reached_taken = 0
+        self._goals_reached_taken_reported = 0
         self.every(config.poll_period_s, self._write_batch)
         self.every(config.flush_period_s, self._bag.flush)
         self.every(MATCH_CHECK_PERIOD_S, self._check_matches)
@@ -142,6 +161,10 @@ class RecorderNode(LeanNode):
 
         def callback(data: bytes, info: dict[str, Any]) -> None:
             batch.append((info.get("received_timestamp") or 0, name, data, info))
+            if name == GOAL_REACHED.name:
+                self._goals_reached_taken += 1
+                if self._run_end is not None:
+                    self._run_end.reached(header_stamp_ns(data))
 
         # rclpy passes the MessageInfo to callbacks taking two arguments; its stubs only
         # declare the one-argument form.
@@ -164,7 +187,12 @@ class RecorderNode(LeanNode):
         self._matched = self.matched_publishers()
         values = {"messages_written": str(self._bag.message_count),
                   "tf_errors": str(self.tf_errors),
-                  GOALS_REACHED_KEY: str(self._goals_reached_written)}
+                  GOALS_REACHED_KEY: str(self._goals_reached_taken)}
+        if self.lockstep:
+            end = None if self._run_end is None else self._run_end.end_ns
+            values.update({"held": str(self._stamped.held),
+                           "run_end_s": "" if end is None else f"{end / 1e9:.3f}",
+                           "after_end_dropped": str(self.after_end)})
         values.update({f"{PUBLISHERS_KEY}{name}": str(n) for name, n in self._matched.items()})
         return Report(values, message=f"recording to {self._bag.bag_dir}")
 
@@ -172,18 +200,46 @@ class RecorderNode(LeanNode):
         """Write what the last wake took, in receive order, with its log times."""
         batch = sorted(self._batch, key=lambda item: item[0])
         self._batch.clear()
-        reached_before = self._goals_reached_written
-        for received_ns, topic, data, info in batch:
-            clock_ns = header_stamp_ns(data) if topic == CLOCK.name else None
-            for item, log_time_ns in self._log_clock.log(received_ns, (topic, data, info),
-                                                         clock_ns):
-                self._write(*item, log_time_ns)
-        if self._goals_reached_written != reached_before:
+        reached_before = self._goals_reached_taken_reported
+        if self.lockstep:
+            self._hold(batch)
+            self._write_released(self._stamped.release())
+        else:
+            for received_ns, topic, data, info in batch:
+                clock_ns = header_stamp_ns(data) if topic == CLOCK.name else None
+                for item, log_time_ns in self._log_clock.log(received_ns, (topic, data, info),
+                                                             clock_ns):
+                    self._write(*item, log_time_ns)
+        if self._goals_reached_taken != reached_before:
+            self._goals_reached_taken_reported = self._goals_reached_taken
             self.diagnostics.publish()  # at once: the harness waits for it to stop the run
 
+    def _hold(self, batch: list[tuple[int, str, bytes, dict[str, Any]]]) -> None:
+        """Lockstep: hold what was taken, by stamp (:class:`StampedLog`)."""
+        for _received_ns, topic, data, info in batch:
+            try:
+                stamp = None if topic in self._unstamped else header_stamp_ns(data)
+            except ValueError:
+                stamp = None
+            self._stamped.add(stamp, (topic, data, info), topic,
+                              info.get("publication_sequence_number") or 0,
+                              clock=topic == CLOCK.name)
+
+    def _write_released(self, released: list[tuple[tuple[str, bytes, dict[str, Any]], int]]
+                        ) -> None:
+        """Write what the stamped log released, but nothing stamped after the run's end."""
+        for (topic, data, info), log_time_ns in released:
+            if self._run_end is not None and topic not in self._unstamped:
+                try:
+                    late = self._run_end.after(header_stamp_ns(data))
+                except ValueError:
+                    late = False
+                if late:
+                    self.after_end += 1
+                    continue
+            self._write(topic, data, info, log_time_ns)
+
     def _write(self, topic: str, data: bytes, info: dict[str, Any], log_time_ns: int) -> None:
-        if topic == GOAL_REACHED.name:
-            self._goals_reached_written += 1
         publish_ns = info.get("source_timestamp") or log_time_ns
         sequence = info.get("publication_sequence_number") or 0
         if self._tf_config is not None and not self._tf_static_written:
@@ -208,6 +264,7 @@ class RecorderNode(LeanNode):
             return
         self._closed = True
         self._write_batch()
+        self._write_released(self._stamped.release(everything=True))
         for item, log_time_ns in self._log_clock.rest():
             self._write(*item, log_time_ns)
         meta = self._bag.close()

@@ -57,6 +57,8 @@ class _MonitorNode(LeanNode):
         self.path_pub = self.publisher(topics.GOAL_PATH)
         self.recorder_matched: dict[str, int] | None = None
         self.recorder_goals_reached = 0
+        #: The sim time (s) the plant reports the run ended at (lockstep), once it did.
+        self.plant_end_s: float | None = None
         self.subscribe(topics.GOAL_REACHED, self._on_reached, polled=True)
         self.subscribe(topics.DIAGNOSTICS, self._on_diagnostics, polled=True)
 
@@ -65,6 +67,10 @@ class _MonitorNode(LeanNode):
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
+            if status.name == "plant":
+                end = [kv.value for kv in status.values if kv.key == "run_end_s" and kv.value]
+                if end:
+                    self.plant_end_s = float(end[0])
             if status.name == "recorder":
                 self.recorder_matched = {
                     kv.key.removeprefix(PUBLISHERS_KEY): int(kv.value) for kv in status.values
@@ -109,6 +115,11 @@ class RunMonitor:
     def reached_count(self) -> int:
         """/goal_reached messages received so far."""
         return self.node.reached_count
+
+    @property
+    def plant_end_s(self) -> float | None:
+        """The sim time (s) at which the plant ended a lockstep run, once it reported it."""
+        return self.node.plant_end_s
 
     @property
     def sim_time_s(self) -> float:

@@ -210,15 +210,21 @@ def _drive_route(scenario: Scenario, monitor: RunMonitor, group: ProcessGroup,
             raise RunError(f"sim time stopped at {monitor.sim_time_s:.3f} s for "
                            f"{STALL_TIMEOUT_S:g} s of wall time; see {bag_dir}/logs "
                            "(in lockstep the plant's diagnostics name the input it waits for)")
-        if now - last_print >= 1.0 or reached == total:
+        if now - last_print >= 1.0 or (reached == total and not monitor.lockstep):
             monitor.check_alone()
             rtf_now = sim_time / max(now - wall_start, 1e-9)
             progress(f"goal {min(reached + 1, total)}/{total}  reached {reached}  "
                      f"sim {sim_time:6.1f} s  rtf {rtf_now:4.2f}")
             last_print = now
-        if reached == total:
+        if monitor.lockstep:
+            # The plant ends a lockstep run at the scenario's end (docs/lockstep.md#the-end).
+            if monitor.plant_end_s is not None:
+                if reached < total:
+                    progress(f"timeout: the plant ended the run at {monitor.plant_end_s:g} s")
+                return reached, timing()
+        elif reached == total:
             return reached, timing()
-        if sim_time > scenario.timeout:
+        elif sim_time > scenario.timeout:
             progress(f"timeout: {scenario.timeout:g} s of sim time passed")
             return reached, timing()
         dead = group.dead()

@@ -27,8 +27,10 @@ DEFAULT_SCHED_POLICY = "batch"
 SENSOR_NOISE = ("default", "none")
 _KEYS = {
     "name", "initial_pose", "goals", "tolerance", "timeout", "controller", "seed",
-    "params", "sensor_noise",
+    "params", "sensor_noise", "end_after_last_goal_s",
 }
+#: Sim time a lockstep run goes on after its last goal's /goal_reached (s).
+DEFAULT_END_AFTER_LAST_GOAL_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,8 @@ class Scenario:
         sensor_noise: 'default' (config/sensors.yaml noise) or 'none'.
         params: per-node parameter overrides, {node_name: {param: value}}; the node
             ``"/**"`` sets a parameter on every node of the run that declares it.
+        end_after_last_goal_s: s of sim time a lockstep run goes on after the last goal's
+            /goal_reached; it ends there or at ``timeout`` (docs/lockstep.md#the-end).
     """
 
     name: str
@@ -57,6 +61,7 @@ class Scenario:
     seed: int = 0
     sensor_noise: str = "default"
     params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    end_after_last_goal_s: float = DEFAULT_END_AFTER_LAST_GOAL_S
 
 
 def _finite(value: Any, key: str) -> float:
@@ -121,10 +126,15 @@ def _parse(data: Any) -> Scenario:
         raise ScenarioError(f"sensor_noise: must be one of {SENSOR_NOISE}, got {noise!r}")
     params = data.get("params")
     params = check_node_params({} if params is None else params, "params")
+    end_after = _finite(data.get("end_after_last_goal_s", DEFAULT_END_AFTER_LAST_GOAL_S),
+                        "end_after_last_goal_s")
+    if not 0.0 <= end_after <= timeout:
+        raise ScenarioError(f"end_after_last_goal_s: must be in [0, timeout={timeout:g}], "
+                            f"got {end_after}")
     return Scenario(
         name=name, initial_pose=(initial[0], initial[1], initial[2]), goals=tuple(goals),
         tolerance=tolerance, timeout=timeout, controller=controller, seed=seed,
-        sensor_noise=noise, params=params,
+        sensor_noise=noise, params=params, end_after_last_goal_s=end_after,
     )
 
 

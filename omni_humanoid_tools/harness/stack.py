@@ -87,6 +87,13 @@ def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float, *,
                 params.get("acceleration_loop", {}).get(
                     "acceleration_rate_hz", LoopConfig().acceleration_rate_hz))
         overrides["plant"]["lockstep_command_rate_hz"] = float(rate)
+        # The run ends where the scenario says (docs/lockstep.md#the-end): the plant and
+        # the recorder each learn it from /goal_reached.
+        end = {"end_goals": len(scenario.goals),
+               "end_after_last_goal_s": scenario.end_after_last_goal_s,
+               "end_time_s": scenario.timeout}
+        overrides["plant"].update(end)
+        overrides["recorder"].update(end)
     for node, values in params.items():
         overrides.setdefault(node, {}).update(values)
     if scenario.sensor_noise == "none":  # noise-free encoders miss no pulse
