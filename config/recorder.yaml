@@ -25,6 +25,10 @@ recorder:
     # many seconds after the current storage file's first starts a new file; 0: no splitting
     # by time. Range [0, 10000000].
     max_bag_duration: 0
+    # Lockstep: hold each message until /clock is this far past its stamp (s of sim time),
+    # then write in stamp order (docs/recording.md); a SIGKILL loses this much more. Range
+    # [0.02, 60].
+    lockstep_hold_s: 1.0
     # Write /tf and /tf_static (tf2_msgs/TFMessage) into the bag, built from each recorded
     # /observer/odom and /sim/ground_truth by the frames module (when either is recorded);
     # /tf_static once, before the first message.

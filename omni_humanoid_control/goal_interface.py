@@ -29,6 +29,7 @@ from omni_humanoid_core.goals import GoalRejectedError
 from omni_humanoid_ros import topics
 from omni_humanoid_ros.diagnostics import DiagnosticsReporter
 from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.runtime import LeanNode
 
 
 class GoalInterface:
@@ -53,6 +54,8 @@ class GoalInterface:
         self._busy = busy
         self._reached_pub = node.create_publisher(
             PointStamped, topics.GOAL_REACHED.name, profile_for(topics.GOAL_REACHED.qos))
+        if isinstance(node, LeanNode):
+            node.counted(self._reached_pub)
         node.create_subscription(PointStamped, topics.GOAL_POINT.name, self._on_point,
                                  profile_for(topics.GOAL_POINT.qos))
         node.create_subscription(Path, topics.GOAL_PATH.name, self._on_path,

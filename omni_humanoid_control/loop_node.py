@@ -15,8 +15,11 @@ This base class:
   loops for /clock) and, while a tick waits, for the inputs it waits for;
 * stamps every output with its tick's time;
 * calls :meth:`on_stale` instead of :meth:`step` when an input is older than its
-  timeout, and publishes achieved rate, jitter, missed ticks, the inputs waited for,
-  faults and the converged flag on /diagnostics once per second of wall time.
+  timeout, and publishes achieved rate (published ticks over sim time), jitter, missed
+  ticks, the inputs waited for, the mode (``stale`` with the stale inputs, or
+  ``running``), faults and the converged flag on /diagnostics once per second of wall
+  time; WARN when fewer ticks were published than the rate gives
+  (``core.loop_health.LoopRateMonitor.shortfall``).
 """
 
 from __future__ import annotations
@@ -82,6 +85,9 @@ class LoopNode(LeanNode, Generic[C]):
         self._inputs: dict[str, Subscription] = {}
         self._trigger = trigger
         self.fault = ""
+        #: The inputs stale at the last tick, and how many ticks ran stale.
+        self.stale_inputs: list[str] = []
+        self.stale_ticks = 0
         self.converged = False
         self.diagnostics = DiagnosticsReporter(self, self._report,
                                                inputs=[Silence(ANY_INPUT, "inputs_silent_s")])
@@ -173,7 +179,7 @@ class LoopNode(LeanNode, Generic[C]):
             self._run(tick)
 
     def _run(self, tick: Tick) -> None:
-        self.monitor.tick(tick.t_s)
+        published = self.published_by_topic.total()
         stale = self.freshness.stale_at(tick)
         fault = f"stale inputs: {', '.join(stale)}" if stale else ""
         if fault and fault != self.fault:
@@ -181,10 +187,14 @@ class LoopNode(LeanNode, Generic[C]):
         elif self.fault and not fault:
             self.get_logger().info("inputs fresh again; resuming")
         self.fault = fault
+        self.stale_inputs = stale
         if stale:
             self.on_stale(tick)
+            self.stale_ticks += 1
         else:
             self.step(tick)
+        if self.published_by_topic.total() > published:  # the achieved rate counts published ticks
+            self.monitor.tick(tick.t_s)
 
     def step(self, tick: Tick) -> None:
         """One loop update for ``tick`` (its inputs are fresh)."""
@@ -204,6 +214,9 @@ class LoopNode(LeanNode, Generic[C]):
         return Report(values={
             "configured_rate_hz": f"{self.rate_hz:g}",
             "achieved_rate_hz": number(self.monitor.achieved_rate_hz()),
+            "mode": "stale" if self.stale_inputs else "running",
+            "stale_inputs": ",".join(self.stale_inputs),
+            "stale_ticks": str(self.stale_ticks),
             "jitter_p99_ms": number(self.monitor.jitter_p99_ms()),
             "missed_ticks": str(self.scheduler.missed),
             "schedule_restarts": str(self.scheduler.restarts),
@@ -211,7 +224,8 @@ class LoopNode(LeanNode, Generic[C]):
             "waiting_for": ",".join(self.scheduler.waiting_for()),
             "converged": str(self.converged).lower(),
             "fault": self.fault,
-        }, fault=self.fault, message="converged" if self.converged else "running")
+        }, fault=self.fault, warning=self.monitor.shortfall(),
+            message="converged" if self.converged else "running")
 
     def body_velocity(self) -> FloatArray | None:
         """The newest estimated velocity in ``base_link``, if odometry came (an ``odom``

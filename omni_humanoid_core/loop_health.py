@@ -3,6 +3,12 @@
 Every loop node reports its achieved rate and jitter on /diagnostics, and zeroes its
 output when an input goes stale (:meth:`InputFreshness.stale_at` a tick). Both need only
 the sim-time stamps the node passes in.
+
+The achieved rate counts the ticks whose outputs were published, over the sim time they
+span (:class:`LoopRateMonitor`): a stale loop that publishes its zero outputs at every
+tick of its grid achieves its rate (the acceleration loop without an observer: 250 Hz of
+zero commands, released in bursts by the 50 Hz /clock), and one that publishes fewer
+(skipped ticks, a stalled input) is named by :meth:`LoopRateMonitor.shortfall`.
 """
 
 from __future__ import annotations
@@ -31,7 +37,7 @@ class LoopRateMonitor:
     _stamps: deque[float] = field(default_factory=deque)
 
     def tick(self, stamp_s: float) -> None:
-        """Record one loop execution at sim time ``stamp_s``."""
+        """Record one tick, stamped ``stamp_s`` (sim time), whose outputs were published."""
         self._stamps.append(stamp_s)
         while len(self._stamps) > self.window + 1:
             self._stamps.popleft()
@@ -42,6 +48,30 @@ class LoopRateMonitor:
             return math.nan
         span = self._stamps[-1] - self._stamps[0]
         return (len(self._stamps) - 1) / span if span > 0.0 else math.nan
+
+    def shortfall(self, min_ratio: float = 0.95, min_span_s: float = 1.0) -> str:
+        """A warning when the window, spanning at least ``min_span_s`` of sim time, holds
+        fewer published ticks than ``min_ratio`` of the nominal rate gives; else "".
+
+        Example:
+            >>> monitor = LoopRateMonitor(250.0)
+            >>> for k in range(0, 1000, 2):  # every other tick of a 250 Hz grid
+            ...     monitor.tick(k * 0.004)
+            >>> monitor.shortfall()
+            'published 125.0 Hz of ticks, below the configured 250 Hz'
+            >>> full = LoopRateMonitor(250.0)
+            >>> for k in range(500):
+            ...     full.tick(k * 0.004)
+            >>> full.shortfall(), round(full.achieved_rate_hz(), 6)
+            ('', 250.0)
+        """
+        if len(self._stamps) < 2 or self._stamps[-1] - self._stamps[0] < min_span_s:
+            return ""
+        rate = self.achieved_rate_hz()
+        if rate >= min_ratio * self.nominal_rate_hz:
+            return ""
+        return (f"published {rate:.1f} Hz of ticks, below the configured "
+                f"{self.nominal_rate_hz:g} Hz")
 
     def jitter_p99_ms(self) -> float:
         """99th percentile of ``|period - 1/nominal|`` in ms; NaN before two ticks."""

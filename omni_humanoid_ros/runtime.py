@@ -20,7 +20,9 @@ and the control loops tick from the stamps of their inputs (``core.ticks``).
 
 from __future__ import annotations
 
+import sys
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable
 from contextlib import ExitStack
 from dataclasses import dataclass
@@ -43,6 +45,8 @@ from omni_humanoid_ros.topics import Topic, message_class
 
 #: Longest single wait (s): the latency of a stop request set by a signal handler.
 MAX_WAIT_S = 0.1
+#: The start of the line a node logs when destroyed: its published messages per topic.
+PUBLISHED_LOG = "published: "
 #: Most messages taken from one subscription per wake (the rest wait for the next).
 MAX_TAKE = 500
 
@@ -71,6 +75,9 @@ class LeanNode(Node):
         self._polled: set[int] = set()
         self._wall_timers: list[_WallTimer] = []
         self._clock_cache: tuple[int, Subscription | None] | None = None
+        #: Messages published per topic by the publishers of :meth:`publisher` and
+        #: :meth:`counted`; logged when the node is destroyed (:data:`PUBLISHED_LOG`).
+        self.published_by_topic: Counter[str] = Counter()
 
     # A class default: rclpy's time source subscribes /clock inside Node.__init__.
     _entity_version = 0
@@ -93,9 +100,28 @@ class LeanNode(Node):
     lockstep = False
 
     def publisher(self, topic: Topic) -> Publisher:
-        """A publisher on ``topic`` with its QoS kind's profile."""
-        return self.create_publisher(message_class(topic.type), topic.name,
-                                     profile_for(topic.qos, lockstep=self.lockstep))
+        """A publisher on ``topic`` with its QoS kind's profile (:meth:`counted`)."""
+        return self.counted(self.create_publisher(
+            message_class(topic.type), topic.name,
+            profile_for(topic.qos, lockstep=self.lockstep)))
+
+    def counted(self, publisher: Publisher) -> Publisher:
+        """``publisher``, its messages counted in :attr:`published_by_topic`; returns it."""
+        publish, topic, counts = publisher.publish, publisher.topic_name, self.published_by_topic
+
+        def counting(msg: Any) -> None:
+            publish(msg)
+            counts[topic] += 1
+
+        publisher.publish = counting  # type: ignore[method-assign]
+        return publisher
+
+    def destroy_node(self) -> None:
+        """Log what the node published (the run's loss check reads it), then destroy it."""
+        counts = ", ".join(f"{t} {n}" for t, n in sorted(self.published_by_topic.items()))
+        # stderr, not the logger: after SIGINT/SIGTERM the context and /rosout are gone.
+        print(f"[{self.get_name()}] {PUBLISHED_LOG}{counts}", file=sys.stderr, flush=True)
+        super().destroy_node()
 
     def subscribe(self, topic: Topic, callback: Callable[..., None], *, polled: bool = False,
                   raw: bool = False) -> Subscription:

@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -25,6 +26,7 @@ from sim_graph_support import domain_id, live_processes_on_domain
 from omni_humanoid_ros import cdr, topics
 from omni_humanoid_ros.conversions import joint_state_bytes
 from omni_humanoid_ros.qos import profile_for
+from omni_humanoid_ros.runtime import PUBLISHED_LOG
 from omni_humanoid_tools.bag.reader import BagReader
 
 pytestmark = pytest.mark.integration
@@ -45,50 +47,84 @@ def short_route(tmp: Path) -> Path:
 
 
 def run_lockstep(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[int, str, Path]:
+    proc = start_lockstep(scenario, out, *extra)
+    return finish_lockstep(proc, out)
+
+
+def start_lockstep(scenario: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
     env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=str(domain_id()))
-    proc = subprocess.run([*CLI, "run", str(scenario), "--out", str(out), "--lockstep",
-                           "--rtf", "0", *extra], env=env, capture_output=True, text=True,
-                          timeout=240, check=False)
+    return subprocess.Popen([*CLI, "run", str(scenario), "--out", str(out), "--lockstep",
+                             "--rtf", "0", *extra], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def finish_lockstep(proc: subprocess.Popen[str], out: Path) -> tuple[int, str, Path]:
+    output, _ = proc.communicate(timeout=240)
     runs = sorted(p for p in out.iterdir() if p.is_dir())
-    return proc.returncode, proc.stdout + proc.stderr, runs[-1]
+    return proc.returncode, output, runs[-1]
 
 
-def messages_until(bag_dir: Path, topic: str, end_ns: int) -> list[bytes]:
-    """The raw CDR of every message of ``topic`` stamped at or before ``end_ns``."""
+def bag_messages(bag_dir: Path) -> list[tuple[str, int, bytes]]:
+    """Every message of the bag but /diagnostics (whose reports follow the wall clock):
+    (topic, log time ns, CDR bytes), in the bag's order."""
     with BagReader(bag_dir) as bag:
-        return [data for _t, _log, data in bag.raw_messages([topic])
-                if cdr.header_stamp_ns(data) <= end_ns]
+        return [m for m in bag.raw_messages() if m[0] != topics.DIAGNOSTICS.name]
 
 
-def test_lockstep_runs_are_identical_under_load_and_composed(tmp_path: Path) -> None:
-    """Run A; run B with a CPU-bound process beside it; run C with every node in one
-    process (--compose). All three are the same run, message for message, bit for bit."""
+def published_counts(bag_dir: Path) -> Counter[str]:
+    """What the run's nodes logged as published when they stopped, per topic."""
+    counts: Counter[str] = Counter()
+    for log in (bag_dir / "logs").glob("*.log"):
+        for line in log.read_text().splitlines():
+            _, found, rest = line.partition(f"] {PUBLISHED_LOG}")
+            for item in rest.split(", ") if found and rest else []:
+                topic, _, n = item.rpartition(" ")
+                counts[topic] += int(n)
+    return counts
+
+
+def test_lockstep_runs_are_identical_and_lose_nothing(tmp_path: Path) -> None:
+    """Runs A and B at once, multi-process, with a CPU-bound process beside them (four
+    processes' worth of load on two cores); then run C with every node in one process
+    (--compose), unloaded. All three end at the same sim time and record the same bag,
+    message for message: number, order, log time and bytes (docs/lockstep.md#the-end);
+    and each bag holds every message the nodes published on every recorded topic."""
     scenario = short_route(tmp_path)
-    code_a, out_a, bag_a = run_lockstep(scenario, tmp_path / "a", 0)
-    assert code_a == 0, out_a[-3000:]
     burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
-        code_b, out_b, bag_b = run_lockstep(scenario, tmp_path / "b", 1)
+        procs = [start_lockstep(scenario, tmp_path / name) for name in ("a", "b")]
+        (code_a, out_a, bag_a), (code_b, out_b, bag_b) = (
+            finish_lockstep(proc, tmp_path / name) for proc, name in zip(procs, "ab", strict=True))
     finally:
         burner.kill()
         burner.wait()
+    assert code_a == 0, out_a[-3000:]
     assert code_b == 0, out_b[-3000:]
     code_c, out_c, bag_c = run_lockstep(scenario, tmp_path / "c", 4, "--compose")
     assert code_c == 0, out_c[-3000:]
     reach = [json.loads((bag / "metrics.json").read_text())["goals"][0]["reach_time_s"]
              for bag in (bag_a, bag_b, bag_c)]
     assert reach[0] == reach[1] == reach[2]  # the goal is announced at the same tick
-    end_ns = round(reach[0] * 1e9)
-    for topic in (topics.GROUND_TRUTH.name, topics.WHEEL_CMD.name, topics.OBSERVER_ODOM.name):
-        a = messages_until(bag_a, topic, end_ns)
-        assert len(a) > 0.9 * end_ns / 4e6, (topic, len(a))
-        for other in (bag_b, bag_c):
-            b = messages_until(other, topic, end_ns)
-            assert len(a) == len(b), (topic, other.name, len(a), len(b))
-            first_difference = next((k for k, (x, y) in enumerate(zip(a, b, strict=True))
-                                     if x != y), None)
-            assert first_difference is None, (
-                f"{topic} of {other.name} differs from message {first_difference} on")
+    end_ns = round((reach[0] + 0.5) * 1e9)  # end_after_last_goal_s: the default 0.5 s
+    a = bag_messages(bag_a)
+    stamps = [cdr.header_stamp_ns(data) for topic, _log, data in a
+              if topic == topics.GROUND_TRUTH.name]
+    assert stamps[-1] == end_ns and len(stamps) == end_ns // 4_000_000 + 1  # 250 Hz from 0
+    for other in (bag_b, bag_c):
+        b = bag_messages(other)
+        assert len(a) == len(b), (other.name, len(a), len(b))
+        first_difference = next((k for k, (x, y) in enumerate(zip(a, b, strict=True))
+                                 if x != y), None)
+        assert first_difference is None, (
+            f"{other.name} differs from message {first_difference} on: "
+            f"{a[first_difference][:2]} against {b[first_difference][:2]}")
+    for bag in (bag_a, bag_b, bag_c):  # nothing lost
+        published = published_counts(bag)
+        recorded = Counter(topic for topic, _log, _data in bag_messages(bag))
+        assert published[topics.WHEEL_CMD.name] == recorded[topics.WHEEL_CMD.name] > 0
+        lost = {t: (n, recorded[t]) for t, n in published.items()
+                if t != topics.DIAGNOSTICS.name and recorded[t] != n}
+        assert not lost, (bag.name, lost)
 
 
 def test_killing_a_loop_in_lockstep_ends_the_run_with_an_error(tmp_path: Path) -> None:

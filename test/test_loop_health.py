@@ -61,3 +61,29 @@ def test_stale_at_a_tick_marks_its_messages_and_names_a_missing_one() -> None:
     with pytest.raises(KeyError, match="no 'ref' message"):
         late.value("ref")
 
+
+
+def test_rate_counts_published_ticks_over_sim_time_in_bursts() -> None:
+    """The acceleration loop without an observer: its 250 Hz grid is released by the
+    50 Hz /clock five ticks at a time, each publishing zeros. Published ticks over sim
+    time: 250 Hz, however bursty the wall-clock release; no shortfall."""
+    monitor = LoopRateMonitor(250.0)
+    for clock_k in range(1, 101):  # two seconds of 50 Hz /clock
+        for k in range(5 * (clock_k - 1), 5 * clock_k):
+            monitor.tick(k * 0.004)
+    assert monitor.achieved_rate_hz() == pytest.approx(250.0, rel=1e-9)
+    assert monitor.shortfall() == ""
+
+
+def test_a_loop_that_cannot_tick_at_its_rate_says_so() -> None:
+    """Only every fifth tick published (e.g. a 250 Hz loop whose ticks after each /clock
+    were skipped): 50 Hz, and the shortfall names it; not before a second of sim time."""
+    monitor = LoopRateMonitor(250.0)
+    for k in range(0, 50, 5):
+        monitor.tick(k * 0.004)
+    assert monitor.shortfall() == ""  # 0.18 s: too short to judge
+    for k in range(50, 600, 5):
+        monitor.tick(k * 0.004)
+    assert monitor.achieved_rate_hz() == pytest.approx(50.0)
+    assert monitor.shortfall() == "published 50.0 Hz of ticks, below the configured 250 Hz"
+    assert LoopRateMonitor(250.0).shortfall(min_ratio=0.1) == ""

@@ -220,7 +220,8 @@ def _drive_route(scenario: Scenario, monitor: RunMonitor, group: ProcessGroup,
             # The plant ends a lockstep run at the scenario's end (docs/lockstep.md#the-end).
             if monitor.plant_end_s is not None:
                 if reached < total:
-                    progress(f"timeout: the plant ended the run at {monitor.plant_end_s:g} s")
+                    progress(f"timeout: {scenario.timeout:g} s of sim time passed (the plant "
+                             f"ended the run at {monitor.plant_end_s:g} s)")
                 return reached, timing()
         elif reached == total:
             return reached, timing()
