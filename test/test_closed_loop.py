@@ -144,7 +144,8 @@ def test_lockstep_routes_match_golden(runs: dict[str, dict[str, Any]]) -> None:
     assert set(expected) == set(golden.VARIANTS)
     found = [d for key in golden.VARIANTS
              for d in golden.differences(expected[key],
-                                         golden.route_metrics(runs[key]["metrics"]), key)]
+                                         golden.route_metrics(runs[key]["metrics"],
+                                                              runs[key]["dir"]), key)]
     assert not found, "moved from the golden file:\n" + "\n".join(found[:40])
 
 

@@ -148,7 +148,8 @@ def test_lockstep_metrics_with_the_bridge_are_golden(live_run: dict[str, Any]) -
     assert live_run["code"] == 0, live_run["output"][-3000:]
     assert "foxglove port" in live_run["output"]
     expected = golden.load_golden(REPO)["cascade"]
-    found = golden.differences(expected, golden.route_metrics(live_run["metrics"]), "cascade")
+    found = golden.differences(expected, golden.route_metrics(live_run["metrics"],
+                                                                   live_run["dir"]), "cascade")
     assert not found, "moved from the golden file:\n" + "\n".join(found[:40])
     log = (live_run["dir"] / "logs" / "foxglove_bridge.log").read_text()
     assert "foxglove bridge on ws://127.0.0.1:" in log

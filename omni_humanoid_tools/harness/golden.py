@@ -4,9 +4,10 @@ Lockstep runs repeat bit for bit, so :data:`GOLDEN_FILE` holds the metrics of th
 in :data:`VARIANTS` as they are today, and test_closed_loop.py compares its own runs of
 the same routes with it (:func:`differences`). A change that moves any of them fails
 there until ``omni-humanoid golden`` writes the file again, and the diff of that file
-shows what moved. Only metrics of the route itself are kept: what the recorded tail after
-the last goal shapes (the record's length, the observer's and the loops' statistics over
-the whole bag) depends on when the harness stopped the run, by the wall clock.
+shows what moved. A lockstep run ends at a sim time its scenario fixes
+(docs/lockstep.md#the-end), so the whole record is kept: the metrics but the bag's name
+(it holds the wall-clock time of the run), and the bag's message count per topic
+(:data:`BAG_MESSAGES`; /diagnostics, whose reports follow the wall clock, left out).
 """
 
 from __future__ import annotations
@@ -22,13 +23,17 @@ from typing import Any
 
 import yaml
 
+from omni_humanoid_ros.topics import DIAGNOSTICS
+from omni_humanoid_tools.bag.reader import BagReader
 from omni_humanoid_tools.errors import RunError
 from omni_humanoid_tools.report.command import ROOT
 
 #: The file, relative to the repository.
 GOLDEN_FILE = Path("test") / "golden" / "lockstep_metrics.json"
-#: Metric keys that depend on the record's tail, not on the route (module docstring).
-TAIL_KEYS = frozenset({"bag", "duration_s", "observer", "loops"})
+#: Metric keys that depend on the wall clock (module docstring): the bag's name.
+TAIL_KEYS = frozenset({"bag"})
+#: The key of the bag's per-topic message counts in the golden file.
+BAG_MESSAGES = "bag_messages"
 #: Relative and absolute tolerance of a number against the golden file. Lockstep runs on
 #: one machine repeat exactly; the margin only covers a JSON round trip.
 RELATIVE_TOLERANCE = 1e-9
@@ -59,9 +64,12 @@ def write_variant(root: Path, name: str, folder: Path) -> Path:
     return path
 
 
-def route_metrics(metrics: Mapping[str, Any]) -> dict[str, Any]:
-    """``metrics`` (a metrics.json) without the tail's keys."""
-    return {k: v for k, v in metrics.items() if k not in TAIL_KEYS}
+def route_metrics(metrics: Mapping[str, Any], bag_dir: Path) -> dict[str, Any]:
+    """``metrics`` (the metrics.json of the bag ``bag_dir``) without :data:`TAIL_KEYS`,
+    with the bag's message count per topic but /diagnostics (:data:`BAG_MESSAGES`)."""
+    with BagReader(bag_dir) as bag:
+        counts = {t: n for t, n in bag.message_counts().items() if t != DIAGNOSTICS.name}
+    return {**{k: v for k, v in metrics.items() if k not in TAIL_KEYS}, BAG_MESSAGES: counts}
 
 
 def differences(expected: Any, actual: Any, where: str = "") -> list[str]:
@@ -106,7 +114,8 @@ def make_golden(root: Path, work: Path) -> Path:
         runs = sorted(p for p in out.iterdir() if (p / "metrics.json").is_file())
         if not runs:
             raise RunError(f"golden: {name} left no metrics.json in {out}")
-        routes[name] = route_metrics(json.loads((runs[-1] / "metrics.json").read_text()))
+        routes[name] = route_metrics(json.loads((runs[-1] / "metrics.json").read_text()),
+                                     runs[-1])
     path = root / GOLDEN_FILE
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(routes, indent=2, sort_keys=True) + "\n", encoding="utf-8")
