@@ -98,8 +98,10 @@ class StampedLog(Generic[T]):
         the newest /clock received so far)."""
         if stamp_ns is None:
             stamp_ns = self._clocks[-1] if self._clocks else -1
-        if clock and stamp_ns > 0 and (not self._clocks or stamp_ns > self._clocks[-1]):
-            self._clocks.append(stamp_ns)
+        if clock and stamp_ns > 0:  # a /clock taken late still counts, in its place
+            index = bisect.bisect_left(self._clocks, stamp_ns)
+            if index == len(self._clocks) or self._clocks[index] != stamp_ns:
+                self._clocks.insert(index, stamp_ns)
         self._held.append((stamp_ns, 0, topic, sequence, item, clock))
 
     def _log_time(self, stamp_ns: int, clock: bool) -> int:
