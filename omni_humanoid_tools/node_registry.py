@@ -101,14 +101,15 @@ _GOAL_TOPICS = (t.GOAL_POINT, t.GOAL_PATH, t.GOAL_POSE, t.CMD_VEL, t.CMD_VEL_STA
 NODES: dict[str, NodeInfo] = {n.executable: n for n in (
     NodeInfo("plant", "omni_humanoid_sim.plant_node", "PlantNode",
           config=PlantNodeConfig, param_file="plant.yaml", lockstep=True, composable=True,
-          controllers=EVERY_RUN, subscribes=(t.WHEEL_CMD, t.ARM_CMD),
+          controllers=EVERY_RUN, subscribes=(t.WHEEL_CMD, t.ARM_CMD, t.GOAL_REACHED),
           publishes=(t.CLOCK, t.SIM_JOINT_STATES, t.GROUND_TRUTH, t.JOINT_STATES,
                      t.ROBOT_DESCRIPTION, t.DIAGNOSTICS),
           rate="physics step {time_step:g} s; `/clock` {clock_rate_hz:g} Hz, "
                "`/sim/joint_states` {joint_state_rate_hz:g} Hz, `/sim/ground_truth` "
                "{ground_truth_rate_hz:g} Hz",
           role="PyBullet, real rollers, two 3-joint arms; owns sim time; checks commands "
-               "({command_timeout:g} s timeout); in lockstep waits for each tick's command"),
+               "({command_timeout:g} s timeout); in lockstep waits for each tick's command and "
+               "stops at the run's end (`/goal_reached` in lockstep only)"),
     NodeInfo("encoders", "omni_humanoid_sim.encoders_node", "EncodersNode",
           config=EncodersConfig, param_file="sensors.yaml", lockstep=True, composable=True,
           controllers=EVERY_RUN, subscribes=(t.SIM_JOINT_STATES,),

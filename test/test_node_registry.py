@@ -22,7 +22,8 @@ from omni_humanoid_tools.node_registry import NODES, console_scripts
 ROOT = Path(__file__).resolve().parents[1]
 #: Topics a node subscribes only in a mode other than the defaults (the registry lists them).
 CONDITIONAL = {"velocity_loop": {"/cascade/reference"},  # reference_trajectory
-               "arm_controller": {"/sim/joint_states"}}  # while an arm moves
+               "arm_controller": {"/sim/joint_states"},  # while an arm moves
+               "plant": {"/goal_reached"}}  # in lockstep with a run end
 
 
 def setup_console_scripts() -> list[str]:
