@@ -193,7 +193,9 @@ def _drive_route(scenario: Scenario, monitor: RunMonitor, group: ProcessGroup,
 
     def timing() -> RouteTiming:
         cpu = _cpu_now(group)
-        return RouteTiming(time.monotonic() - wall_start, monitor.sim_time_s - sim_start,
+        # In lockstep the route ends at the plant's end (its /clock may not be here yet).
+        sim_end = monitor.plant_end_s if monitor.plant_end_s is not None else monitor.sim_time_s
+        return RouteTiming(time.monotonic() - wall_start, sim_end - sim_start,
                            {n: cpu[n] - cpu_start[n] for n in cpu if n in cpu_start},
                            sim_start)
 
