@@ -10,6 +10,7 @@ time the log time is the receive time on the system clock.
 from __future__ import annotations
 
 import bisect
+import heapq
 from typing import Generic, TypeVar
 
 T = TypeVar("T")
@@ -90,7 +91,9 @@ class StampedLog(Generic[T]):
     def __init__(self, hold_ns: int) -> None:
         self.hold_ns = hold_ns
         self._clocks: list[int] = []  # the non-zero /clock stamps, ascending
+        # A heap by stamp: a poll releases what is due without scanning what is not.
         self._held: list[tuple[int, int, str, int, T, bool]] = []
+        self._count = 0
 
     def add(self, stamp_ns: int | None, item: T, topic: str, sequence: int, *,
             clock: bool = False) -> None:
@@ -102,7 +105,8 @@ class StampedLog(Generic[T]):
             index = bisect.bisect_left(self._clocks, stamp_ns)
             if index == len(self._clocks) or self._clocks[index] != stamp_ns:
                 self._clocks.insert(index, stamp_ns)
-        self._held.append((stamp_ns, 0, topic, sequence, item, clock))
+        self._count += 1
+        heapq.heappush(self._held, (stamp_ns, self._count, topic, sequence, item, clock))
 
     def _log_time(self, stamp_ns: int, clock: bool) -> int:
         clocks = self._clocks
@@ -120,8 +124,9 @@ class StampedLog(Generic[T]):
             return []
         else:
             limit = self._clocks[-1] - self.hold_ns
-            due = [h for h in self._held if h[0] <= limit]
-            self._held = [h for h in self._held if h[0] > limit]
+            due = []
+            while self._held and self._held[0][0] <= limit:
+                due.append(heapq.heappop(self._held))
         keyed = sorted((self._log_time(h[0], h[5]), h[0], h[2], h[3], i)
                        for i, h in enumerate(due))
         return [(due[k[4]][4], k[0]) for k in keyed]
