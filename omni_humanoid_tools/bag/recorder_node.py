@@ -118,7 +118,7 @@ class RecorderNode(LeanNode):
         self._log_clock = LogClock[tuple[str, bytes, dict[str, Any]]](
             sim_time=bool(self.get_parameter("use_sim_time").value))
         self._batch: list[tuple[int, str, bytes, dict[str, Any]]] = []
-        self._stamped = StampedLog[tuple[str, bytes, dict[str, Any]]](
+        self._stamped = StampedLog[tuple[str, bytes, dict[str, Any], int | None]](
             round(config.lockstep_hold_s * 1e9))
         self._run_end = config.run_end() if config.lockstep else None
         self._unstamped = {t.name for t in topics if t.type in UNSTAMPED_TYPES}
@@ -221,22 +221,18 @@ class RecorderNode(LeanNode):
                 stamp = None if topic in self._unstamped else header_stamp_ns(data)
             except ValueError:
                 stamp = None
-            self._stamped.add(stamp, (topic, data, info), topic,
+            self._stamped.add(stamp, (topic, data, info, stamp), topic,
                               info.get("publication_sequence_number") or 0,
                               clock=topic == CLOCK.name)
 
-    def _write_released(self, released: list[tuple[tuple[str, bytes, dict[str, Any]], int]]
-                        ) -> None:
+    def _write_released(
+            self, released: list[tuple[tuple[str, bytes, dict[str, Any], int | None], int]]
+    ) -> None:
         """Write what the stamped log released, but nothing stamped after the run's end."""
-        for (topic, data, info), log_time_ns in released:
-            if self._run_end is not None and topic not in self._unstamped:
-                try:
-                    late = self._run_end.after(header_stamp_ns(data))
-                except ValueError:
-                    late = False
-                if late:
-                    self.after_end += 1
-                    continue
+        for (topic, data, info, stamp), log_time_ns in released:
+            if self._run_end is not None and stamp is not None and self._run_end.after(stamp):
+                self.after_end += 1
+                continue
             self._write(topic, data, info, log_time_ns)
 
     def _write(self, topic: str, data: bytes, info: dict[str, Any], log_time_ns: int) -> None:
