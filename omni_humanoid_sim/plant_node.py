@@ -138,7 +138,10 @@ class PlantNode(LeanNode):
             self.gate.command(msg.stamp_ns)
 
     def _on_goal_reached(self, data: bytes) -> None:
-        self.run_end.reached(cdr.header_stamp_ns(data))
+        try:
+            self.run_end.reached(cdr.header_stamp_ns(data))
+        except ValueError as exc:
+            self.get_logger().warning(f"ignored a /goal_reached: {exc}")
 
     def _on_arm_cmd(self, msg: JointState) -> None:
         result = self.arms.submit(list(msg.name), list(msg.position),

@@ -47,6 +47,7 @@ recorded in the bag is the kind's profile, which every publisher of the package 
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -164,7 +165,9 @@ class RecorderNode(LeanNode):
             if name == GOAL_REACHED.name:
                 self._goals_reached_taken += 1
                 if self._run_end is not None:
-                    self._run_end.reached(header_stamp_ns(data))
+                    # A malformed one is recorded as received; no end comes from it.
+                    with contextlib.suppress(ValueError):
+                        self._run_end.reached(header_stamp_ns(data))
 
         # rclpy passes the MessageInfo to callbacks taking two arguments; its stubs only
         # declare the one-argument form.
