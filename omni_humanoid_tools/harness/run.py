@@ -212,7 +212,9 @@ def _drive_route(scenario: Scenario, monitor: RunMonitor, group: ProcessGroup,
             raise RunError(f"sim time stopped at {monitor.sim_time_s:.3f} s for "
                            f"{STALL_TIMEOUT_S:g} s of wall time; see {bag_dir}/logs "
                            "(in lockstep the plant's diagnostics name the input it waits for)")
-        if now - last_print >= 1.0 or (reached == total and not monitor.lockstep):
+        # Done: in lockstep once the plant ended the run, else once every goal is reached.
+        done = monitor.plant_end_s is not None if monitor.lockstep else reached == total
+        if now - last_print >= 1.0 or done:  # the last look for a foreign graph too
             monitor.check_alone()
             rtf_now = sim_time / max(now - wall_start, 1e-9)
             progress(f"goal {min(reached + 1, total)}/{total}  reached {reached}  "
