@@ -15,8 +15,11 @@ This base class:
   loops for /clock) and, while a tick waits, for the inputs it waits for;
 * stamps every output with its tick's time;
 * calls :meth:`on_stale` instead of :meth:`step` when an input is older than its
-  timeout, and publishes achieved rate, jitter, missed ticks, the inputs waited for,
-  faults and the converged flag on /diagnostics once per second of wall time.
+  timeout, and publishes achieved rate (published ticks over sim time), jitter, missed
+  ticks, the inputs waited for, the mode (``stale`` with the stale inputs, or
+  ``running``), faults and the converged flag on /diagnostics once per second of wall
+  time; WARN when fewer ticks were published than the rate gives
+  (``core.loop_health.LoopRateMonitor.shortfall``).
 """
 
 from __future__ import annotations
@@ -85,6 +88,9 @@ class LoopNode(LeanNode, Generic[C]):
         self.publisher_gates: dict[str, PublisherGate] = {}
         self._trigger = trigger
         self.fault = ""
+        #: The inputs stale at the last tick, and how many ticks ran stale.
+        self.stale_inputs: list[str] = []
+        self.stale_ticks = 0
         self.converged = False
         self.diagnostics = DiagnosticsReporter(self, self._report,
                                                inputs=[Silence(ANY_INPUT, "inputs_silent_s")])
@@ -189,7 +195,7 @@ class LoopNode(LeanNode, Generic[C]):
             self._run(tick)
 
     def _run(self, tick: Tick) -> None:
-        self.monitor.tick(tick.t_s)
+        published = self.published_by_topic.total()
         stale = self.freshness.stale_at(tick)
         fault = f"stale inputs: {', '.join(stale)}" if stale else ""
         if fault and fault != self.fault:
@@ -197,10 +203,14 @@ class LoopNode(LeanNode, Generic[C]):
         elif self.fault and not fault:
             self.get_logger().info("inputs fresh again; resuming")
         self.fault = fault
+        self.stale_inputs = stale
         if stale:
             self.on_stale(tick)
+            self.stale_ticks += 1
         else:
             self.step(tick)
+        if self.published_by_topic.total() > published:  # the achieved rate counts published ticks
+            self.monitor.tick(tick.t_s)
 
     def step(self, tick: Tick) -> None:
         """One loop update for ``tick`` (its inputs are fresh)."""
@@ -219,10 +229,16 @@ class LoopNode(LeanNode, Generic[C]):
         """The loop's part of its /diagnostics (the stale inputs are its fault)."""
         publishers = {name: self.count_publishers(name) for name in self.publisher_gates}
         shared = [f"{n} publishers on {name}" for name, n in publishers.items() if n > 1]
+        warnings = [w for w in (self.monitor.shortfall(),) if w]
+        if shared:
+            warnings.append("; ".join(shared) + " (only the first one's messages are used)")
         return Report(values={
             **{f"{name} publishers": str(n) for name, n in publishers.items()},
             "configured_rate_hz": f"{self.rate_hz:g}",
             "achieved_rate_hz": number(self.monitor.achieved_rate_hz()),
+            "mode": "stale" if self.stale_inputs else "running",
+            "stale_inputs": ",".join(self.stale_inputs),
+            "stale_ticks": str(self.stale_ticks),
             "jitter_p99_ms": number(self.monitor.jitter_p99_ms()),
             "missed_ticks": str(self.scheduler.missed),
             "schedule_restarts": str(self.scheduler.restarts),
@@ -231,8 +247,7 @@ class LoopNode(LeanNode, Generic[C]):
             "converged": str(self.converged).lower(),
             "fault": self.fault,
         }, fault=self.fault, message="converged" if self.converged else "running",
-            warning=("; ".join(shared) + " (only the first one's messages are used)"
-                     if shared else ""))
+            warning="; ".join(warnings))
 
     def body_velocity(self) -> FloatArray | None:
         """The newest estimated velocity in ``base_link``, if odometry came (an ``odom``
