@@ -31,6 +31,9 @@ class _Processes(Protocol):
 
 #: This node's name on the run's graph.
 MONITOR_NODE = "omni_humanoid_run"
+#: How long discovery may take to show another process's nodes here: 0.1-1.6 s measured
+#: (s of wall time since this node joined the domain).
+FOREIGN_DISCOVERY_S = 3.0
 
 
 def foreign_nodes(seen: Sequence[str], expected: Sequence[str]) -> list[str]:
@@ -107,6 +110,7 @@ class RunMonitor:
                    signal_handler_options=SignalHandlerOptions.NO)
         self.lockstep = lockstep
         self.domain_id = domain_id
+        self._joined = time.monotonic()
         self.nodes = tuple(nodes)
         self.node = _MonitorNode(self._context, lockstep)
         self._runtime = NodeRuntime(self.node)
@@ -203,15 +207,19 @@ class RunMonitor:
             "recorder not yet matched "
             f"on: {', '.join(node.recorder_lagging()) or 'none'})")
 
-    def check_alone(self) -> None:
+    def check_alone(self, *, final: bool = False) -> None:
         """RunError if the domain holds nodes that are not the run's (:func:`foreign_nodes`).
 
         A second graph on the run's domain (a stale run, a stack that forced the same
         ROS_DOMAIN_ID) answers the goals too: once, a foreign position loop's /goal_reached
         popped a golden route's goal 1.8 m early. Discovery of another process's nodes
         took 0.1-1.6 s here, so a graph that is up sooner may be found only during the
-        route; the harness calls this every second until the route ends.
+        route; the harness calls this every second until the route ends. The ``final``
+        look first waits until this node has been on the domain for
+        :data:`FOREIGN_DISCOVERY_S` (a short lockstep route can end sooner).
         """
+        while final and time.monotonic() - self._joined < FOREIGN_DISCOVERY_S:
+            self.spin_once(0.05)
         seen = [name for name, _ in self.node.get_node_names_and_namespaces()]
         foreign = foreign_nodes(seen, [*self.nodes, MONITOR_NODE])
         if foreign:

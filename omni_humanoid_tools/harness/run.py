@@ -250,7 +250,7 @@ def _drive_route(scenario: Scenario, monitor: RunMonitor, group: ProcessGroup,
         # Done: in lockstep once the plant ended the run, else once every goal is reached.
         done = monitor.plant_end_s is not None if monitor.lockstep else reached == total
         if now - last_print >= 1.0 or done:  # the last look for a foreign graph too
-            monitor.check_alone()
+            monitor.check_alone(final=done)
             rtf_now = sim_time / max(now - wall_start, 1e-9)
             progress(f"goal {min(reached + 1, total)}/{total}  reached {reached}  "
                      f"sim {sim_time:6.1f} s  rtf {rtf_now:4.2f}")
