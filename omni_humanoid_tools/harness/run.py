@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
+from omni_humanoid_core.robot_config import default_robot_config_path
 from omni_humanoid_ros.scheduling import SCHED_POLICIES, SCHED_POLICY_ENV
 from omni_humanoid_tools.analysis.report import analyze as analyze_bag
 from omni_humanoid_tools.analysis.report import format_metrics
@@ -74,25 +75,37 @@ DISCOVERY_RANGE = "LOCALHOST"
 #: even with a LOCALHOST range (ROS 2's "Improved Dynamic Discovery"), and the
 #: deprecated switch that the range replaces.
 DROPPED_DISCOVERY_VARIABLES = ("ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY")
+#: The variable Fast DDS (2.x, Jazzy's) reads its default participant profile from.
+DDS_PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+
+
+def dds_profile() -> Path:
+    """config/fastdds_profile.xml (beside robot.yaml): longer initial discovery
+    announcements, so that runs started at once find their peers without waiting for the
+    next periodic announcement (the file says what it measured)."""
+    return default_robot_config_path().parent / "fastdds_profile.xml"
 
 
 def node_environment(domain: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
     """The environment of a run's node processes: ``base`` (default ``os.environ``) on
     ``domain``, with localhost-only discovery (:data:`DISCOVERY_RANGE`, replacing any
-    range the user set) and without :data:`DROPPED_DISCOVERY_VARIABLES`.
+    range the user set), without :data:`DROPPED_DISCOVERY_VARIABLES`, and with the
+    package's Fast DDS profile (:func:`dds_profile`) unless the user names one.
 
     Example:
         >>> env = node_environment(7, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
         ...                            "ROS_STATIC_PEERS": "192.168.0.1", "HOME": "/root"})
-        >>> sorted(env.items())  # doctest: +NORMALIZE_WHITESPACE
-        [('HOME', '/root'), ('PYTHONUNBUFFERED', '1'),
-         ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'), ('ROS_DOMAIN_ID', '7')]
+        >>> sorted(env.items())  # doctest: +NORMALIZE_WHITESPACE +ELLIPSIS
+        [('FASTRTPS_DEFAULT_PROFILES_FILE', '.../fastdds_profile.xml'), ('HOME', '/root'),
+         ('PYTHONUNBUFFERED', '1'), ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'),
+         ('ROS_DOMAIN_ID', '7')]
     """
     env = dict(os.environ if base is None else base)
     for name in DROPPED_DISCOVERY_VARIABLES:
         env.pop(name, None)
     env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE=DISCOVERY_RANGE,
                PYTHONUNBUFFERED="1")
+    env.setdefault(DDS_PROFILE_VARIABLE, str(dds_profile()))
     return env
 
 
@@ -101,6 +114,7 @@ def keep_own_discovery_local() -> None:
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = DISCOVERY_RANGE
     for name in DROPPED_DISCOVERY_VARIABLES:
         os.environ.pop(name, None)
+    os.environ.setdefault(DDS_PROFILE_VARIABLE, str(dds_profile()))
 
 
 @dataclass(frozen=True)
