@@ -95,10 +95,11 @@ def node_environment(domain: int, base: Mapping[str, str] | None = None) -> dict
     Example:
         >>> env = node_environment(7, {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
         ...                            "ROS_STATIC_PEERS": "192.168.0.1", "HOME": "/root"})
-        >>> sorted(env.items())  # doctest: +NORMALIZE_WHITESPACE +ELLIPSIS
-        [('FASTRTPS_DEFAULT_PROFILES_FILE', '.../fastdds_profile.xml'), ('HOME', '/root'),
-         ('PYTHONUNBUFFERED', '1'), ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'),
-         ('ROS_DOMAIN_ID', '7')]
+        >>> env.pop("FASTRTPS_DEFAULT_PROFILES_FILE") == str(dds_profile())
+        True
+        >>> sorted(env.items())  # doctest: +NORMALIZE_WHITESPACE
+        [('HOME', '/root'), ('PYTHONUNBUFFERED', '1'),
+         ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'), ('ROS_DOMAIN_ID', '7')]
     """
     env = dict(os.environ if base is None else base)
     for name in DROPPED_DISCOVERY_VARIABLES:
