@@ -26,6 +26,7 @@ from omni_humanoid_tools.harness.sweep import (
     run_dir_of,
     run_plan,
     write_plan,
+    write_summary,
 )
 from omni_humanoid_tools.harness.sweep_executors import DaskExecutor, LocalExecutor
 
@@ -76,8 +77,12 @@ def test_two_workers_give_the_records_of_the_local_pool(tmp_path: Path) -> None:
             executor.close()
         metrics = [json.loads((run_dir_of(out, r) / "metrics.json").read_text())
                    for r in runs]
+        write_summary(out, records)
         results[name] = (records, metrics, lines)
     (local, local_metrics, _), (dask, dask_metrics, lines) = results["local"], results["dask"]
+    # In lockstep a run ends where its sim time says, so the summaries are the same file.
+    assert (tmp_path / "local" / "summary.json").read_bytes() == (
+        tmp_path / "dask" / "summary.json").read_bytes()
     assert [r.reached for r in dask] == [1, 1] and all(r.failure is None for r in dask)
     assert dask == local
     for a, b in zip(local_metrics, dask_metrics, strict=True):
@@ -125,6 +130,10 @@ def test_a_worker_killed_mid_run_is_retried_once_and_reported(tmp_path: Path) ->
     assert killed, "no run started"
     assert records[0].reached == 1 and records[0].failure is None
     assert len(lines) == 1 and "run again after its first worker died" in lines[0]
+    write_summary(tmp_path, records)
+    assert json.loads((tmp_path / "summary.json").read_text())["retried"] == [
+        "sweep_r00_s0_cascade"]
+    assert "## Runs run again" in (tmp_path / "summary.md").read_text()
     time.sleep(2.0)
     assert processes_with(marker) == []
 
@@ -165,4 +174,16 @@ def test_an_unreachable_scheduler_fails_within_the_timeout_with_one_line(
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(
         "omni-humanoid sweep: error: cannot reach the scheduler tcp://127.0.0.1:9 within 10 s")
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_malformed_scheduler_address_is_one_line(tmp_path: Path) -> None:
+    proc = subprocess.run([*CLI, "sweep", "--routes", "1", "--seeds", "1", "--executor",
+                           "dask", "--scheduler", "tcp://127.0.0.1:port", "--out",
+                           str(tmp_path / "s")],
+                          capture_output=True, text=True, timeout=60, check=False)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        "omni-humanoid sweep: error: bad scheduler address tcp://127.0.0.1:port: "), lines
     assert not (tmp_path / "s").exists()

@@ -13,6 +13,7 @@ output folder::
     scenarios/<run>.yaml              one scenario per run
     runs/<run>/run.log                the run's output
     runs/<run>/<run>_<UTC stamp>/     its run directory (bag, params.yaml, metrics.json, ...)
+    runs/<run>/retried                if a Dask worker died running it (run again once)
     summary.json, summary.md, sweep.png
 
 ``<run>`` is ``<route>_s<seed>_<controller>``. In lockstep a run does not depend on the
@@ -53,6 +54,8 @@ PLAN_FILE = "sweep.yaml"
 SCENARIOS_DIR = "scenarios"
 RUNS_DIR = "runs"
 SUMMARY_JSON = "summary.json"
+#: In a run's folder when a worker died running it and another ran it again.
+RETRIED_FILE = "retried"
 SUMMARY_MD = "summary.md"
 FIGURE = "sweep.png"
 
@@ -221,6 +224,9 @@ def run_plan(out_dir: Path, runs: Sequence[SweepRun], executor: Executor, *,
     def done(outcome: RunOutcome) -> None:
         i, run = index[outcome.run_id]
         records[outcome.run_id] = outcome.record
+        if outcome.attempt > 1:
+            (out_dir / RUNS_DIR / run.run_id / RETRIED_FILE).write_text(
+                f"run {outcome.attempt} times: a worker died running it\n", encoding="utf-8")
         retried = (", run again after its first worker died" if outcome.attempt > 1
                    else "")
         progress(f"run {i}/{len(runs)}  {run.route} seed {run.scenario.seed} "
@@ -295,9 +301,15 @@ def write_summary(out_dir: Path, records: Sequence[SweepRecord]) -> list[Control
     records = [by_id.get(run.run_id) or run_record(out_dir, run) for run in runs]
     summaries = controller_summaries(records)
     options = {k: v for k, v in plan.items() if k != "runs"}
-    (out_dir / SUMMARY_JSON).write_text(json.dumps(
-        json_ready(summary_json(summaries, records, options)), indent=2) + "\n")
-    (out_dir / SUMMARY_MD).write_text(summary_markdown(summaries, _intro(plan, runs, out_dir)))
+    retried = [run.run_id for run in runs
+               if (out_dir / RUNS_DIR / run.run_id / RETRIED_FILE).is_file()]
+    (out_dir / SUMMARY_JSON).write_text(json.dumps(json_ready(
+        {**summary_json(summaries, records, options), "retried": retried}), indent=2) + "\n")
+    text = summary_markdown(summaries, _intro(plan, runs, out_dir))
+    if retried:
+        text += ("\n## Runs run again\n\nA worker died running each of these, and another "
+                 "ran it again:\n\n" + "".join(f"- `{r}`\n" for r in retried))
+    (out_dir / SUMMARY_MD).write_text(text)
     tolerances = {r.scenario.tolerance for r in runs}
     sweep_figure(records, out_dir / FIGURE,
                  tolerance_m=tolerances.pop() if len(tolerances) == 1 else None,

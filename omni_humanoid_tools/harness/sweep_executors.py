@@ -189,7 +189,10 @@ class DaskExecutor:
             return Client(cluster), cluster
         try:
             return Client(self.scheduler, timeout=CONNECT_TIMEOUT_S), None
-        except (OSError, ValueError, TypeError) as exc:
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(f"bad scheduler address {self.scheduler}: "
+                                f"{' '.join(str(exc).split())}") from exc
+        except OSError as exc:  # TimeoutError included
             raise ScenarioError(f"cannot reach the scheduler {self.scheduler} within "
                                 f"{CONNECT_TIMEOUT_S:g} s: {' '.join(str(exc).split())}"
                                 ) from exc
