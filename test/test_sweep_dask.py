@@ -75,7 +75,8 @@ def test_two_workers_give_the_records_of_the_local_pool(tmp_path: Path) -> None:
             records = run_plan(out, runs, executor, progress=lines.append, compose=True)
         finally:
             executor.close()
-        metrics = [json.loads((run_dir_of(out, r) / "metrics.json").read_text())
+        metrics = [golden.route_metrics(json.loads(
+            (run_dir_of(out, r) / "metrics.json").read_text()), run_dir_of(out, r))
                    for r in runs]
         write_summary(out, records)
         results[name] = (records, metrics, lines)
@@ -85,8 +86,8 @@ def test_two_workers_give_the_records_of_the_local_pool(tmp_path: Path) -> None:
         tmp_path / "dask" / "summary.json").read_bytes()
     assert [r.reached for r in dask] == [1, 1] and all(r.failure is None for r in dask)
     assert dask == local
-    for a, b in zip(local_metrics, dask_metrics, strict=True):
-        assert golden.route_metrics(a) == golden.route_metrics(b)
+    # The whole metrics.json but the bag's name, and the bag's message count per topic.
+    assert local_metrics == dask_metrics
     workers = {line.split(" wall on ")[1].rstrip(")") for line in lines}
     assert len(workers) == 2 and all(w.startswith("tcp://127.0.0.1:") for w in workers)
 
