@@ -39,6 +39,10 @@ plant:
     # Lockstep: the rate of the /wheel_cmd producer (the acceleration loop, or the PID's
     # rate_hz); the plant waits for its command at each of its ticks. Range [1, 10000].
     lockstep_command_rate_hz: 250.0
-    # Lockstep: wall time to wait for a tick's /wheel_cmd before the plant reports it and
-    # ends the run (exit code 1). Range [0.1, 3600].
+    # Lockstep: wall time to wait for a tick's /wheel_cmd (or for the recorder) before the
+    # plant reports it and ends the run (exit code 1). Range [0.1, 3600].
     lockstep_timeout_s: 5.0
+    # Lockstep with lockstep_wait_for_recorder: how far (s of sim time) the plant may step
+    # past the recorder's progress; at most (history depth 100 - 1) / the fastest stream's
+    # rate (0.396 s at 250 Hz). Range [0.01, 0.396].
+    lockstep_recorder_window_s: 0.2

@@ -16,6 +16,7 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
+from omni_humanoid_core.recording_progress import LOCKSTEP_HISTORY_DEPTH
 from omni_humanoid_ros.topics import QosKind
 
 #: Sensor streams (/encoders, /imu, /sim/joint_states): best effort, keep last 5.
@@ -58,10 +59,12 @@ CLOCK_QOS = QoSProfile(
 )
 
 
-#: Sensor and command streams in lockstep: reliable, transient local, keep last 100.
+#: Sensor and command streams in lockstep: reliable, transient local, keep last 100. With
+#: the recorder's gate no stream has more than 51 messages the recorder has not taken
+#: (docs/lockstep.md#nothing-lost).
 LOCKSTEP_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=LOCKSTEP_HISTORY_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

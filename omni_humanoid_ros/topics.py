@@ -66,6 +66,10 @@ CMD_VEL = Topic("/cmd_vel", "geometry_msgs/msg/Twist", QosKind.COMMAND)
 CMD_VEL_STAMPED = Topic("/cmd_vel_stamped", "geometry_msgs/msg/TwistStamped", QosKind.COMMAND)
 GOAL_REACHED = Topic("/goal_reached", "geometry_msgs/msg/PointStamped", QosKind.GOAL)
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QosKind.GOAL)
+# Lockstep only: the recorder has taken every tick stream's messages stamped before this
+# time (docs/lockstep.md#nothing-lost); the plant steps at most its window past it. Not
+# recorded: when it is published follows the recorder's wall-clock polls.
+RECORDER_PROGRESS = Topic("/recorder/progress", "rosgraph_msgs/msg/Clock", QosKind.COMMAND)
 
 # /tf and /tf_static: tf2_msgs is not installed with the pip-only ROS, so no node subscribes
 # to them; the recorder writes them from /observer/odom and /sim/ground_truth
@@ -84,6 +88,21 @@ ALL_TOPICS: tuple[Topic, ...] = (
 )
 #: Every topic of the table: what a bag of the package may hold.
 KNOWN_TOPICS: tuple[Topic, ...] = (*ALL_TOPICS, *DERIVED_TOPICS)
+#: The topics between nodes that are never recorded (not in ALL_TOPICS).
+UNRECORDED_TOPICS: tuple[Topic, ...] = (RECORDER_PROGRESS,)
+
+#: The tick streams: in lockstep each publishes at every tick of its producer's rate, from
+#: stamp 0, while its producer runs (docs/lockstep.md, rule 2). The recorder's progress
+#: counts them (omni_humanoid_core.recording_progress). Rates at the defaults: 250 Hz
+#: (the plant's and sensors' streams, the observer's, the acceleration loop's), 50 Hz
+#: (/clock, the velocity loop's), 10 Hz (/joint_states, the position loop's). Not tick
+#: streams: /cascade/reference (only with reference_trajectory), the goals, /cmd_vel*,
+#: /arm_target and /arm_cmd (while an arm moves), /goal_reached, /diagnostics (wall
+#: clock), /robot_description and /goal_path (once).
+TICK_STREAMS: tuple[Topic, ...] = (
+    CLOCK, GROUND_TRUTH, SIM_JOINT_STATES, ENCODERS, IMU, OBSERVER_ODOM, OBSERVER_ACCEL, ODOM,
+    WHEEL_RATE_REF, PREDICTED_POSE, VELOCITY_REF, ACCEL_REF, ACCEL_CMD, WHEEL_CMD, JOINT_STATES,
+)
 
 #: The topic whose header stamps time each loop (for achieved rate and jitter).
 LOOP_OUTPUT_TOPICS: dict[str, str] = {

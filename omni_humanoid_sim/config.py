@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 from omni_humanoid_core.param_schema import LockstepParam, ParameterError, RobotConfigParam, param
+from omni_humanoid_core.recording_progress import LOCKSTEP_HISTORY_DEPTH, max_window_s
 from omni_humanoid_core.robot_config import STANDARD_GRAVITY_M_S2
 from omni_humanoid_core.run_end import RunEndParam
 from omni_humanoid_sim.sensor_models import EncoderNoise, ImuNoise
@@ -98,14 +99,32 @@ class PlantNodeConfig(LockstepParam, RunEndParam, RobotConfigParam):
         "PID's rate_hz); the plant waits for its command at each of its ticks.",
         1.0, 10000.0)
     lockstep_timeout_s: float = param(
-        5.0, "Lockstep: wall time to wait for a tick's /wheel_cmd before the plant reports "
-        "it and ends the run (exit code 1).", 0.1, 3600.0)
+        5.0, "Lockstep: wall time to wait for a tick's /wheel_cmd (or for the recorder) "
+        "before the plant reports it and ends the run (exit code 1).", 0.1, 3600.0)
+    lockstep_wait_for_recorder: bool = param(
+        False, "Lockstep: do not step past the recorder's /recorder/progress plus "
+        "lockstep_recorder_window_s, so its queues hold every message (the harness sets it "
+        "when it runs the recorder; docs/lockstep.md#nothing-lost).", in_file=False)
+    lockstep_recorder_window_s: float = param(
+        0.2, "Lockstep with lockstep_wait_for_recorder: how far (s of sim time) the plant may "
+        "step past the recorder's progress; at most (history depth 100 - 1) / the fastest "
+        "stream's rate (0.396 s at 250 Hz).", 0.01, 0.396)
 
     def __post_init__(self) -> None:
         pose = self.initial_pose
         if len(pose) != 3 or not all(map(math.isfinite, pose)):
             raise ParameterError(f"initial_pose must be [x, y, yaw], finite, got {list(pose)}")
         _ = self.settings  # validates the physics settings at start-up
+        if self.lockstep_wait_for_recorder:
+            rate = min(1.0 / self.time_step, max(
+                self.clock_rate_hz, self.joint_state_rate_hz, self.display_rate_hz,
+                self.ground_truth_rate_hz, self.lockstep_command_rate_hz))
+            if self.lockstep_recorder_window_s > max_window_s(rate):
+                raise ParameterError(
+                    f"lockstep_recorder_window_s {self.lockstep_recorder_window_s} s would let "
+                    f"a {rate:g} Hz stream send more than the history depth "
+                    f"{LOCKSTEP_HISTORY_DEPTH} before the recorder takes it; at most "
+                    f"{max_window_s(rate):.3f} s")
 
     @property
     def settings(self) -> PlantSettings:

@@ -22,10 +22,14 @@ Free-running, sim time follows ``rtf`` times wall time (0: as fast as possible).
 lockstep (docs/lockstep.md) the plant also waits, before it steps on from a command tick
 ``t``, for the /wheel_cmd stamped ``t``; after ``lockstep_timeout_s`` of wall time without
 it, it reports the wait on /diagnostics and ends with exit code 1
-(:mod:`omni_humanoid_sim.lockstep_gate`). A lockstep run ends where its scenario says
-(``end_goals``, ``end_after_last_goal_s``, ``end_time_s``; :mod:`omni_humanoid_core.run_end`):
-the plant counts /goal_reached, takes the command of the end's tick like any other, and
-then steps no more; its /diagnostics give the end (``run_end_s``) at once.
+(:mod:`omni_humanoid_sim.lockstep_gate`). With ``lockstep_wait_for_recorder`` (the harness
+sets it) it steps at most ``lockstep_recorder_window_s`` past the recorder's
+/recorder/progress, so the recorder's queues hold every message; its /diagnostics then name
+the recorder while it waits, and the same timeout applies. A lockstep run ends where its
+scenario says (``end_goals``, ``end_after_last_goal_s``, ``end_time_s``;
+:mod:`omni_humanoid_core.run_end`): the plant counts /goal_reached, takes the command of
+the end's tick like any other, and then steps no more; its /diagnostics give the end
+(``run_end_s``) at once.
 
 /wheel_cmd (velocity targets for all four wheels, rad/s) and /arm_cmd (position targets
 for any arm joints, rad) are checked by :mod:`omni_humanoid_sim.commands`; without a valid
@@ -36,7 +40,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable
-from typing import Any
+from typing import Any, cast
 
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
@@ -62,7 +66,7 @@ from omni_humanoid_sim.commands import (
     rejection_values,
 )
 from omni_humanoid_sim.config import PlantNodeConfig
-from omni_humanoid_sim.lockstep_gate import GateState, LockstepGate
+from omni_humanoid_sim.lockstep_gate import GateState, LockstepGate, RecorderGate
 from omni_humanoid_sim.pacing import PaceMeter, Pacer, StepSchedule
 from omni_humanoid_sim.physics import MecanumPlant
 from omni_humanoid_sim.robot_model import build_urdf
@@ -115,6 +119,13 @@ class PlantNode(LeanNode):
                                         raw=True)
         self.subscribe(topics.ARM_CMD, self._on_arm_cmd, polled=True)
         self.gate = LockstepGate(config.lockstep_timeout_s)
+        self.recorder_gate: RecorderGate | None = None
+        self.progress_sub: Subscription | None = None
+        if config.lockstep and config.lockstep_wait_for_recorder:
+            self.recorder_gate = RecorderGate(config.lockstep_recorder_window_s,
+                                              config.lockstep_timeout_s)
+            self.progress_sub = self.subscribe(topics.RECORDER_PROGRESS, self._on_progress,
+                                               polled=True, raw=True)
         self.run_end = config.run_end() if config.lockstep else RunEnd(0, 0.0, 0.0)
         #: The stamp the run ended at (ns), once the plant stopped there.
         self.ended_ns: int | None = None
@@ -152,6 +163,14 @@ class PlantNode(LeanNode):
         except ValueError as exc:
             self.get_logger().warning(f"ignored a /goal_reached: {exc}")
 
+    def _on_progress(self, data: bytes) -> None:
+        if self.recorder_gate is None:
+            return
+        try:
+            self.recorder_gate.progress(cdr.header_stamp_ns(data))
+        except ValueError as exc:
+            self.get_logger().warning(f"ignored a /recorder/progress: {exc}")
+
     def _on_arm_cmd(self, msg: JointState) -> None:
         result = self.arms.submit(list(msg.name), list(msg.position),
                                   stamp_to_s(msg.header.stamp), self.plant.time_s)
@@ -166,7 +185,10 @@ class PlantNode(LeanNode):
 
     # -- stepping ---------------------------------------------------------------------
     def waiting_on(self) -> Iterable[Subscription]:
-        return [self.wheel_sub] if self.gate.waiting_for_ns is not None else []
+        waited = [self.wheel_sub] if self.gate.waiting_for_ns is not None else []
+        if self.recorder_gate is not None and self.recorder_gate.waiting_for_ns is not None:
+            waited.append(cast("Subscription", self.progress_sub))
+        return waited
 
     def wake_at_s(self) -> float | None:
         if self.ended_ns is not None:
@@ -174,6 +196,8 @@ class PlantNode(LeanNode):
         deadline = self.gate.deadline_s()
         if deadline is not None:
             return deadline
+        if self.recorder_gate is not None and self.recorder_gate.deadline_s() is not None:
+            return self.recorder_gate.deadline_s()
         # Wake when the next output is due, not at every physics step: the steps between
         # two outputs run together (their command is the one taken at this wake).
         next_s = self.schedule.next_event_step(self.plant.step_count) * self.plant.time_step_s
@@ -185,7 +209,7 @@ class PlantNode(LeanNode):
             return
         steps = self.pacer.steps_due(now_s, self.plant.time_s)
         for _ in range(steps):
-            if not self._command_in(now_s) or self._at_end():
+            if not self._command_in(now_s) or self._at_end() or not self._recorder_in(now_s):
                 return
             self.plant.set_wheel_rates(self.wheels.rates(self.plant.time_s))
             self.plant.step()
@@ -199,6 +223,19 @@ class PlantNode(LeanNode):
                                    "starts with the first goal)", throttle_duration_sec=10.0)
         elif state is GateState.STALLED:
             self.get_logger().error(self.gate.fault)
+            self.diagnostics.publish()
+            self.exit_code = 1
+        return state is GateState.OPEN
+
+    def _recorder_in(self, now_s: float) -> bool:
+        """Lockstep with the recorder: the next step stays within its window (else wait,
+        or give up)."""
+        if self.recorder_gate is None:
+            return True
+        state = self.recorder_gate.check(self.schedule.stamp_ns(self.plant.step_count + 1),
+                                         now_s)
+        if state is GateState.STALLED:
+            self.get_logger().error(self.recorder_gate.fault)
             self.diagnostics.publish()
             self.exit_code = 1
         return state is GateState.OPEN
@@ -242,6 +279,20 @@ class PlantNode(LeanNode):
         (which do not change the level)."""
         pace = self.pace.read(time.monotonic(), self.plant.step_count)
         waited = self.gate.waiting_for_ns
+        waiting_for = "" if waited is None else f"/wheel_cmd {waited / 1e9:.3f} s"
+        recorder: dict[str, str] = {}
+        gate = self.recorder_gate
+        if gate is not None:
+            now = time.monotonic()
+            if gate.waiting_for_ns is not None:
+                taken = "" if gate.progress_ns is None else f" {gate.progress_ns / 1e9:.3f} s"
+                waiting_for = (f"recorder: {topics.RECORDER_PROGRESS.name}{taken}, to step to "
+                               f"{gate.waiting_for_ns / 1e9:.3f} s")
+            recorder = {
+                "recorder_progress_s": ("" if gate.progress_ns is None
+                                        else f"{gate.progress_ns / 1e9:.3f}"),
+                "recorder_waits": str(gate.waits),
+                "recorder_wait_s": f"{gate.waited_s(now):.3f}"}
         commanders = self.count_publishers(topics.WHEEL_CMD.name)
         return Report(values={
             "real_time_factor": f"{pace.real_time_factor:.3f}",
@@ -250,12 +301,14 @@ class PlantNode(LeanNode):
             "sim_time_s": f"{self.plant.time_s:.3f}",
             "lockstep": str(self.config.lockstep).lower(),
             "run_end_s": "" if self.ended_ns is None else f"{self.ended_ns / 1e9:.3f}",
-            "lockstep_waiting_for": "" if waited is None else f"/wheel_cmd {waited / 1e9:.3f} s",
+            "lockstep_waiting_for": waiting_for,
+            **recorder,
             "wheel_command_timed_out": str(self.wheels.timed_out(self.plant.time_s)).lower(),
             f"{topics.WHEEL_CMD.name} publishers": str(commanders),
             "wheel_publisher_handovers": str(self.commander.handovers),
             **rejection_values(self.wheels, self.arms),
-        }, fault=self.gate.fault, warning="; ".join(filter(None, (
+        }, fault=self.gate.fault or (gate.fault if gate is not None else ""),
+            warning="; ".join(filter(None, (
             f"real-time factor {pace.real_time_factor:.2f} below target" if pace.slow else "",
             f"{commanders} publishers on {topics.WHEEL_CMD.name} (only the first one's "
             "commands are used)" if commanders > 1 else ""))))

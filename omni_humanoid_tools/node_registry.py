@@ -101,7 +101,8 @@ _GOAL_TOPICS = (t.GOAL_POINT, t.GOAL_PATH, t.GOAL_POSE, t.CMD_VEL, t.CMD_VEL_STA
 NODES: dict[str, NodeInfo] = {n.executable: n for n in (
     NodeInfo("plant", "omni_humanoid_sim.plant_node", "PlantNode",
           config=PlantNodeConfig, param_file="plant.yaml", lockstep=True, composable=True,
-          controllers=EVERY_RUN, subscribes=(t.WHEEL_CMD, t.ARM_CMD, t.GOAL_REACHED),
+          controllers=EVERY_RUN,
+          subscribes=(t.WHEEL_CMD, t.ARM_CMD, t.GOAL_REACHED, t.RECORDER_PROGRESS),
           publishes=(t.CLOCK, t.SIM_JOINT_STATES, t.GROUND_TRUTH, t.JOINT_STATES,
                      t.ROBOT_DESCRIPTION, t.DIAGNOSTICS),
           rate="physics step {time_step:g} s; `/clock` {clock_rate_hz:g} Hz, "
@@ -109,7 +110,9 @@ NODES: dict[str, NodeInfo] = {n.executable: n for n in (
                "{ground_truth_rate_hz:g} Hz",
           role="PyBullet, real rollers, two 3-joint arms; owns sim time; checks commands "
                "({command_timeout:g} s timeout); in lockstep waits for each tick's command and "
-               "stops at the run's end (`/goal_reached` in lockstep only)"),
+               "stops at the run's end (`/goal_reached` in lockstep only); with the recorder "
+               "at most `lockstep_recorder_window_s` ({lockstep_recorder_window_s:g} s) past "
+               "its `/recorder/progress`"),
     NodeInfo("encoders", "omni_humanoid_sim.encoders_node", "EncodersNode",
           config=EncodersConfig, param_file="sensors.yaml", lockstep=True, composable=True,
           controllers=EVERY_RUN, subscribes=(t.SIM_JOINT_STATES,),
@@ -162,9 +165,11 @@ NODES: dict[str, NodeInfo] = {n.executable: n for n in (
           role="Prop. 1: each arm to a Cartesian target"),
     NodeInfo("recorder", "omni_humanoid_tools.bag.recorder_node", "RecorderNode",
           config=RecorderConfig, param_file="recorder.yaml", lockstep=True, composable=False,
-          controllers=(), subscribes=t.ALL_TOPICS, publishes=(t.DIAGNOSTICS,),
+          controllers=(), subscribes=t.ALL_TOPICS,
+          publishes=(t.DIAGNOSTICS, t.RECORDER_PROGRESS),
           rate="takes and writes what arrived every {poll_period_s:g} s of wall time",
-          role="an MCAP bag of its topics, with `/tf` and `/tf_static` derived"),
+          role="an MCAP bag of its topics, with `/tf` and `/tf_static` derived; in lockstep "
+               "its progress (`/recorder/progress`)"),
     NodeInfo("foxglove_bridge", "omni_humanoid_tools.foxglove_bridge_node",
           "FoxgloveBridgeNode", config=FoxgloveBridgeConfig, param_file="foxglove_bridge.yaml",
           lockstep=False, composable=False, controllers=(), subscribes=t.ALL_TOPICS,

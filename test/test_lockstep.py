@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from sim_graph_support import domain_id, live_processes_on_domain
 
@@ -51,17 +52,52 @@ def run_lockstep(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[i
     return finish_lockstep(proc, out)
 
 
-def start_lockstep(scenario: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
-    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=str(domain_id()))
+def start_lockstep(scenario: Path, out: Path, *extra: str, dom: int | None = None
+                   ) -> subprocess.Popen[str]:
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=str(domain_id() if dom is None else dom),
+               PYTHONUNBUFFERED="1")
     return subprocess.Popen([*CLI, "run", str(scenario), "--out", str(out), "--lockstep",
                              "--rtf", "0", *extra], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
 
 
-def finish_lockstep(proc: subprocess.Popen[str], out: Path) -> tuple[int, str, Path]:
+def finish_lockstep(proc: subprocess.Popen[str], out: Path, before: str = ""
+                    ) -> tuple[int, str, Path]:
     output, _ = proc.communicate(timeout=240)
     runs = sorted(p for p in out.iterdir() if p.is_dir())
-    return proc.returncode, output, runs[-1]
+    return proc.returncode, before + output, runs[-1]
+
+
+def stall_recorder(proc: subprocess.Popen[str], dom: int, after_s: float, for_s: float) -> str:
+    """Stop the recorder of the run ``proc`` on ``dom`` (SIGSTOP: every thread, its DDS
+    readers too) ``after_s`` after the goals are sent, for ``for_s`` of wall time; returns
+    the run's output so far."""
+    assert proc.stdout is not None
+    lines = []
+    for line in proc.stdout:
+        lines.append(line)
+        if "sending goals" in line:
+            break
+    time.sleep(after_s)
+    recorders = [pid for pid in live_processes_on_domain(str(dom))
+                 if b"recorder_node" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    assert len(recorders) == 1, ("".join(lines), recorders)
+    os.kill(recorders[0], signal.SIGSTOP)
+    try:
+        time.sleep(for_s)
+    finally:
+        os.kill(recorders[0], signal.SIGCONT)
+    return "".join(lines)
+
+
+def plant_diagnostics(bag_dir: Path) -> list[dict[str, str]]:
+    """The values of every plant status in the bag's /diagnostics, in order."""
+    with BagReader(bag_dir) as bag:
+        arrays = [deserialize_message(data, DiagnosticArray)
+                  for topic, _log, data in bag.raw_messages()
+                  if topic == topics.DIAGNOSTICS.name]
+    return [{v.key: v.value for v in status.values}
+            for array in arrays for status in array.status if status.name == "plant"]
 
 
 def bag_messages(bag_dir: Path) -> list[tuple[str, int, bytes]]:
@@ -85,16 +121,22 @@ def published_counts(bag_dir: Path) -> Counter[str]:
 
 def test_lockstep_runs_are_identical_and_lose_nothing(tmp_path: Path) -> None:
     """Runs A and B at once, multi-process, with a CPU-bound process beside them (four
-    processes' worth of load on two cores); then run C with every node in one process
-    (--compose), unloaded. All three end at the same sim time and record the same bag,
-    message for message: number, order, log time and bytes (docs/lockstep.md#the-end);
-    and each bag holds every message the nodes published on every recorded topic."""
+    processes' worth of load on two cores), and A's recorder stopped (SIGSTOP) for 2 s
+    mid-run; then run C with every node in one process (--compose), unloaded. All three
+    end at the same sim time and record the same bag, message for message: number, order,
+    log time and bytes (docs/lockstep.md#the-end); each bag holds every message the nodes
+    published on every recorded topic, and A's plant waited for its recorder
+    (docs/lockstep.md#nothing-lost)."""
     scenario = short_route(tmp_path)
     burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    dom_a = domain_id()
     try:
-        procs = [start_lockstep(scenario, tmp_path / name) for name in ("a", "b")]
+        procs = [start_lockstep(scenario, tmp_path / "a", dom=dom_a),
+                 start_lockstep(scenario, tmp_path / "b")]
+        before_a = stall_recorder(procs[0], dom_a, after_s=1.0, for_s=2.0)
         (code_a, out_a, bag_a), (code_b, out_b, bag_b) = (
-            finish_lockstep(proc, tmp_path / name) for proc, name in zip(procs, "ab", strict=True))
+            finish_lockstep(procs[0], tmp_path / "a", before_a),
+            finish_lockstep(procs[1], tmp_path / "b"))
     finally:
         burner.kill()
         burner.wait()
@@ -118,12 +160,17 @@ def test_lockstep_runs_are_identical_and_lose_nothing(tmp_path: Path) -> None:
         assert first_difference is None, (
             f"{other.name} differs from message {first_difference} on: "
             f"{a[first_difference][:2]} against {b[first_difference][:2]}")
+    waits = [d for d in plant_diagnostics(bag_a)
+             if d.get("lockstep_waiting_for", "").startswith("recorder: /recorder/progress")]
+    assert waits, "A's plant never reported a wait for its recorder"
+    assert float(plant_diagnostics(bag_a)[-1]["recorder_wait_s"]) >= 1.0
     for bag in (bag_a, bag_b, bag_c):  # nothing lost
         published = published_counts(bag)
         recorded = Counter(topic for topic, _log, _data in bag_messages(bag))
         assert published[topics.WHEEL_CMD.name] == recorded[topics.WHEEL_CMD.name] > 0
         lost = {t: (n, recorded[t]) for t, n in published.items()
-                if t != topics.DIAGNOSTICS.name and recorded[t] != n}
+                if t not in (topics.DIAGNOSTICS.name, topics.RECORDER_PROGRESS.name)
+                and recorded[t] != n}
         assert not lost, (bag.name, lost)
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import rclpy
 
-from omni_humanoid_ros.topics import ALL_TOPICS
+from omni_humanoid_ros.topics import ALL_TOPICS, UNRECORDED_TOPICS
 from omni_humanoid_tools.harness import composed, processes
 from omni_humanoid_tools.harness.scenario import CONTROLLERS
 from omni_humanoid_tools.harness.stack import LOCKSTEP_NODES, node_set
@@ -23,7 +23,10 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Topics a node subscribes only in a mode other than the defaults (the registry lists them).
 CONDITIONAL = {"velocity_loop": {"/cascade/reference"},  # reference_trajectory
                "arm_controller": {"/sim/joint_states"},  # while an arm moves
-               "plant": {"/goal_reached"}}  # in lockstep with a run end
+               # in lockstep with a run end; with lockstep_wait_for_recorder
+               "plant": {"/goal_reached", "/recorder/progress"}}
+#: Topics a node publishes only in a mode other than the defaults.
+CONDITIONAL_PUBLISHED = {"recorder": {"/recorder/progress"}}  # in lockstep
 
 
 def setup_console_scripts() -> list[str]:
@@ -116,10 +119,11 @@ def test_a_node_is_its_registry_entry(ros: None, name: str) -> None:
     try:
         assert node.get_name() == name
         assert [s.name for s in info.config.specs() if not node.has_parameter(s.name)] == []
-        known = {t.name for t in ALL_TOPICS}
+        known = {t.name for t in (*ALL_TOPICS, *UNRECORDED_TOPICS)}
         subscribed = {s.topic_name for s in node.subscriptions} & known
         published = {p.topic_name for p in node.publishers} & known
         assert subscribed == {t.name for t in info.subscribes} - CONDITIONAL.get(name, set())
-        assert published == {t.name for t in info.publishes}
+        assert published == ({t.name for t in info.publishes}
+                             - CONDITIONAL_PUBLISHED.get(name, set()))
     finally:
         node.destroy_node()

@@ -27,6 +27,12 @@ Times:
       run_end`, learned from the /goal_reached it takes) nothing stamped after the end is
       written. Two lockstep runs of one scenario and seed then give the same messages
       (docs/lockstep.md#the-end).
+    * in lockstep the recorder publishes, after each poll, its progress on
+      /recorder/progress (rosgraph_msgs/Clock, not recorded): it has taken every message
+      stamped before that time on every recorded tick stream
+      (:class:`omni_humanoid_core.recording_progress.RecordingProgress`); a plant with
+      ``lockstep_wait_for_recorder`` steps at most its window past it
+      (docs/lockstep.md#nothing-lost).
     * publish time = the DDS source timestamp of the message (the publisher's system clock,
       ns), as rosbag2 Jazzy records it; the log time when the middleware gives none.
 
@@ -60,9 +66,10 @@ from rclpy.subscription import Subscription
 from omni_humanoid_core import frames
 from omni_humanoid_core.joint_frames import JointFrames
 from omni_humanoid_core.param_schema import ParameterError
+from omni_humanoid_core.recording_progress import RecordingProgress
 from omni_humanoid_core.robot_config import load_robot_config
 from omni_humanoid_ros import tf
-from omni_humanoid_ros.cdr import header_stamp_ns
+from omni_humanoid_ros.cdr import encode_clock, header_stamp_ns
 from omni_humanoid_ros.diagnostics import DiagnosticsReporter, Report
 from omni_humanoid_ros.node_main import run_node
 from omni_humanoid_ros.params import declare_config
@@ -74,8 +81,10 @@ from omni_humanoid_ros.topics import (
     GROUND_TRUTH,
     JOINT_STATES,
     OBSERVER_ODOM,
+    RECORDER_PROGRESS,
     TF,
     TF_STATIC,
+    TICK_STREAMS,
     Topic,
     message_class,
 )
@@ -133,6 +142,10 @@ class RecorderNode(LeanNode):
         self.after_end = 0
         self._closed = False
         self._recorded_subs: dict[str, Subscription] = {}
+        # Lockstep: how far every recorded tick stream is taken, published after each poll.
+        self._progress = RecordingProgress([t.name for t in topics if t in TICK_STREAMS])
+        self._progress_pub = self.publisher(RECORDER_PROGRESS) if self.lockstep else None
+        self._progress_sent: int | None = None
         for topic in topics:
             offered = profile_for(topic.qos, lockstep=config.lockstep)
             self._bag.add_topic(topic.name, topic.type, qos_profiles_yaml([qos_spec(offered)]))
@@ -205,7 +218,9 @@ class RecorderNode(LeanNode):
                   GOALS_REACHED_KEY: str(self._goals_reached_taken)}
         if self.lockstep:
             end = None if self._run_end is None else self._run_end.end_ns
+            progress = self._progress_sent
             values.update({"held": str(self._stamped.held),
+                           "progress_s": "" if progress is None else f"{progress / 1e9:.3f}",
                            "run_end_s": "" if end is None else f"{end / 1e9:.3f}",
                            "after_end_dropped": str(self.after_end)})
         values.update({f"{PUBLISHERS_KEY}{name}": str(n) for name, n in self._matched.items()})
@@ -218,6 +233,7 @@ class RecorderNode(LeanNode):
         reached_before = self._goals_reached_taken_reported
         if self.lockstep:
             self._hold(batch)
+            self._publish_progress()
             self._write_released(self._stamped.release())
         else:
             for received_ns, topic, data, info in batch:
@@ -239,6 +255,18 @@ class RecorderNode(LeanNode):
             self._stamped.add(stamp, (topic, data, info, stamp), topic,
                               info.get("publication_sequence_number") or 0,
                               clock=topic == CLOCK.name)
+            if stamp is not None:
+                self._progress.take(topic, stamp)
+
+    def _publish_progress(self) -> None:
+        """Lockstep: publish how far every recorded tick stream is taken, when it moved."""
+        if self._progress_pub is None:
+            return
+        self._progress.matched(self.matched_publishers())
+        progress = self._progress.progress_ns()
+        if progress is not None and progress != self._progress_sent:
+            self._progress_sent = progress
+            self._progress_pub.publish(encode_clock(progress))
 
     def _write_released(
             self, released: list[tuple[tuple[str, bytes, dict[str, Any], int | None], int]]

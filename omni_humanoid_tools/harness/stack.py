@@ -87,6 +87,9 @@ def node_overrides(scenario: Scenario, bag_dir: Path, rtf: float, *,
                 params.get("acceleration_loop", {}).get(
                     "acceleration_rate_hz", LoopConfig().acceleration_rate_hz))
         overrides["plant"]["lockstep_command_rate_hz"] = float(rate)
+        # The harness runs the recorder: the plant steps at most its window past the
+        # recorder's progress, so nothing is lost at any load (docs/lockstep.md#nothing-lost).
+        overrides["plant"]["lockstep_wait_for_recorder"] = True
         # The run ends where the scenario says (docs/lockstep.md#the-end): the plant and
         # the recorder each learn it from /goal_reached.
         end = {"end_goals": len(scenario.goals),
