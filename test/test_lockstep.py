@@ -199,15 +199,18 @@ def test_killing_a_loop_in_lockstep_ends_the_run_with_an_error(tmp_path: Path) -
     assert live_processes_on_domain(dom) == []
 
 
-def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -> None:
-    """A stand-in controller answers 50 ticks and falls silent; the plant reports which
-    command it waited for and exits 1 after its timeout (1 s here)."""
+def plant_with_stand_in(tmp_path: Path, answers: int, *params: str
+                        ) -> tuple[int | None, str, list[int], list[str]]:
+    """A lockstep plant (timeout 1 s, ``params`` added) and a stand-in controller that
+    answers its first ``answers`` ticks: the plant's exit code and log, the stamps
+    answered and the plant's ERROR messages on /diagnostics."""
     dom = str(domain_id())
     env = dict(os.environ, ROS_DOMAIN_ID=dom, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     log = (tmp_path / "plant.log").open("wb")
+    args = ["lockstep:=true", "rtf:=0.0", "lockstep_timeout_s:=1.0", *params]
     plant = subprocess.Popen(
-        [sys.executable, "-m", "omni_humanoid_sim.plant_node", "--ros-args", "-p",
-         "lockstep:=true", "-p", "rtf:=0.0", "-p", "lockstep_timeout_s:=1.0"],
+        [sys.executable, "-m", "omni_humanoid_sim.plant_node", "--ros-args",
+         *(part for arg in args for part in ("-p", arg))],
         env=env, stdout=log, stderr=subprocess.STDOUT)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     context = rclpy.Context()
@@ -220,7 +223,7 @@ def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -
 
     def on_truth(data: bytes) -> None:
         stamp = cdr.header_stamp_ns(data)
-        if len(answered) < 50 and stamp not in answered:
+        if len(answered) < answers and stamp not in answered:
             answered.append(stamp)
             cmd_pub.publish(joint_state_bytes(stamp, WHEELS, velocity=(1.0, 1.0, 1.0, 1.0)))
 
@@ -245,11 +248,30 @@ def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -
         node.destroy_node()
         rclpy.try_shutdown(context=context)
         log.close()
-    text = (tmp_path / "plant.log").read_text()
-    assert plant.returncode == 1, text
+    return plant.returncode, (tmp_path / "plant.log").read_text(), answered, errors
+
+
+def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -> None:
+    """A stand-in controller answers 50 ticks and falls silent; the plant reports which
+    command it waited for and exits 1 after its timeout (1 s here)."""
+    code, text, answered, errors = plant_with_stand_in(tmp_path, 50)
+    assert code == 1, text
     assert len(answered) == 50 and answered[:2] == [0, 4_000_000]
     assert "lockstep: no /wheel_cmd stamped 0.200 s" in text and "0.196 s" in text, text
     assert any("no /wheel_cmd stamped 0.200 s" in e for e in errors), errors
+
+
+def test_plant_ends_a_lockstep_run_whose_recorder_never_answers(tmp_path: Path) -> None:
+    """lockstep_wait_for_recorder with no recorder: the chain answers every tick, the
+    plant steps to its window past 0 (0.2 s), waits 1 s and exits 1 naming the recorder."""
+    code, text, answered, errors = plant_with_stand_in(
+        tmp_path, 10_000, "lockstep_wait_for_recorder:=true")
+    assert code == 1, text
+    assert answered[-1] == 200_000_000  # 0 + the window: the plant stopped there
+    fault = ("lockstep: no /recorder/progress past none after 1.0 s (wall); the recorder "
+             "has not taken the messages the plant would step to 0.202 s with")
+    assert fault in text, text
+    assert any(fault in e for e in errors), errors
 
 
 def test_a_second_graph_on_the_domain_fails_the_run(tmp_path: Path) -> None:
