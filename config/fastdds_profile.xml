@@ -7,6 +7,10 @@
   When two runs start at once on a 2-core machine, a node often comes up after its peers'
   announcements have ended and is seen only at the next 3 s announcement: the graph took
   3.7-4.8 s to come up instead of 0.6-1.2 s. Announcing 20 times over 2 s covers the start.
+
+  A reliable writer repairs what a reader missed when the reader answers its heartbeat,
+  sent every 3 s by default: a lockstep recorder stopped for 2 s then held the plant
+  2.6 s more until the repair. Every 0.1 s here (docs/lockstep.md#nothing-lost).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="omni_humanoid_participant" is_default_profile="true">
@@ -21,4 +25,9 @@
       </builtin>
     </rtps>
   </participant>
+  <data_writer profile_name="omni_humanoid_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>

@@ -146,6 +146,7 @@ class RecorderGate:
         self.fault = ""
         self._waited_s = 0.0
         self._waiting: tuple[int, float] | None = None  # (stamp ns, wall s since)
+        self._progress_since: tuple[int | None, float] = (None, 0.0)  # (progress, wall s)
 
     @property
     def waiting_for_ns(self) -> int | None:
@@ -166,11 +167,13 @@ class RecorderGate:
         return self._waited_s + current
 
     def deadline_s(self) -> float | None:
-        """The wall time (s) at which the current wait times out; None when not waiting."""
-        return None if self._waiting is None else self._waiting[1] + self.timeout_s
+        """The wall time (s) at which the current wait times out (``timeout_s`` after the
+        wait began or the progress last moved); None when not waiting."""
+        return None if self._waiting is None else self._progress_since[1] + self.timeout_s
 
     def check(self, next_ns: int, now_s: float) -> GateState:
-        """The state at wall time ``now_s`` (s) of a step to the stamp ``next_ns`` (ns)."""
+        """The state at wall time ``now_s`` (s) of a step to the stamp ``next_ns`` (ns); a
+        recorder whose progress moves, however little, is not given up on."""
         if next_ns <= self.limit_ns():
             if self._waiting is not None:
                 self._waited_s += now_s - self._waiting[1]
@@ -178,8 +181,11 @@ class RecorderGate:
             return GateState.OPEN
         if self._waiting is None:
             self._waiting = (next_ns, now_s)
+            self._progress_since = (self.progress_ns, now_s)
             self.waits += 1
-        waited_s = now_s - self._waiting[1]
+        elif self._progress_since[0] != self.progress_ns:
+            self._progress_since = (self.progress_ns, now_s)
+        waited_s = now_s - self._progress_since[1]
         if waited_s < self.timeout_s:
             return GateState.WAITING
         taken = "none" if self.progress_ns is None else f"{self.progress_ns / 1e9:.3f} s"

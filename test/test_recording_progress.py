@@ -135,9 +135,12 @@ def test_the_recorder_gate_waits_then_gives_up_naming_the_recorder() -> None:
     assert gate.waited_s(now_s=10.0) == pytest.approx(2.0)
     assert gate.check(206 * MS, now_s=10.0) is GateState.WAITING
     assert gate.waited_s(now_s=11.0) == pytest.approx(3.0)  # the current wait included
-    assert gate.check(206 * MS, now_s=15.0) is GateState.STALLED and gate.waits == 2
+    gate.progress(4 * MS)  # it moved, not far enough: the timeout starts over
+    assert gate.check(206 * MS, now_s=14.0) is GateState.WAITING and gate.deadline_s() == 19.0
+    assert gate.check(206 * MS, now_s=18.9) is GateState.WAITING
+    assert gate.check(206 * MS, now_s=19.0) is GateState.STALLED and gate.waits == 2
     assert gate.fault == (
-        "lockstep: no /recorder/progress past 0.002 s after 5.0 s (wall); the recorder has "
+        "lockstep: no /recorder/progress past 0.004 s after 5.0 s (wall); the recorder has "
         "not taken the messages the plant would step to 0.206 s with; ending the run")
 
 
