@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from sim_graph_support import domain_id, live_processes_on_domain
 
@@ -51,17 +52,52 @@ def run_lockstep(scenario: Path, out: Path, offset: int, *extra: str) -> tuple[i
     return finish_lockstep(proc, out)
 
 
-def start_lockstep(scenario: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
-    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=str(domain_id()))
+def start_lockstep(scenario: Path, out: Path, *extra: str, dom: int | None = None
+                   ) -> subprocess.Popen[str]:
+    env = dict(os.environ, OMNI_HUMANOID_DOMAIN_ID=str(domain_id() if dom is None else dom),
+               PYTHONUNBUFFERED="1")
     return subprocess.Popen([*CLI, "run", str(scenario), "--out", str(out), "--lockstep",
                              "--rtf", "0", *extra], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
 
 
-def finish_lockstep(proc: subprocess.Popen[str], out: Path) -> tuple[int, str, Path]:
+def finish_lockstep(proc: subprocess.Popen[str], out: Path, before: str = ""
+                    ) -> tuple[int, str, Path]:
     output, _ = proc.communicate(timeout=240)
     runs = sorted(p for p in out.iterdir() if p.is_dir())
-    return proc.returncode, output, runs[-1]
+    return proc.returncode, before + output, runs[-1]
+
+
+def stall_recorder(proc: subprocess.Popen[str], dom: int, after_s: float, for_s: float) -> str:
+    """Stop the recorder of the run ``proc`` on ``dom`` (SIGSTOP: every thread, its DDS
+    readers too) ``after_s`` after the goals are sent, for ``for_s`` of wall time; returns
+    the run's output so far."""
+    assert proc.stdout is not None
+    lines = []
+    for line in proc.stdout:
+        lines.append(line)
+        if "sending goals" in line:
+            break
+    time.sleep(after_s)
+    recorders = [pid for pid in live_processes_on_domain(str(dom))
+                 if b"recorder_node" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    assert len(recorders) == 1, ("".join(lines), recorders)
+    os.kill(recorders[0], signal.SIGSTOP)
+    try:
+        time.sleep(for_s)
+    finally:
+        os.kill(recorders[0], signal.SIGCONT)
+    return "".join(lines)
+
+
+def plant_diagnostics(bag_dir: Path) -> list[dict[str, str]]:
+    """The values of every plant status in the bag's /diagnostics, in order."""
+    with BagReader(bag_dir) as bag:
+        arrays = [deserialize_message(data, DiagnosticArray)
+                  for topic, _log, data in bag.raw_messages()
+                  if topic == topics.DIAGNOSTICS.name]
+    return [{v.key: v.value for v in status.values}
+            for array in arrays for status in array.status if status.name == "plant"]
 
 
 def bag_messages(bag_dir: Path) -> list[tuple[str, int, bytes]]:
@@ -85,16 +121,22 @@ def published_counts(bag_dir: Path) -> Counter[str]:
 
 def test_lockstep_runs_are_identical_and_lose_nothing(tmp_path: Path) -> None:
     """Runs A and B at once, multi-process, with a CPU-bound process beside them (four
-    processes' worth of load on two cores); then run C with every node in one process
-    (--compose), unloaded. All three end at the same sim time and record the same bag,
-    message for message: number, order, log time and bytes (docs/lockstep.md#the-end);
-    and each bag holds every message the nodes published on every recorded topic."""
+    processes' worth of load on two cores), and A's recorder stopped (SIGSTOP) for 2 s
+    mid-run; then run C with every node in one process (--compose), unloaded. All three
+    end at the same sim time and record the same bag, message for message: number, order,
+    log time and bytes (docs/lockstep.md#the-end); each bag holds every message the nodes
+    published on every recorded topic, and A's plant waited for its recorder
+    (docs/lockstep.md#nothing-lost)."""
     scenario = short_route(tmp_path)
     burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    dom_a = domain_id()
     try:
-        procs = [start_lockstep(scenario, tmp_path / name) for name in ("a", "b")]
+        procs = [start_lockstep(scenario, tmp_path / "a", dom=dom_a),
+                 start_lockstep(scenario, tmp_path / "b")]
+        before_a = stall_recorder(procs[0], dom_a, after_s=1.0, for_s=2.0)
         (code_a, out_a, bag_a), (code_b, out_b, bag_b) = (
-            finish_lockstep(proc, tmp_path / name) for proc, name in zip(procs, "ab", strict=True))
+            finish_lockstep(procs[0], tmp_path / "a", before_a),
+            finish_lockstep(procs[1], tmp_path / "b"))
     finally:
         burner.kill()
         burner.wait()
@@ -118,12 +160,17 @@ def test_lockstep_runs_are_identical_and_lose_nothing(tmp_path: Path) -> None:
         assert first_difference is None, (
             f"{other.name} differs from message {first_difference} on: "
             f"{a[first_difference][:2]} against {b[first_difference][:2]}")
+    waits = [d for d in plant_diagnostics(bag_a)
+             if d.get("lockstep_waiting_for", "").startswith("recorder: /recorder/progress")]
+    assert waits, "A's plant never reported a wait for its recorder"
+    assert float(plant_diagnostics(bag_a)[-1]["recorder_wait_s"]) >= 1.0
     for bag in (bag_a, bag_b, bag_c):  # nothing lost
         published = published_counts(bag)
         recorded = Counter(topic for topic, _log, _data in bag_messages(bag))
         assert published[topics.WHEEL_CMD.name] == recorded[topics.WHEEL_CMD.name] > 0
         lost = {t: (n, recorded[t]) for t, n in published.items()
-                if t != topics.DIAGNOSTICS.name and recorded[t] != n}
+                if t not in (topics.DIAGNOSTICS.name, topics.RECORDER_PROGRESS.name)
+                and recorded[t] != n}
         assert not lost, (bag.name, lost)
 
 
@@ -152,15 +199,18 @@ def test_killing_a_loop_in_lockstep_ends_the_run_with_an_error(tmp_path: Path) -
     assert live_processes_on_domain(dom) == []
 
 
-def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -> None:
-    """A stand-in controller answers 50 ticks and falls silent; the plant reports which
-    command it waited for and exits 1 after its timeout (1 s here)."""
+def plant_with_stand_in(tmp_path: Path, answers: int, *params: str
+                        ) -> tuple[int | None, str, list[int], list[str]]:
+    """A lockstep plant (timeout 1 s, ``params`` added) and a stand-in controller that
+    answers its first ``answers`` ticks: the plant's exit code and log, the stamps
+    answered and the plant's ERROR messages on /diagnostics."""
     dom = str(domain_id())
     env = dict(os.environ, ROS_DOMAIN_ID=dom, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     log = (tmp_path / "plant.log").open("wb")
+    args = ["lockstep:=true", "rtf:=0.0", "lockstep_timeout_s:=1.0", *params]
     plant = subprocess.Popen(
-        [sys.executable, "-m", "omni_humanoid_sim.plant_node", "--ros-args", "-p",
-         "lockstep:=true", "-p", "rtf:=0.0", "-p", "lockstep_timeout_s:=1.0"],
+        [sys.executable, "-m", "omni_humanoid_sim.plant_node", "--ros-args",
+         *(part for arg in args for part in ("-p", arg))],
         env=env, stdout=log, stderr=subprocess.STDOUT)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     context = rclpy.Context()
@@ -173,7 +223,7 @@ def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -
 
     def on_truth(data: bytes) -> None:
         stamp = cdr.header_stamp_ns(data)
-        if len(answered) < 50 and stamp not in answered:
+        if len(answered) < answers and stamp not in answered:
             answered.append(stamp)
             cmd_pub.publish(joint_state_bytes(stamp, WHEELS, velocity=(1.0, 1.0, 1.0, 1.0)))
 
@@ -198,11 +248,30 @@ def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -
         node.destroy_node()
         rclpy.try_shutdown(context=context)
         log.close()
-    text = (tmp_path / "plant.log").read_text()
-    assert plant.returncode == 1, text
+    return plant.returncode, (tmp_path / "plant.log").read_text(), answered, errors
+
+
+def test_plant_ends_a_lockstep_run_whose_chain_stops_answering(tmp_path: Path) -> None:
+    """A stand-in controller answers 50 ticks and falls silent; the plant reports which
+    command it waited for and exits 1 after its timeout (1 s here)."""
+    code, text, answered, errors = plant_with_stand_in(tmp_path, 50)
+    assert code == 1, text
     assert len(answered) == 50 and answered[:2] == [0, 4_000_000]
     assert "lockstep: no /wheel_cmd stamped 0.200 s" in text and "0.196 s" in text, text
     assert any("no /wheel_cmd stamped 0.200 s" in e for e in errors), errors
+
+
+def test_plant_ends_a_lockstep_run_whose_recorder_never_answers(tmp_path: Path) -> None:
+    """lockstep_wait_for_recorder with no recorder: the chain answers every tick, the
+    plant steps to its window past 0 (0.2 s), waits 1 s and exits 1 naming the recorder."""
+    code, text, answered, errors = plant_with_stand_in(
+        tmp_path, 10_000, "lockstep_wait_for_recorder:=true")
+    assert code == 1, text
+    assert answered[-1] == 200_000_000  # 0 + the window: the plant stopped there
+    fault = ("lockstep: no /recorder/progress past none after 1.0 s (wall); the recorder "
+             "has not taken the messages the plant would step to 0.202 s with")
+    assert fault in text, text
+    assert any(fault in e for e in errors), errors
 
 
 def test_a_second_graph_on_the_domain_fails_the_run(tmp_path: Path) -> None:
