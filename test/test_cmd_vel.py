@@ -147,6 +147,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
 
 
 def test_bad_velocity_commands_move_nothing_and_are_counted(stack: Stack) -> None:
+    stack.settle()  # the first test of the stack: it may still settle from its start
     before = stack.counts()
     t0, start = stack.watch.sim_time(), stack.watch.position()
     # Short: the plant creeps at rest by about 0.4 mm/s (docs/plant.md, "Creep at rest").

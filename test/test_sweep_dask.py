@@ -48,17 +48,31 @@ def short_runs() -> list[SweepRun]:
 
 
 def processes_with(marker: str) -> list[int]:
-    """The pids whose environment holds ``marker`` (this process excluded)."""
+    """The pids whose environment holds ``marker``, but this process and the
+    multiprocessing resource tracker that the local cluster started in it (it lives as
+    long as this process)."""
     found = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit() or int(entry.name) == os.getpid():
             continue
         try:
-            if marker.encode() in (entry / "environ").read_bytes():
+            if marker.encode() in (entry / "environ").read_bytes() and (
+                    b"resource_tracker" not in (entry / "cmdline").read_bytes()):
                 found.append(int(entry.name))
         except OSError:
             continue
     return found
+
+
+def gone(marker: str, within_s: float = 30.0) -> bool:
+    """True once no process holds ``marker``: a stopped run's harness stops its nodes
+    (SIGINT, then SIGTERM and SIGKILL after 5 s each), so it may take a few seconds."""
+    deadline = time.monotonic() + within_s
+    while processes_with(marker):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.2)
+    return True
 
 
 def test_two_workers_give_the_records_of_the_local_pool(tmp_path: Path) -> None:
@@ -135,8 +149,7 @@ def test_a_worker_killed_mid_run_is_retried_once_and_reported(tmp_path: Path) ->
     assert json.loads((tmp_path / "summary.json").read_text())["retried"] == [
         "sweep_r00_s0_cascade"]
     assert "## Runs run again" in (tmp_path / "summary.md").read_text()
-    time.sleep(2.0)
-    assert processes_with(marker) == []
+    assert gone(marker), processes_with(marker)
 
 
 def test_ctrl_c_stops_every_run_and_leaves_no_process(tmp_path: Path) -> None:
@@ -159,8 +172,7 @@ def test_ctrl_c_stops_every_run_and_leaves_no_process(tmp_path: Path) -> None:
     output, _ = driver.communicate(timeout=90)
     assert driver.returncode == 1, output[-2000:]
     assert "interrupted: summarise the runs done with --summarize" in output
-    time.sleep(2.0)
-    assert processes_with(marker) == [], output[-2000:]
+    assert gone(marker), output[-2000:]
 
 
 def test_an_unreachable_scheduler_fails_within_the_timeout_with_one_line(

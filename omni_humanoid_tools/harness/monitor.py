@@ -31,9 +31,10 @@ class _Processes(Protocol):
 
 #: This node's name on the run's graph.
 MONITOR_NODE = "omni_humanoid_run"
-#: How long discovery may take to show another process's nodes here: 0.1-1.6 s measured
-#: (s of wall time since this node joined the domain).
-FOREIGN_DISCOVERY_S = 3.0
+#: How long discovery may take to show another process's nodes here (s of wall time since
+#: this node joined the domain): 0.1-1.6 s measured, but a participant that has ended its
+#: initial announcements is found only at its next periodic one, every 3 s by default.
+FOREIGN_DISCOVERY_S = 5.0
 
 
 def foreign_nodes(seen: Sequence[str], expected: Sequence[str]) -> list[str]:
@@ -213,10 +214,10 @@ class RunMonitor:
         A second graph on the run's domain (a stale run, a stack that forced the same
         ROS_DOMAIN_ID) answers the goals too: once, a foreign position loop's /goal_reached
         popped a golden route's goal 1.8 m early. Discovery of another process's nodes
-        took 0.1-1.6 s here, so a graph that is up sooner may be found only during the
-        route; the harness calls this every second until the route ends. The ``final``
-        look first waits until this node has been on the domain for
-        :data:`FOREIGN_DISCOVERY_S` (a short lockstep route can end sooner).
+        can take a few seconds (:data:`FOREIGN_DISCOVERY_S`), so a graph that is up sooner
+        may be found only during the route; the harness calls this every second until the
+        route ends. The ``final`` look first waits until this node has been on the domain
+        for :data:`FOREIGN_DISCOVERY_S` (a short lockstep route can end sooner).
         """
         while final and time.monotonic() - self._joined < FOREIGN_DISCOVERY_S:
             self.spin_once(0.05)

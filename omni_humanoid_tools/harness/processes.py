@@ -8,6 +8,7 @@ its own session, with its log in a file; stopping sends SIGINT, then SIGTERM aft
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import signal
 import subprocess
@@ -57,7 +58,8 @@ class ProcessGroup:
         log = (self.log_dir / f"{executable}.log").open("wb")
         self._logs.append(log)
         proc = subprocess.Popen(
-            cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+            preexec_fn=stop_with_parent)
         if niceness:
             os.setpriority(os.PRIO_PROCESS, proc.pid, niceness)
         self.procs[executable] = proc
@@ -110,6 +112,22 @@ class ProcessGroup:
         """Close every log file."""
         for log in self._logs:
             log.close()
+
+
+#: prctl option: the signal a process gets when its parent dies (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
+
+
+def stop_with_parent() -> None:
+    """In a child, before it runs (``preexec_fn``): SIGTERM when the process that started
+    it dies, so that a node whose harness was killed (or lost track of it: a signal
+    during the start) stops instead of running on unowned, and a run whose Dask worker
+    was killed stops its nodes (Linux's PR_SET_PDEATHSIG; a no-op elsewhere)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
 
 
 def _signal_group(proc: subprocess.Popen[bytes], sig: signal.Signals) -> None:

@@ -17,7 +17,6 @@ executor handles.
 
 from __future__ import annotations
 
-import ctypes
 import dataclasses
 import io
 import json
@@ -50,6 +49,7 @@ from omni_humanoid_tools.analysis.report import (
 from omni_humanoid_tools.analysis.run_data import load_run
 from omni_humanoid_tools.analysis.sweep_summary import SweepRecord
 from omni_humanoid_tools.errors import BagInputError
+from omni_humanoid_tools.harness.processes import stop_with_parent
 from omni_humanoid_tools.harness.scenario import parse_scenario
 
 #: The run's output, in its folder.
@@ -60,8 +60,6 @@ STOP_TIMEOUT_S = 60.0
 POLL_S = 0.5
 #: Exit code recorded for a run stopped before it finished (the shell's for SIGINT).
 EXIT_INTERRUPTED = 130
-#: prctl option: the signal a process gets when its parent dies (linux/prctl.h).
-PR_SET_PDEATHSIG = 1
 
 
 @dataclass(frozen=True)
@@ -203,7 +201,7 @@ def execute_run(task: RunTask, folder: Path, *, should_stop: Callable[[], bool] 
             process = subprocess.Popen(
                 [*prefix, *run_command(scenario_path, folder, compose=task.compose)],
                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-                preexec_fn=_stop_with_parent)
+                preexec_fn=stop_with_parent)
             code, cpu_s = _wait(process, should_stop)
     # The run wrote no analysis (--no-analysis): it is made here, with the record, from
     # one reading of the bag, as ``run`` itself would write it.
@@ -224,17 +222,6 @@ def execute_run(task: RunTask, folder: Path, *, should_stop: Callable[[], bool] 
                       worker or f"{socket.gethostname()}:{os.getpid()}",
                       archive=pack_folder(folder) if pack and task.keep_bag else None,
                       cpu_s=cpu_s, record_cpu_s=record_cpu_s, startup_s=startup_s(log_bytes))
-
-
-def _stop_with_parent() -> None:
-    """In the child, before it runs: SIGTERM when the process that started it dies (a
-    killed Dask worker or driver), so that the run stops its nodes instead of running on
-    unowned (Linux's PR_SET_PDEATHSIG; a no-op elsewhere)."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):
-        pass
 
 
 def _wait(process: subprocess.Popen[bytes], should_stop: Callable[[], bool]
