@@ -41,6 +41,9 @@ JERK_S = CONFIG.max_acceleration[0] / CONFIG.max_jerk[0]
 #: The velocity loop follows its reference's ramp with a lag of about its horizon, then
 #: closes the rest exponentially over it: three horizons to below 5 mm/s.
 STREAM_HZ = 20.0
+#: Within this (m) over a few seconds, a robot holding station is at rest (test_faults.py's
+#: bound for the same).
+AT_REST_M = 0.003
 
 
 
@@ -158,8 +161,15 @@ def test_bad_velocity_commands_move_nothing_and_are_counted(stack: Stack) -> Non
     stack.stream(0.15, vx=0.1, stamped=True, frame="odom")
     stack.watch.spin_sim(0.6)
     moved = max(float(np.linalg.norm(s.xy - start)) for s in stack.watch.truth_since(t0))
-    print(f"bad commands: moved {1000 * moved:.2f} mm")
-    assert moved < 0.001
+    # The control: two stretches of the same sim time, station keeping with no command.
+    # The plant creeps at rest and station keeping answers it (docs/plant.md): 0.1-1.2 mm
+    # over such a stretch, so "moves nothing" is measured against what the robot does
+    # anyway (a fixed 1 mm failed on creep alone).
+    duration = stack.watch.sim_time() - t0
+    control = max(stack.moved(duration) for _ in range(2))
+    print(f"bad commands: moved {1000 * moved:.2f} mm; with no command {1000 * control:.2f} mm")
+    assert moved < control + 0.0005
+    assert moved < AT_REST_M
     after = stack.counts()
     for key in ("/cmd_vel non_finite", "/cmd_vel out_of_range",
                 "/cmd_vel_stamped wrong_frame"):
