@@ -117,9 +117,15 @@ class Stack:
         values = self.watch.diagnostic(self.controller_node)[2]
         return {k: int(v) for k, v in values.items() if k.startswith("/") and v.isdigit()}
 
-    def settle(self, within_m: float = 0.0005, window_s: float = 0.5) -> None:
-        for _ in range(30):
-            if self.moved(window_s) < within_m:
+    def settle(self, within_m: float = 0.0005, window_s: float = 0.5, quiet: int = 3
+               ) -> None:
+        """Wait until the robot moved less than ``within_m`` in each of ``quiet`` windows of
+        ``window_s`` in a row (one quiet window once passed in the middle of a start
+        transient that then moved the robot 9 mm)."""
+        run = 0
+        for _ in range(40):
+            run = run + 1 if self.moved(window_s) < within_m else 0
+            if run == quiet:
                 return
         raise AssertionError("the robot did not settle")
 
@@ -248,8 +254,12 @@ def test_bad_goal_poses_move_nothing_and_are_counted(stack: Stack) -> None:
     stack.send_pose(x + 0.3, y, 0.0, frame="map")
     stack.watch.spin_sim(0.8)
     moved = max(float(np.linalg.norm(s.xy - start)) for s in stack.watch.truth_since(t0))
-    print(f"bad goal poses: moved {1000 * moved:.2f} mm")
-    assert moved < 0.001
+    # Against station keeping with no command, as for the bad velocity commands.
+    duration = stack.watch.sim_time() - t0
+    control = max(stack.moved(duration) for _ in range(2))
+    print(f"bad goal poses: moved {1000 * moved:.2f} mm; with no command {1000 * control:.2f} mm")
+    assert moved < control + 0.0005
+    assert moved < AT_REST_M
     after = stack.counts()
     for key in ("/goal_pose not_normalised", "/goal_pose non_finite",
                 "/goal_pose wrong_frame"):
