@@ -129,6 +129,21 @@ class Stack:
                 return
         raise AssertionError("the robot did not settle")
 
+    def assert_moved_nothing(self, t0: float, start: np.ndarray, what: str) -> None:
+        """The largest true displacement from ``start`` since ``t0`` is no more than 0.5 mm
+        above a control's, and within AT_REST_M. The control: two stretches of the same sim
+        time, station keeping with no command. The plant creeps at rest and station
+        keeping answers it (docs/plant.md): 0.1-1.2 mm over such a stretch, so "moves
+        nothing" is measured against what the robot does anyway (a fixed 1 mm failed on
+        creep alone)."""
+        w = self.watch
+        moved = max(float(np.linalg.norm(s.xy - start)) for s in w.truth_since(t0))
+        duration = w.sim_time() - t0
+        control = max(self.moved(duration) for _ in range(2))
+        print(f"{what}: moved {1000 * moved:.2f} mm; with no command {1000 * control:.2f} mm")
+        assert moved < control + 0.0005
+        assert moved < AT_REST_M
+
     def moved(self, seconds: float) -> float:
         """Largest true displacement (m) in the next ``seconds`` of sim time."""
         w = self.watch
@@ -166,16 +181,7 @@ def test_bad_velocity_commands_move_nothing_and_are_counted(stack: Stack) -> Non
     stack.stream(0.15, vx=CONFIG.max_velocity[0] * (1 + CONFIG.cmd_vel_margin) + 0.01)
     stack.stream(0.15, vx=0.1, stamped=True, frame="odom")
     stack.watch.spin_sim(0.6)
-    moved = max(float(np.linalg.norm(s.xy - start)) for s in stack.watch.truth_since(t0))
-    # The control: two stretches of the same sim time, station keeping with no command.
-    # The plant creeps at rest and station keeping answers it (docs/plant.md): 0.1-1.2 mm
-    # over such a stretch, so "moves nothing" is measured against what the robot does
-    # anyway (a fixed 1 mm failed on creep alone).
-    duration = stack.watch.sim_time() - t0
-    control = max(stack.moved(duration) for _ in range(2))
-    print(f"bad commands: moved {1000 * moved:.2f} mm; with no command {1000 * control:.2f} mm")
-    assert moved < control + 0.0005
-    assert moved < AT_REST_M
+    stack.assert_moved_nothing(t0, start, "bad commands")
     after = stack.counts()
     for key in ("/cmd_vel non_finite", "/cmd_vel out_of_range",
                 "/cmd_vel_stamped wrong_frame"):
@@ -253,13 +259,7 @@ def test_bad_goal_poses_move_nothing_and_are_counted(stack: Stack) -> None:
     stack.send_pose(x + 0.3, y, 0.0, quaternion=(0.0, 0.0, math.nan, 1.0))
     stack.send_pose(x + 0.3, y, 0.0, frame="map")
     stack.watch.spin_sim(0.8)
-    moved = max(float(np.linalg.norm(s.xy - start)) for s in stack.watch.truth_since(t0))
-    # Against station keeping with no command, as for the bad velocity commands.
-    duration = stack.watch.sim_time() - t0
-    control = max(stack.moved(duration) for _ in range(2))
-    print(f"bad goal poses: moved {1000 * moved:.2f} mm; with no command {1000 * control:.2f} mm")
-    assert moved < control + 0.0005
-    assert moved < AT_REST_M
+    stack.assert_moved_nothing(t0, start, "bad goal poses")
     after = stack.counts()
     for key in ("/goal_pose not_normalised", "/goal_pose non_finite",
                 "/goal_pose wrong_frame"):
